@@ -1,0 +1,60 @@
+"""Grid dynamics: the one transition function of the world.
+
+Q-learning trains on ``move`` and the environment steps robots with it, so the
+learned routes and the simulated robots obey the same rules. The rules are the
+tutorial's: a move off the map's edge keeps the robot where it is; a move into
+a shelf is a crash (terminal, reward ``CRASH_REWARD``) or, with
+``shelves="block"``, a blocked move that keeps the robot in place; every other
+step costs ``STEP_REWARD`` and reaching the goal earns ``GOAL_REWARD``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.maps import Warehouse
+
+__all__ = ["CRASH_REWARD", "GOAL_REWARD", "STEP_REWARD", "WAIT", "move", "reward"]
+
+#: The tutorial's rewards table: -1 per aisle cell, +100 at the goal, -100 in a shelf.
+STEP_REWARD = -1.0
+GOAL_REWARD = 100.0
+CRASH_REWARD = -100.0
+
+#: The wait action (the tutorial's four moves are 0..3).
+WAIT = 4
+
+
+def move(
+    warehouse: Warehouse, cells: np.ndarray, actions: np.ndarray, shelves: str = "crash"
+) -> tuple[np.ndarray, np.ndarray]:
+    """Apply actions to cells, one robot each, ignoring other robots.
+
+    Args:
+        warehouse: the map.
+        cells: int array of passable cell ids.
+        actions: int array of the same shape, 0 up, 1 right, 2 down, 3 left, 4 wait.
+        shelves: ``"crash"`` (the tutorial: the result is ``warehouse.shelf``)
+            or ``"block"`` (the robot stays where it was).
+
+    Returns:
+        ``(next_cells, hit_shelf)``: the resulting ids and a bool mask of the
+        moves that ran into a shelf.
+    """
+    cells = np.asarray(cells)
+    actions = np.asarray(actions)
+    nxt = np.where(actions == WAIT, cells, warehouse.neighbors[cells, np.minimum(actions, 3)])
+    hit = nxt == warehouse.shelf
+    if shelves == "block":
+        nxt = np.where(hit, cells, nxt)
+    elif shelves != "crash":
+        raise ValueError(f"shelves must be 'crash' or 'block', got {shelves!r}")
+    return nxt, hit
+
+
+def reward(warehouse: Warehouse, next_cells: np.ndarray, goal: np.ndarray | int) -> np.ndarray:
+    """The tutorial's reward for entering ``next_cells`` while heading for ``goal``
+    (broadcasts: a column of goals against a row of cells gives a table)."""
+    next_cells = np.asarray(next_cells)
+    out = np.where(next_cells == warehouse.shelf, CRASH_REWARD, STEP_REWARD)
+    return np.where(next_cells == np.asarray(goal), GOAL_REWARD, out)

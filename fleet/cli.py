@@ -1,0 +1,275 @@
+"""The ``fleet`` command line.
+
+    fleet route --map seed --from 3,9          learn the seed map's routes, print one
+    fleet train --map MAP --out q.npz          learn a shared Q-table and save it
+    fleet map show MAP                         print a map and its cell counts
+    fleet map generate --blocks 4x3 > w.map    write a Kiva-style layout
+
+A user mistake (a bad map, a bad cell, a missing file) prints one line,
+``fleet: error: ...``, and exits with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from envs.errors import FleetError
+from envs.maps import Cell, Warehouse, load_map, parse_cells
+from fleet import __version__
+
+__all__ = ["main"]
+
+#: ``--mode auto`` trains with the tutorial's loop on maps of up to this many
+#: passable cells and (goal, cell) pairs, and by synchronous sweeps beyond, where
+#: random episodes take seconds to minutes to reach every cell (kiva-33x46 with one
+#: station: 5.8 s in tutorial mode, 0.01 s by sweeps).
+AUTO_TUTORIAL_CELLS = 400
+AUTO_TUTORIAL_PAIRS = 20_000
+
+
+def _cell(text: str, what: str) -> Cell:
+    cells = parse_cells(text, what=what)
+    if len(cells) != 1:
+        raise FleetError(f"{what}: expected one R,C, got {text!r}")
+    return cells[0]
+
+
+def _load(args: argparse.Namespace) -> Warehouse:
+    stations = parse_cells(args.stations, what="--stations") if getattr(args, "stations", None) else None
+    return load_map(args.map, stations=stations)
+
+
+class _Progress:
+    """A progress bar on stderr that appears only for work longer than a second."""
+
+    def __init__(self, what: str) -> None:
+        self.what = what
+        self.bar = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=self.what, delay=1.0, leave=False, file=sys.stderr, disable=None)
+        self.bar.total = total
+        self.bar.n = done
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal: bool):
+    from planners.qlearning import train
+
+    mode = args.mode
+    if mode == "auto":
+        n_goals = len(goals) if isinstance(goals, list) else (
+            len(warehouse.endpoint_ids) if goals == "endpoints" else max(1, len(warehouse.station_ids))
+        )
+        small = warehouse.n_cells <= AUTO_TUTORIAL_CELLS and n_goals * warehouse.n_cells <= AUTO_TUTORIAL_PAIRS
+        mode = "tutorial" if small else "sweep"
+    progress = _Progress(f"training ({mode})")
+    try:
+        return train(
+            warehouse,
+            goals,
+            mode=mode,
+            episodes=args.episodes,
+            discount=args.discount,
+            until_optimal=until_optimal,
+            seed=args.seed,
+            progress=progress,
+        )
+    finally:
+        progress.close()
+
+
+def _discount(text: str) -> float | str:
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1) or 'auto', got {text!r}") from None
+
+
+def _add_training_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mode", choices=("auto", "tutorial", "walkers", "sweep"), default="auto",
+                   help="training loop: the tutorial's (exact), many walkers, or synchronous sweeps; auto = tutorial "
+                   f"up to {AUTO_TUTORIAL_CELLS} cells and {AUTO_TUTORIAL_PAIRS} (goal, cell) pairs, else sweep")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes (tutorial, walkers; default 1000, the tutorial's; a cap with --until-optimal)")
+    p.add_argument("--discount", type=_discount, default="auto", help="discount factor, or auto (default)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from planners.bfs import distance_table, optimal_fraction
+
+    warehouse = _load(args)
+    goals = [_cell(g, "--goal") for g in args.goal] if args.goal else args.goals
+    table = _train(args, warehouse, goals, args.until_optimal)
+    table.save(args.out)
+    fraction = optimal_fraction(table.steps, distance_table(warehouse, table.goal_ids))
+    st = table.stats
+    if args.json:
+        print(json.dumps({
+            "goals": len(table.goal_ids),
+            "episodes": st["episodes"],
+            "sweeps": st["sweeps"],
+            "seconds": round(st["seconds"], 6),
+            "optimal_fraction": fraction,
+            "mode": table.hyper.mode,
+            "discount": table.hyper.discount,
+            "dtype": table.hyper.dtype,
+            "out": args.out,
+        }))
+    else:
+        work = f"{st['sweeps']} sweeps" if table.hyper.mode == "sweep" else f"{st['episodes']} episodes"
+        print(f"trained {len(table.goal_ids)} goal(s) on {warehouse.name} ({table.hyper.mode}, {work}, "
+              f"discount {table.hyper.discount}, {table.hyper.dtype}) in {st['seconds']:.3f} s")
+        print(f"shortest routes (BFS length): {fraction:.1%} of cells; saved {args.out}")
+    return 0
+
+
+def _cmd_route(args: argparse.Namespace) -> int:
+    from planners.qlearning import QTable
+
+    warehouse = _load(args)
+    goal = _cell(args.goal, "--goal") if args.goal else None
+    start = _cell(args.start, "--from") if args.start else None
+    if start is not None:
+        warehouse.cell_id(start, what="--from")
+    if goal is not None:
+        warehouse.cell_id(goal, what="--goal")
+    if args.table:
+        table = QTable.load(args.table, warehouse)
+    else:
+        table = _train(args, warehouse, [goal] if goal is not None else "stations", until_optimal=True)
+    goal_set = set(table.goals)
+    starts = [start] if start is not None else [c for c in warehouse.cells_of(range(warehouse.n_cells))
+                                                 if c not in goal_set]
+    routes = []
+    for s in starts:
+        g = goal if goal is not None else table.nearest_goal(s)
+        path = table.route_from(g, s) if args.from_station else table.route_to(s, g)
+        routes.append((s, g, [list(c) for c in path]))
+    if args.json:
+        if start is not None:
+            s, g, path = routes[0]
+            print(json.dumps({"goal": list(g), "path": path, "length": len(path) - 1}))
+        else:
+            print(json.dumps({"routes": [{"from": list(s), "goal": list(g), "path": p} for s, g, p in routes]}))
+    else:
+        for _, _, path in routes:
+            print(json.dumps(path))
+    return 0
+
+
+def _cmd_map_show(args: argparse.Namespace) -> int:
+    warehouse = _load(args)
+    print(warehouse.show())
+    counts = warehouse.counts()
+    inferred = " (inferred: aisle cells beside shelves)" if warehouse.endpoints_inferred else ""
+    print(f"{warehouse.name}: {warehouse.height} rows x {warehouse.width} columns, {warehouse.n_cells} passable")
+    print(f"  aisle {counts['aisle']}, shelf {counts['shelf']}, pick endpoint {counts['endpoint']}{inferred}, "
+          f"robot home {counts['home']}, packaging station {counts['station']}")
+    return 0
+
+
+def _cmd_map_generate(args: argparse.Namespace) -> int:
+    from envs.generate import kiva_text, parse_size, parse_walls
+
+    text = kiva_text(
+        blocks=parse_size(args.blocks, "--blocks"),
+        shelf=parse_size(args.shelf, "--shelf"),
+        aisle=args.aisle,
+        border=args.border,
+        stations=parse_walls(args.stations_on, "--stations-on"),
+        homes=list(parse_walls(args.homes_on, "--homes-on")) if args.homes_on else [],
+        endpoints=not args.no_endpoints,
+    )
+    sys.stdout.write(text)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fleet", description="Multi-robot warehouse fleet planner.")
+    parser.add_argument("--version", action="version", version=f"fleet {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    def map_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
+        if positional:
+            p.add_argument("map", metavar="MAP", help="a built-in map (seed) or a .map file")
+        else:
+            p.add_argument("--map", default="seed", help="a built-in map (seed) or a .map file (default seed)")
+        p.add_argument("--stations", metavar="R,C;R,C", help="add packaging stations at these cells")
+
+    p = sub.add_parser("train", help="learn a shared Q-table and save it (.npz)")
+    map_args(p)
+    p.add_argument("--goals", choices=("stations", "endpoints"), default="stations",
+                   help="goal cells of the table (default stations)")
+    p.add_argument("--goal", action="append", metavar="R,C", help="a goal cell (repeatable; replaces --goals)")
+    _add_training_args(p)
+    p.add_argument("--until-optimal", action="store_true", help="train until every greedy route is shortest")
+    p.add_argument("--out", required=True, metavar="Q.npz", help="where to save the table")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("route", help="print learned routes to (or from) the packaging stations")
+    map_args(p)
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--from", dest="start", metavar="R,C", help="the route from this cell")
+    which.add_argument("--all", action="store_true", help="the routes from every aisle cell")
+    way = p.add_mutually_exclusive_group()
+    way.add_argument("--to-station", action="store_true", help="to the station (the default)")
+    way.add_argument("--from-station", action="store_true", help="the reversed route, out of the station")
+    p.add_argument("--goal", metavar="R,C", help="route to this goal instead of the nearest station")
+    p.add_argument("--table", metavar="Q.npz", help="a table saved by fleet train (default: train now)")
+    _add_training_args(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_cmd_route)
+
+    p = sub.add_parser("map", help="show or generate warehouse maps")
+    msub = p.add_subparsers(dest="map_command", metavar="ACTION")
+    msub.required = True
+    s = msub.add_parser("show", help="print a map with its counts of each cell kind")
+    map_args(s, positional=True)
+    s.set_defaults(func=_cmd_map_show)
+    g = msub.add_parser("generate", help="write a Kiva-style layout to standard output")
+    g.add_argument("--blocks", default="4x3", metavar="RxC", help="shelf blocks, rows x columns (default 4x3)")
+    g.add_argument("--shelf", default="1x10", metavar="HxW", help="size of one shelf block (default 1x10)")
+    g.add_argument("--aisle", type=int, default=1, help="aisle width between blocks (default 1)")
+    g.add_argument("--border", type=int, default=1, help="width of the aisle ring around the shelves (default 1)")
+    g.add_argument("--stations-on", default="left:2", metavar="WALL:N,...",
+                   help="packaging stations per wall (default left:2)")
+    g.add_argument("--homes-on", default="right", metavar="WALL,...",
+                   help="walls with robot homes beside them (default right; '' for none)")
+    g.add_argument("--no-endpoints", action="store_true", help="do not mark pick endpoints")
+    g.set_defaults(func=_cmd_map_generate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except FleetError as exc:
+        print(f"fleet: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fleet: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The ``fleet`` command line: outputs a user relies on, and clear errors without tracebacks."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from envs.maps import parse_map, read_map
+from fleet.cli import main
+from tests.oracle import bfs_table, passable_cells
+
+TUTORIAL_3_9 = "[[3, 9], [2, 9], [1, 9], [1, 8], [1, 7], [1, 6], [1, 5], [0, 5]]"
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_readme_first_command_prints_the_tutorials_path(capsys):
+    code, out, _ = run(capsys, "route", "--map", "seed", "--from", "3,9")
+    assert code == 0 and out.strip() == TUTORIAL_3_9
+
+
+def test_console_script_is_installed():
+    exe = shutil.which("fleet")
+    cmd = [exe] if exe else [sys.executable, "-m", "fleet"]
+    done = subprocess.run([*cmd, "route", "--map", "seed", "--from", "3,9"], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == TUTORIAL_3_9
+
+
+def test_route_json_and_reversed(capsys):
+    code, out, _ = run(capsys, "route", "--from", "9,5", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["goal"] == [0, 5] and data["length"] == 17 and len(data["path"]) == 18
+    code, out, _ = run(capsys, "route", "--from", "5,2", "--from-station", "--json")
+    data = json.loads(out)
+    assert data["path"][0] == [0, 5] and data["path"][-1] == [5, 2] and data["length"] == 12
+
+
+def test_route_all_covers_every_aisle_cell_with_a_shortest_route(capsys):
+    code, out, _ = run(capsys, "route", "--all", "--json")
+    routes = json.loads(out)["routes"]
+    text = read_map_text()
+    cells = passable_cells(text)
+    bfs = dict(zip(cells, bfs_table(text, [(0, 5)])[0], strict=True))
+    assert code == 0 and len(routes) == 56
+    for r in routes:
+        assert r["path"][0] == r["from"] and r["path"][-1] == r["goal"] == [0, 5]
+        assert len(r["path"]) - 1 == bfs[tuple(r["from"])]
+    code, out, _ = run(capsys, "route", "--all")
+    assert len(out.strip().splitlines()) == 56
+
+
+def read_map_text() -> str:
+    from importlib import resources
+
+    return resources.files("envs").joinpath("data", "seed.map").read_text()
+
+
+def test_route_to_any_goal_cell(capsys):
+    code, out, _ = run(capsys, "route", "--from", "9,0", "--goal", "1,1", "--json")
+    data = json.loads(out)
+    text = read_map_text()
+    bfs = bfs_table(text, [(1, 1)])[0][passable_cells(text).index((9, 0))]
+    assert code == 0 and data["goal"] == [1, 1] and data["length"] == bfs
+
+
+def test_train_then_route_with_the_table(capsys, tmp_path):
+    out_path = tmp_path / "q.npz"
+    code, out, _ = run(capsys, "train", "--map", "seed", "--until-optimal", "--out", str(out_path), "--json")
+    data = json.loads(out)
+    assert code == 0 and out_path.exists()
+    assert data["goals"] == 1 and data["optimal_fraction"] == 1.0 and data["seconds"] >= 0 and data["episodes"] > 0
+    code, out, _ = run(capsys, "route", "--from", "3,9", "--table", str(out_path))
+    assert code == 0 and out.strip() == TUTORIAL_3_9
+    # A table against another map is refused.
+    code, _, err = run(capsys, "route", "--from", "3,9", "--table", str(out_path), "--stations", "9,0")
+    assert code == 2 and "trained on another map" in err and "Traceback" not in err
+
+
+def test_train_with_stations_and_endpoint_goals(capsys, tmp_path, shared_map):
+    path = shared_map("warehouse-10-20-10-2-1.map")
+    code, out, _ = run(capsys, "train", "--map", str(path), "--stations", "1,1;61,159", "--until-optimal",
+                       "--out", str(tmp_path / "w.npz"), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["goals"] == 2 and data["optimal_fraction"] == 1.0 and data["mode"] == "sweep"
+    code, out, _ = run(capsys, "train", "--map", "seed", "--goals", "endpoints", "--until-optimal",
+                       "--out", str(tmp_path / "e.npz"), "--json")
+    assert json.loads(out)["goals"] == 56 and json.loads(out)["optimal_fraction"] == 1.0
+
+
+def test_map_show_and_generate(capsys, tmp_path):
+    code, out, _ = run(capsys, "map", "show", "seed")
+    assert code == 0 and "@@@@@P@@@@@" in out and "packaging station 1" in out and "11 rows x 11 columns" in out
+    code, out, _ = run(capsys, "map", "generate", "--blocks", "2x2", "--shelf", "1x4", "--stations-on", "left:2")
+    assert code == 0
+    w = parse_map(out)
+    assert len(w.stations) == 2 and w.endpoint_ids.size > 0
+    path = tmp_path / "layout.map"
+    path.write_text(out)
+    assert read_map(path).content_hash == w.content_hash
+    code, out, _ = run(capsys, "route", "--map", str(path), "--all", "--json")
+    assert code == 0 and len(json.loads(out)["routes"]) == w.n_cells - 2
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["route", "--from", "2,2"], r"seed.map: line 7, column 3: --from (2, 2) is on a shelf"),
+        (["route", "--from", "3;9"], r"--from: expected R,C (row, column), got '3'"),
+        (["route", "--from", "30,9"], r"--from (30, 9) is off the map"),
+        (["route", "--map", "nowhere.map", "--from", "1,1"], r"nowhere.map: no such map file"),
+        (["route", "--from", "1,1", "--table", "missing.npz"], r"missing.npz: no such table file"),
+        (["route", "--from", "1,1", "--stations", "2,2"], r"--stations station (2, 2) is on a shelf"),
+        (["route", "--from", "1,1", "--goal", "0,0"], r"--goal (0, 0) is on a shelf"),
+        (["map", "generate", "--blocks", "0x3"], r"--blocks"),
+        (["map", "generate", "--stations-on", "up:1"], r"--stations-on: unknown wall 'up'"),
+    ],
+)
+def test_user_mistakes_get_one_clear_line(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert err.startswith("fleet: error: ") and message in err and "Traceback" not in err
+
+
+def test_map_without_stations_says_how_to_add_them(capsys, tmp_path):
+    path = tmp_path / "plain.map"
+    path.write_text("type octile\nheight 2\nwidth 3\nmap\n...\n.@.\n")
+    code, _, err = run(capsys, "route", "--map", str(path), "--from", "0,0")
+    assert code == 2 and "no packaging station" in err and "--stations" in err
+    code, out, _ = run(capsys, "route", "--map", str(path), "--from", "1,0", "--stations", "0,2")
+    assert code == 0 and json.loads(out.strip()) == [[1, 0], [0, 0], [0, 1], [0, 2]]
