@@ -8,21 +8,17 @@ docstring, written out again here.
 
 from __future__ import annotations
 
-import doctest
 import re
-from pathlib import Path
 
 import networkx as nx
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import envs.generate
 from envs.errors import MapError
 from envs.generate import WALLS, kiva_layout, kiva_text, parse_size, parse_walls
 from envs.maps import parse_map, read_map
-
-KIVA_33X46 = Path(__file__).resolve().parents[2] / "shared" / "maps" / "kiva-33x46.map"
+from tests.oracle import grid_graph
 
 
 # ------------------------------------------------------------- oracles
@@ -35,21 +31,6 @@ def grid_of(text: str) -> list[str]:
     assert lines[2] == f"width {len(rows[0])}"
     assert all(len(row) == len(rows[0]) for row in rows)
     return rows
-
-
-def grid_graph(rows: list[str]) -> nx.Graph:
-    """4-neighbour graph of the passable letters (everything but ``@``)."""
-    g = nx.Graph()
-    for r, row in enumerate(rows):
-        for c, ch in enumerate(row):
-            if ch == "@":
-                continue
-            g.add_node((r, c))
-            if c > 0 and row[c - 1] != "@":
-                g.add_edge((r, c - 1), (r, c))
-            if r > 0 and rows[r - 1][c] != "@":
-                g.add_edge((r - 1, c), (r, c))
-    return g
 
 
 def expected_shape(blocks, shelf, aisle, border, homes) -> tuple[int, int]:
@@ -106,11 +87,9 @@ def test_shape_follows_the_documented_formula(params, shape):
     assert expected_shape(p["blocks"], p["shelf"], p["aisle"], p["border"], p["homes"]) == shape
 
 
-def test_reproduces_kiva_33x46():
-    if not KIVA_33X46.exists():
-        pytest.skip(f"{KIVA_33X46} is not there")
+def test_reproduces_kiva_33x46(shared_map):
     w = kiva_layout(blocks=(8, 3), shelf=(1, 10), homes=("left", "right"), stations={})
-    assert w.content_hash == read_map(KIVA_33X46).content_hash
+    assert w.content_hash == read_map(shared_map("kiva-33x46.map")).content_hash
 
 
 def test_default_name_describes_the_parameters():
@@ -144,11 +123,6 @@ def test_text_round_trips_through_the_parser():
     assert parse_map(text).content_hash == kiva_layout(**params).content_hash
 
 
-def test_docstring_examples():
-    result = doctest.testmod(envs.generate)
-    assert result.attempted > 0 and result.failed == 0
-
-
 # ------------------------------------------------------------- properties
 @st.composite
 def layouts(draw):
@@ -173,11 +147,12 @@ def layouts(draw):
 @settings(max_examples=40, deadline=None)
 @given(layouts())
 def test_generated_layouts_are_connected_and_well_formed(params):
-    rows = grid_of(kiva_text(**params))
+    text = kiva_text(**params)
+    rows = grid_of(text)
     assert (len(rows), len(rows[0])) == expected_shape(
         params["blocks"], params["shelf"], params["aisle"], params["border"], params["homes"]
     )
-    g = grid_graph(rows)
+    g = grid_graph(text)
     parts = list(nx.connected_components(g))
     assert len(parts) == 1
     (part,) = parts

@@ -10,11 +10,14 @@ from importlib import resources
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
 
 from envs.errors import FleetError, MapError
+from envs.generate import kiva_text
 from envs.maps import load_map, parse_map, read_map
 from planners.qlearning import QTable, QTableError, RouteError, auto_precision, train
 from tests.oracle import bfs_table, greedy_lengths, passable_cells
+from tests.test_generate import layouts
 
 SEED_TEXT = resources.files("envs").joinpath("data", "seed.map").read_text()
 
@@ -163,6 +166,19 @@ def test_benchmark_maps_with_stations_you_place(shared_map, name, k):
     text = shared_map(name).read_text()
     stations = _edge_stations(text, k)
     w = read_map(shared_map(name)).with_stations(stations)
+    table = train(w, mode="sweep", until_optimal=True)
+    assert table.stats["optimal"]
+    assert_all_routes_shortest(text, table)
+
+
+@settings(max_examples=25, deadline=None)
+@given(layouts())
+def test_generated_layouts_routes_are_shortest(params):
+    text = kiva_text(**params)
+    w = parse_map(text)
+    if w.station_ids.size == 0:
+        w = w.with_stations([w.cell(0)])
+        text = w.to_text()
     table = train(w, mode="sweep", until_optimal=True)
     assert table.stats["optimal"]
     assert_all_routes_shortest(text, table)
