@@ -14,7 +14,7 @@ import numpy as np
 
 from envs.maps import Warehouse
 
-__all__ = ["CRASH_REWARD", "GOAL_REWARD", "STEP_REWARD", "WAIT", "move", "reward"]
+__all__ = ["CRASH_REWARD", "GOAL_REWARD", "STEP_REWARD", "WAIT", "move", "resolve", "reward"]
 
 #: The tutorial's rewards table: -1 per aisle cell, +100 at the goal, -100 in a shelf.
 STEP_REWARD = -1.0
@@ -58,3 +58,65 @@ def reward(warehouse: Warehouse, next_cells: np.ndarray, goal: np.ndarray | int)
     next_cells = np.asarray(next_cells)
     out = np.where(next_cells == warehouse.shelf, CRASH_REWARD, STEP_REWARD)
     return np.where(next_cells == np.asarray(goal), GOAL_REWARD, out)
+
+
+def resolve(
+    warehouse: Warehouse, cells: np.ndarray, actions: np.ndarray, shelves: str = "crash"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Move many robots at once, resolving conflicts between them.
+
+    Every robot proposes the cell its action leads to (``move``). A proposal
+    fails, and the robot stays where it was, when it would put two robots in
+    one cell (a vertex conflict: two robots entering one cell, or one entering
+    a cell whose robot stays) or make two robots exchange cells (a swap). A
+    failure can make another proposal fail (the robot behind now runs into a
+    robot that stays), so the check repeats until no proposal fails: blocking
+    propagates along a chain of followers. Following a robot into the cell it
+    leaves is allowed, and so is a rotation of three or more robots around a
+    cycle. A robot that drives into a shelf under ``shelves="crash"`` leaves
+    its cell and takes part in no conflict.
+
+    Args:
+        warehouse: the map.
+        cells: ``(n,)`` cell ids of the robots, all distinct.
+        actions: ``(n,)`` actions, 0 up, 1 right, 2 down, 3 left, 4 wait.
+        shelves: ``"crash"`` or ``"block"`` (see ``move``).
+
+    Returns:
+        ``(next_cells, collided, crashed)``: where each robot is after the
+        step (a crashed robot's entry is ``warehouse.shelf``), which robots'
+        moves failed on a conflict, and which crashed into a shelf.
+
+    >>> from envs.maps import parse_map
+    >>> w = parse_map("....")
+    >>> resolve(w, np.array([0, 1]), np.array([1, 3]))[1].tolist()  # a head-on swap
+    [True, True]
+    >>> resolve(w, np.array([0, 1]), np.array([1, 1]))[0].tolist()  # following
+    [1, 2]
+    """
+    cells = np.asarray(cells, dtype=np.intp)
+    n = len(cells)
+    target, hit = move(warehouse, cells, actions, shelves=shelves)
+    target = target.astype(np.intp)
+    crashed = hit if shelves == "crash" else np.zeros(n, dtype=bool)
+    active = ~crashed
+    collided = np.zeros(n, dtype=bool)
+    if n < 2:
+        return target, collided, crashed
+    robots = np.arange(n)
+    occupant = np.full(warehouse.n_cells + 1, -1, dtype=np.intp)
+    occupant[cells[active]] = robots[active]
+    live_target = target[active]
+    while True:
+        counts = np.bincount(live_target, minlength=warehouse.n_cells + 1)
+        moving = active & (target != cells)
+        safe_target = np.where(active, target, cells)
+        clash = moving & (counts[safe_target] > 1)
+        other = occupant[safe_target]
+        swap = moving & (other >= 0) & (other != robots) & (target[other] == cells)
+        bad = clash | swap
+        if not bad.any():
+            return target, collided, crashed
+        collided |= bad
+        target[bad] = cells[bad]
+        live_target = target[active]

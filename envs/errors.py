@@ -6,7 +6,7 @@ never with a traceback; anything else is a bug.
 
 from __future__ import annotations
 
-__all__ = ["FleetError", "MapError", "ScenarioError"]
+__all__ = ["EnvError", "FleetError", "MapError", "ScenarioError"]
 
 
 class FleetError(Exception):
@@ -19,3 +19,7 @@ class MapError(FleetError):
 
 class ScenarioError(FleetError):
     """A MovingAI ``.scen`` file that cannot be read or does not fit its map."""
+
+
+class EnvError(FleetError, ValueError):
+    """A bad argument or action given to the environment (names the value and the robot)."""

@@ -1,0 +1,483 @@
+"""PettingZoo parallel environment: many robots in one warehouse.
+
+``parallel_env(**kwargs)`` is the native ``ParallelEnv``; ``raw_env(**kwargs)``
+its AEC conversion (``parallel_to_aec``) and ``env(**kwargs)`` that conversion
+with PettingZoo's usual wrappers. The rules live in ``envs.dynamics`` (the
+same ``move`` that Q-learning trains on, and ``resolve`` for conflicts between
+robots) and ``envs.tasks``; this module adapts them to PettingZoo.
+
+>>> e = parallel_env(map="seed", n_robots=2, tasks="single")
+>>> obs, infos = e.reset(seed=0)
+>>> sorted(obs["robot_0"]), infos["robot_0"]["phase"]
+(['cell', 'goal', 'window'], 'to_station')
+"""
+
+from __future__ import annotations
+
+import colorsys
+import functools
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from pettingzoo import ParallelEnv
+from pettingzoo.utils import conversions, wrappers
+
+from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, WAIT, resolve
+from envs.errors import EnvError, FleetError
+from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
+from envs.tasks import PHASES, TaskSource, make_tasks
+
+__all__ = ["WarehouseEnv", "env", "parallel_env", "raw_env"]
+
+DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.index("collided")
+_CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
+    Kind.AISLE: (245, 245, 245),
+    Kind.SHELF: (60, 60, 70),
+    Kind.ENDPOINT: (250, 236, 180),
+    Kind.HOME: (205, 225, 250),
+    Kind.STATION: (90, 190, 110),
+}
+
+
+class WarehouseEnv(ParallelEnv):
+    """Robots moving on a warehouse grid, all at once.
+
+    ## Action Space
+    ``Discrete(5)`` per robot: 0 up, 1 right, 2 down, 3 left (the tutorial's
+    codes), 4 wait. An action outside the space is an ``EnvError``; a live
+    robot missing from the actions dict waits.
+
+    ## Observation Space
+    A ``Dict`` per robot:
+
+    ========== ============================== ==================================
+    key        space                          content
+    ========== ============================== ==================================
+    ``cell``   ``Box(int32, (2,))``           the robot's ``(row, col)``
+    ``goal``   ``Box(int32, (2,))``           its goal's ``(row, col)`` (its own
+                                              cell when it has none)
+    ``window`` ``Box(uint8, (4, 2k+1, 2k+1))`` the ``view_radius`` k window
+                                              around it, channels: 0 shelves
+                                              (and outside the map), 1 other
+                                              robots, 2 packaging stations, 3
+                                              the goal, or where the line to it
+                                              leaves the window (its clamped
+                                              offset)
+    ========== ============================== ==================================
+
+    ``state()`` is the global picture for centralised planners,
+    ``Box(uint8, (3, H, W))``: shelves, robots, goals.
+
+    ``infos[agent]`` holds ``goal`` (``(row, col)`` or ``None``), ``phase``
+    (``to_pick``, ``to_station``, ``done``, ``crashed``, ``collided``),
+    ``tasks_completed`` (goals reached), ``collided`` (this step) and
+    ``action_mask`` (``int8``, 5 entries: 0 for a move into a shelf or off the
+    map; wait is always allowed).
+
+    ## Rewards
+    The tutorial's: -1 for each step, +100 for reaching the current goal (a
+    delivery), -100 for driving into a shelf under ``shelves="crash"`` (the
+    robot is terminated, as the tutorial's black squares are terminal), and
+    ``collision_reward`` added for a move that failed on a collision.
+
+    ## Episode End
+    ``single``: a robot is terminated when it reaches its station. Lifelong
+    tasks (``pickpack``, ``endpoints``) never terminate a robot on their own.
+    A crash terminates the robot, and so does a collision under
+    ``collisions="terminate"``. Every robot still live is truncated after
+    ``max_cycles`` steps. Terminated and truncated robots leave ``agents``
+    after the step that reports them.
+
+    ## Arguments
+    ``map``: a built-in name (``seed``), a ``.map`` path or a ``Warehouse``;
+    ``n_robots``; ``max_cycles`` (default 500); ``tasks``: ``single``,
+    ``pickpack`` (default), ``endpoints`` or a ``TaskSource``; ``starts``:
+    ``random`` (distinct random passable cells, not stations), ``homes``
+    (random distinct ``r`` cells) or a list of ``(row, col)``; ``collisions``:
+    ``block`` (default) or ``terminate``; ``shelves``: ``crash`` (default, the
+    tutorial's rule) or ``block`` (the robot stays put); ``collision_reward``
+    (default -10); ``view_radius`` (default 5); ``stations``: cells to add as
+    packaging stations; ``render_mode``: ``None``, ``ansi``, ``rgb_array``,
+    ``human`` (needs matplotlib).
+
+    ## Collision rules
+    Moves are resolved simultaneously (``envs.dynamics.resolve``):
+
+    ======================================== ==================================
+    case                                     outcome
+    ======================================== ==================================
+    two robots enter one cell                both collide and stay
+    a robot enters the cell of one that      the mover collides and stays; the
+    stays (waits, or is blocked)             other is not penalised
+    two robots exchange cells (head-on swap) both collide and stay
+    a robot follows one that leaves its cell allowed
+    a chain follows a robot that is blocked  the whole chain collides and stays
+    three or more robots rotate on a cycle   allowed
+    a robot drives into a shelf, ``crash``   -100, terminated; its cell is free
+    a robot drives into a shelf, ``block``   it stays put (not a collision)
+    ======================================== ==================================
+
+    Under ``collisions="block"`` colliding robots stay where they were and get
+    ``collision_reward``; under ``terminate`` they get it and are terminated.
+    """
+
+    metadata = {
+        "name": "warehouse_v0",
+        "render_modes": ["ansi", "rgb_array", "human"],
+        "render_fps": 4,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        map: str | Warehouse = "seed",
+        n_robots: int = 4,
+        max_cycles: int = 500,
+        tasks: str | TaskSource = "pickpack",
+        starts: str | Sequence[Cell] = "random",
+        collisions: str = "block",
+        shelves: str = "crash",
+        collision_reward: float = -10.0,
+        view_radius: int = 5,
+        stations: Sequence[Cell] | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__()
+        self.warehouse = w = load_map(map, stations=stations)
+        self.n_robots = _positive_int(n_robots, "n_robots")
+        self.max_cycles = _positive_int(max_cycles, "max_cycles")
+        self.view_radius = _positive_int(view_radius, "view_radius", minimum=0)
+        if collisions not in ("block", "terminate"):
+            raise EnvError(f"collisions must be 'block' or 'terminate', got {collisions!r}")
+        if shelves not in ("crash", "block"):
+            raise EnvError(f"shelves must be 'crash' or 'block', got {shelves!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise EnvError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.collisions, self.shelves, self.render_mode = collisions, shelves, render_mode
+        self.collision_reward = float(collision_reward)
+        self.tasks = make_tasks(tasks)
+        self._starts = self._check_starts(starts)
+        self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+
+        h, wd, d = w.height, w.width, 2 * self.view_radius + 1
+        high = np.array([h - 1, wd - 1], dtype=np.int32)
+        self._observation_spaces = {
+            a: gymnasium.spaces.Dict({
+                "cell": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
+                "goal": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
+                "window": gymnasium.spaces.Box(0, 1, shape=(4, d, d), dtype=np.uint8),
+            })
+            for a in self.possible_agents
+        }
+        self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
+        self.state_space = gymnasium.spaces.Box(0, 1, shape=(3, h, wd), dtype=np.uint8)
+
+        # Static layers, padded by the view radius: shelves (and outside) and stations.
+        k = self.view_radius
+        self._static = np.zeros((2, h + 2 * k, wd + 2 * k), dtype=np.uint8)
+        self._static[0] = 1
+        self._static[0, k:k + h, k:k + wd] = w.kinds == Kind.SHELF
+        self._static[1, k:k + h, k:k + wd] = w.kinds == Kind.STATION
+        mask = np.ones((w.n_cells, 5), dtype=np.int8)
+        mask[:, :4] = (w.neighbors != w.shelf) & (w.neighbors != np.arange(w.n_cells)[:, None])
+        self._mask = mask
+        self._rng: np.random.Generator | None = None
+        self._fig = None
+
+    # ------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> gymnasium.spaces.Space:
+        return self._observation_spaces[agent]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Space:
+        return self._action_spaces[agent]
+
+    # ------------------------------------------------------------- checks
+    def _check_starts(self, starts: str | Sequence[Cell]) -> str | np.ndarray:
+        w, n = self.warehouse, self.n_robots
+        if isinstance(starts, str):
+            if starts == "random":
+                free = w.n_cells - len(w.station_ids)
+                if n > free:
+                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name} (stations excluded)")
+            elif starts == "homes":
+                if n > len(w.home_ids):
+                    raise EnvError(f"n_robots={n} is more than the {len(w.home_ids)} robot homes ('r') of {w.name}")
+            else:
+                raise EnvError(f"starts must be 'random', 'homes' or a list of (row, col), got {starts!r}")
+            return starts
+        cells = list(starts)
+        if len(cells) != n:
+            raise EnvError(f"starts lists {len(cells)} cells for n_robots={n}")
+        ids = []
+        for i, cell in enumerate(cells):
+            try:
+                ids.append(w.cell_id(tuple(cell), what=f"start of robot_{i}"))
+            except FleetError as exc:
+                raise EnvError(str(exc)) from None
+        first: dict[int, int] = {}
+        for i, cid in enumerate(ids):
+            if cid in first:
+                raise EnvError(f"starts: robot_{i} and robot_{first[cid]} both start on {w.cell(cid)}")
+            first[cid] = i
+        return np.array(ids, dtype=np.intp)
+
+    # -------------------------------------------------------------- reset
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        if seed is not None or self._rng is None:
+            self._rng = np.random.default_rng(seed)
+        w, n, rng = self.warehouse, self.n_robots, self._rng
+        if isinstance(self._starts, np.ndarray):
+            pos = self._starts.copy()
+        elif self._starts == "homes":
+            pos = rng.choice(w.home_ids, size=n, replace=False).astype(np.intp)
+        else:
+            free = np.setdiff1d(np.arange(w.n_cells), w.station_ids)
+            pos = rng.choice(free, size=n, replace=False).astype(np.intp)
+        self._pos = pos
+        self._rc = w.cells[pos].astype(np.int32)
+        self._alive = np.ones(n, dtype=bool)
+        self._goal = np.full(n, -1, dtype=np.intp)
+        self._phase = np.full(n, DONE, dtype=np.int64)
+        self._done_tasks = np.zeros(n, dtype=np.int64)
+        self._collided = np.zeros(n, dtype=bool)
+        self._t = 0
+        self.tasks.reset(w, n, rng)
+        for i in range(n):
+            self._assign(i)
+        self.agents = self.possible_agents[:]
+        idx = np.arange(n)
+        return self._observations(idx), self._infos(idx)
+
+    def _assign(self, i: int) -> bool:
+        """Give robot i its next task; False when the source says it is done."""
+        task = self.tasks.assign(i, int(self._pos[i]), self._rng)
+        if task is None:
+            self._goal[i], self._phase[i] = -1, DONE
+            return False
+        goal, phase = task
+        self._goal[i], self._phase[i] = int(goal), int(phase)
+        return True
+
+    # --------------------------------------------------------------- step
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            return {}, {}, {}, {}, {}
+        live = np.fromiter((self._index[a] for a in self.agents), dtype=np.intp, count=len(self.agents))
+        act = np.full(self.n_robots, WAIT, dtype=np.intp)
+        for agent, a in actions.items():
+            i = self._index.get(agent)
+            if i is None:
+                raise EnvError(f"unknown agent {agent!r} (agents are robot_0 .. robot_{self.n_robots - 1})")
+            if a is None:
+                continue
+            if not self._alive[i]:
+                raise EnvError(f"{agent} is no longer active (terminated or truncated) but was given action {a!r}")
+            try:
+                ok = float(a) == int(a) and 0 <= int(a) < 5
+            except (TypeError, ValueError):
+                ok = False
+            if not ok:
+                raise EnvError(f"{agent}: action {a!r} is outside Discrete(5) (0 up, 1 right, 2 down, 3 left, 4 wait)")
+            act[i] = int(a)
+
+        w = self.warehouse
+        nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
+        self._t += 1
+        self._collided[:] = False
+        self._collided[live] = collided
+        reward = np.full(len(live), STEP_REWARD)
+        reward[collided] += self.collision_reward
+        terminated = np.zeros(len(live), dtype=bool)
+        if crashed.any():
+            hit = live[crashed]
+            off = np.array(OFFSETS, dtype=np.int32)[act[hit]]
+            self._rc[hit] += off  # the shelf cell it drove into
+            reward[crashed] = CRASH_REWARD
+            terminated |= crashed
+            self._phase[hit] = CRASHED
+            self._goal[hit] = -1
+        moved = ~crashed
+        self._pos[live[moved]] = nxt[moved]
+        self._rc[live[moved]] = w.cells[nxt[moved]]
+        if self.collisions == "terminate" and collided.any():
+            terminated |= collided
+            self._phase[live[collided]] = COLLIDED
+            self._goal[live[collided]] = -1
+        arrived = moved & (nxt == self._goal[live]) & ~terminated
+        for j in np.flatnonzero(arrived):
+            i = int(live[j])
+            reward[j] = GOAL_REWARD + (self.collision_reward if collided[j] else 0.0)
+            self._done_tasks[i] += 1
+            if not self._assign(i):
+                terminated[j] = True
+        truncated = (self._t >= self.max_cycles) & ~terminated
+        self._alive[live[terminated | truncated]] = False
+
+        obs, infos = self._observations(live), self._infos(live)
+        names = self.agents
+        rewards = dict(zip(names, reward.tolist(), strict=True))
+        terms = dict(zip(names, terminated.tolist(), strict=True))
+        truncs = dict(zip(names, np.broadcast_to(truncated, len(live)).tolist(), strict=True))
+        self.agents = [a for a, gone in zip(names, (terminated | truncated).tolist(), strict=True) if not gone]
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terms, truncs, infos
+
+    # ------------------------------------------------------- observations
+    def _observations(self, idx: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+        k = self.view_radius
+        d = 2 * k + 1
+        rc = self._rc[idx]
+        grid = np.empty((3,) + self._static.shape[1:], dtype=np.uint8)
+        grid[:2] = self._static
+        grid[2] = 0
+        alive_rc = self._rc[self._alive]
+        grid[2, alive_rc[:, 0] + k, alive_rc[:, 1] + k] = 1
+        windows = np.empty((len(idx), 4, d, d), dtype=np.uint8)
+        view = sliding_window_view(grid, (d, d), axis=(1, 2))  # (3, H, W, d, d)
+        win = view[:, rc[:, 0], rc[:, 1]]  # (3, n, d, d): the window centred on each robot
+        windows[:, 0] = win[0]
+        windows[:, 1] = win[2]
+        windows[:, 2] = win[1]
+        windows[:, 1, k, k] = 0  # the robot itself
+        goal_rc = np.where((self._goal[idx] >= 0)[:, None], self.warehouse.cells[self._goal[idx]], rc)
+        goal_rc = goal_rc.astype(np.int32)
+        off = np.clip(goal_rc - rc, -k, k) + k
+        windows[:, 3] = 0
+        windows[np.arange(len(idx)), 3, off[:, 0], off[:, 1]] = 1
+        return {
+            self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "window": windows[j]}
+            for j, i in enumerate(idx.tolist())
+        }
+
+    def _infos(self, idx: np.ndarray) -> dict[str, dict[str, Any]]:
+        w = self.warehouse
+        goals = self._goal[idx]
+        goal_rc = w.cells[np.maximum(goals, 0)].tolist()
+        masks = self._mask[np.minimum(self._pos[idx], w.n_cells - 1)]
+        phases = self._phase[idx].tolist()
+        done = self._done_tasks[idx].tolist()
+        hit = self._collided[idx].tolist()
+        out = {}
+        for j, i in enumerate(idx.tolist()):
+            out[self.possible_agents[i]] = {
+                "goal": tuple(goal_rc[j]) if goals[j] >= 0 else None,
+                "phase": PHASES[phases[j]],
+                "tasks_completed": done[j],
+                "collided": hit[j],
+                "action_mask": masks[j],
+            }
+        return out
+
+    def state(self) -> np.ndarray:
+        """``(3, H, W)`` uint8: shelves, robots, goals of the live robots."""
+        w = self.warehouse
+        out = np.zeros(self.state_space.shape, dtype=np.uint8)
+        out[0] = w.kinds == Kind.SHELF
+        if hasattr(self, "_alive"):
+            rc = self._rc[self._alive]
+            out[1, rc[:, 0], rc[:, 1]] = 1
+            goals = self._goal[self._alive]
+            g = w.cells[goals[goals >= 0]]
+            out[2, g[:, 0], g[:, 1]] = 1
+        return out
+
+    # ------------------------------------------------------------ render
+    @functools.cached_property
+    def _palette(self) -> np.ndarray:
+        """One colour per robot, hues spread by the golden ratio."""
+        hues = (np.arange(self.n_robots) * 0.618033988749895) % 1.0
+        return (np.array([colorsys.hsv_to_rgb(h, 0.85, 0.9) for h in hues]) * 255).astype(np.uint8)
+
+    def render(self) -> str | np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() needs a render_mode: pass render_mode='ansi', 'rgb_array' or 'human'")
+            return None
+        if self.render_mode == "ansi":
+            return self._ansi()
+        image = self._rgb()
+        if self.render_mode == "rgb_array":
+            return image
+        self._show(image)
+        return None
+
+    def _ansi(self) -> str:
+        w = self.warehouse
+        marks: dict[Cell, str] = {}
+        if hasattr(self, "_alive"):
+            for i in np.flatnonzero(self._alive):
+                if self._goal[i] >= 0:
+                    marks[w.cell(int(self._goal[i]))] = "+"
+            for i in np.flatnonzero(self._alive):
+                marks[tuple(int(v) for v in self._rc[i])] = str(i % 10)
+        return w.show(marks) + "\n"
+
+    def _rgb(self) -> np.ndarray:
+        w = self.warehouse
+        px = max(3, min(16, 640 // max(w.height, w.width)))
+        colours = np.zeros((len(Kind), 3), dtype=np.uint8)
+        for kind, rgb in _CELL_COLOURS.items():
+            colours[kind] = rgb
+        image = np.repeat(np.repeat(colours[w.kinds], px, axis=0), px, axis=1)
+        if hasattr(self, "_alive"):
+            m = max(1, px // 5)
+            for i in np.flatnonzero(self._alive):
+                colour = self._palette[i]
+                if self._goal[i] >= 0:  # goal: a small square in the robot's colour
+                    gr, gc = w.cells[self._goal[i]] * px
+                    image[gr + 2 * m:gr + px - 2 * m, gc + 2 * m:gc + px - 2 * m] = colour
+                r, c = self._rc[i] * px
+                image[r + m:r + px - m, c + m:c + px - m] = colour
+        return image
+
+    def _show(self, image: np.ndarray) -> None:
+        try:
+            import matplotlib.pyplot as plt
+        except ImportError:
+            raise FleetError(
+                "render_mode='human' needs matplotlib: pip install matplotlib (or pip install 'fleet[render]')"
+            ) from None
+        if self._fig is None:
+            self._fig, ax = plt.subplots()
+            ax.set_axis_off()
+            self._im = ax.imshow(image)
+        else:
+            self._im.set_data(image)
+        self._fig.canvas.draw_idle()
+        if plt.get_backend().lower() != "agg":
+            plt.pause(1.0 / self.metadata["render_fps"])
+
+    def close(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+
+def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise EnvError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def parallel_env(**kwargs: Any) -> WarehouseEnv:
+    """The native parallel environment (see ``WarehouseEnv`` for the arguments)."""
+    return WarehouseEnv(**kwargs)
+
+
+def raw_env(**kwargs: Any):
+    """The AEC version, unwrapped: ``parallel_to_aec(parallel_env(**kwargs))``."""
+    return conversions.parallel_to_aec(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any):
+    """The AEC version with PettingZoo's usual wrappers."""
+    aec = raw_env(**kwargs)
+    aec = wrappers.AssertOutOfBoundsWrapper(aec)
+    return wrappers.OrderEnforcingWrapper(aec)
