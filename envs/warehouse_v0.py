@@ -96,7 +96,8 @@ class WarehouseEnv(ParallelEnv):
     ``n_robots``; ``max_cycles`` (default 500); ``tasks``: ``single``,
     ``pickpack`` (default), ``endpoints`` or a ``TaskSource``; ``starts``:
     ``random`` (distinct random passable cells, not stations), ``homes``
-    (random distinct ``r`` cells) or a list of ``(row, col)``; ``collisions``:
+    (random distinct ``r`` cells; robots beyond the number of homes start on
+    random free cells) or a list of ``(row, col)``; ``collisions``:
     ``block`` (default) or ``terminate``; ``shelves``: ``crash`` (default, the
     tutorial's rule) or ``block`` (the robot stays put); ``collision_reward``
     (default -10); ``view_radius`` (default 5); ``stations``: cells to add as
@@ -205,8 +206,11 @@ class WarehouseEnv(ParallelEnv):
                 if n > free:
                     raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name} (stations excluded)")
             elif starts == "homes":
-                if n > len(w.home_ids):
-                    raise EnvError(f"n_robots={n} is more than the {len(w.home_ids)} robot homes ('r') of {w.name}")
+                if len(w.home_ids) == 0:
+                    raise EnvError(f"starts='homes' but {w.name} has no robot homes ('r' cells)")
+                free = w.n_cells - len(w.station_ids)
+                if n > free:
+                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name} (stations excluded)")
             else:
                 raise EnvError(f"starts must be 'random', 'homes' or a list of (row, col), got {starts!r}")
             return starts
@@ -234,7 +238,11 @@ class WarehouseEnv(ParallelEnv):
         if isinstance(self._starts, np.ndarray):
             pos = self._starts.copy()
         elif self._starts == "homes":
-            pos = rng.choice(w.home_ids, size=n, replace=False).astype(np.intp)
+            k = min(n, len(w.home_ids))
+            pos = rng.choice(w.home_ids, size=k, replace=False).astype(np.intp)
+            if k < n:  # more robots than homes: the rest start on random free cells
+                free = np.setdiff1d(np.arange(w.n_cells), np.concatenate([w.station_ids, w.home_ids]))
+                pos = np.concatenate([pos, rng.choice(free, size=n - k, replace=False)]).astype(np.intp)
         else:
             free = np.setdiff1d(np.arange(w.n_cells), w.station_ids)
             pos = rng.choice(free, size=n, replace=False).astype(np.intp)

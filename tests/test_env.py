@@ -233,7 +233,7 @@ def test_render_modes():
         ({"n_robots": 2, "starts": [(1, 1), (1, 1)]}, r"starts: robot_1 and robot_0 both start on \(1, 1\)"),
         ({"n_robots": 2, "starts": [(1, 1)]}, r"starts lists 1 cells for n_robots=2"),
         ({"starts": "home"}, r"starts must be 'random', 'homes' or a list of \(row, col\), got 'home'"),
-        ({"starts": "homes"}, r"n_robots=4 is more than the 0 robot homes \('r'\) of seed"),
+        ({"starts": "homes"}, r"starts='homes' but seed has no robot homes \('r' cells\)"),
         ({"collisions": "bounce"}, r"collisions must be 'block' or 'terminate', got 'bounce'"),
         ({"shelves": "fly"}, r"shelves must be 'crash' or 'block', got 'fly'"),
         ({"render_mode": "video"}, r"render_mode must be None or one of"),

@@ -1,0 +1,545 @@
+"""The reservation scheduler: conflict-free space-time plans from the shared Q-routes.
+
+One core, two modes.
+
+The core plans robots one after another in priority order, each by
+space-time A* against the reservations of those before it (cooperative A*,
+Silver 2005; prioritised planning). The heuristic is the shared Q-table's
+cost-to-go, the number of steps its greedy route takes, which is exact once
+the table is certified optimal, so the search leaves the learned route only to
+wait or detour where an aisle is taken. Cells *and* edges are reserved, so
+two robots never swap, and a robot's last planned cell is held from then on,
+so it can always stay there.
+
+Prioritised planning alone can fail (no path against the reservations) and,
+over a window, can deadlock in narrow aisles; the plans are therefore executed
+through PIBT (priority inheritance with backtracking, Okumura et al. 2022): a
+one-step planner that always finds moves for every robot without a vertex
+conflict or a swap. Each robot's first choice is the next cell of its plan;
+where the plans agree, PIBT simply executes them, and where a robot has no
+plan or its plan no longer fits, PIBT pushes robots aside with priority
+inheritance instead of stalling.
+
+* **One-shot** (``Scheduler.solve``): every robot to its own goal, then parked
+  there. Prioritised planning with priority boosting on failure (a robot that
+  found no path goes first next time) until a plan is found or time runs out,
+  then PIBT rounds until everyone is home. Sum of costs counts each robot's
+  last arrival at its goal.
+* **Lifelong** (``LifelongScheduler``): goals keep coming. Every ``replan``
+  steps (and whenever a plan breaks) robots are planned ``window`` steps ahead
+  (WHCA*, Silver 2005; RHCR, Li et al. 2021), and PIBT executes one step.
+  Priorities are dynamic: the longer a robot has been on its current task, the
+  earlier it plans. A stuck fleet (more than half the robots without progress
+  over ``stuck_window`` steps, RHCR's rule) is broken by shuffling priorities
+  and planning from scratch.
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from envs.errors import FleetError
+from envs.maps import Cell, Warehouse
+from planners.qlearning import QTable
+from planners.reservations import ReservationTable
+
+__all__ = ["LifelongScheduler", "Plan", "Scheduler", "SchedulerError", "UnsolvableError"]
+
+
+class SchedulerError(FleetError):
+    """Bad input to the scheduler."""
+
+
+class UnsolvableError(SchedulerError):
+    """An instance that no plan can solve (names the reason and the robots)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A one-shot plan: one path of cells per robot, index = time step."""
+
+    paths: tuple[tuple[Cell, ...], ...]
+    solved: bool
+    sum_of_costs: int
+    makespan: int
+    seconds: float
+    lower_bound: int
+    reason: str = ""
+    stats: dict = field(default_factory=dict, compare=False)
+
+    def __repr__(self) -> str:
+        return (
+            f"Plan(robots={len(self.paths)}, solved={self.solved}, sum_of_costs={self.sum_of_costs}, "
+            f"makespan={self.makespan}, lower_bound={self.lower_bound})"
+        )
+
+
+def _arrival(path: Sequence[int], goal: int) -> int:
+    """Time of the last arrival at ``goal`` (the path stays there afterwards)."""
+    t = len(path) - 1
+    while t > 0 and path[t - 1] == goal:
+        t -= 1
+    return t
+
+
+class _Core:
+    """What both modes share: the map, the Q-table's cost-to-go, space-time A*, PIBT."""
+
+    def __init__(self, warehouse: Warehouse, table: QTable, seed: int = 0) -> None:
+        if table.warehouse.content_hash != warehouse.content_hash:
+            raise SchedulerError("the Q-table was trained on another map")
+        self.w = warehouse
+        self.table = table
+        self.n_cells = warehouse.n_cells
+        nb = warehouse.neighbors
+        self._nbrs = [
+            [int(v) for v in dict.fromkeys(nb[c].tolist()) if v != warehouse.shelf and v != c]
+            for c in range(self.n_cells)
+        ]
+        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
+        self._h: dict[int, list[int]] = {}
+        self.rng = np.random.default_rng(seed)
+        # Random tie-breaking between equally good cells spreads traffic over
+        # equally short routes instead of sending everybody the same way.
+        self._tie_cells = self.rng.random(self.n_cells).tolist()
+
+    # ---------------------------------------------------------- heuristic
+    def h(self, goal: int) -> list[int]:
+        """Cost-to-go to ``goal`` from every cell, from the Q-table (cached);
+        all zeros for ``goal = -1`` (no goal: anywhere will do)."""
+        row = self._h.get(goal)
+        if row is None and goal < 0:
+            row = self._h[goal] = [0] * self.n_cells
+        if row is None:
+            gi = self._goal_row.get(goal)
+            if gi is None:
+                raise SchedulerError(f"goal {self.w.cell(goal)} is not one of the Q-table's goals")
+            steps = self.table.steps[gi]
+            if (steps < 0).any():
+                bad = self.w.cell(int(np.flatnonzero(steps < 0)[0]))
+                raise SchedulerError(
+                    f"the Q-table's route from {bad} to goal {self.w.cell(goal)} loops or crashes; "
+                    "train it with --until-optimal"
+                )
+            row = steps.tolist()
+            self._h[goal] = row
+        return row
+
+    # ---------------------------------------------------- space-time A*
+    def astar(
+        self,
+        robot: int,
+        start: int,
+        t0: int,
+        goal: int,
+        res: ReservationTable,
+        horizon: int | None,
+        max_expansions: int,
+        contraflow: dict[int, int] | None = None,
+        weight: float = 0.0,
+    ) -> list[int] | None:
+        """Cells from ``start`` at ``t0`` to ``goal`` (held from arrival on),
+        or, with a ``horizon``, up to ``t0 + horizon`` (ending wherever the
+        cost-to-go is least); ``None`` when no path fits the reservations.
+
+        A step costs one time step, plus ``weight`` for every other robot whose
+        plan crosses the same edge the other way (``contraflow[v * n + u]``
+        counts moves ``v -> u``): head-on traffic in a single lane costs waits,
+        so robots spread over the lanes that flow their way."""
+        h = self.h(goal)
+        n = self.n_cells
+        nbrs = self._nbrs
+        cells_res = res._cells
+        edges_res = res._edges
+        parked = res._parked
+        if horizon is None:
+            goal_free_after = res.last_held(goal, robot)
+            end = None
+        else:
+            goal_free_after = res.last_held(goal, robot) if h[start] <= horizon else 1 << 60
+            end = t0 + horizon
+        start_key = t0 * n + start
+        parent = {start_key: -1}
+        best = {start_key: 0.0}
+        tie = self._tie_cells
+        flow = contraflow if contraflow and weight else None
+        heap = [(h[start], -t0, 0.0, 0.0, start)]
+        expansions = 0
+        while heap:
+            _, neg_t, _, g_here, cell = heapq.heappop(heap)
+            t = -neg_t
+            if flow is not None and g_here > best[t * n + cell]:
+                continue  # a stale entry
+            if (cell == goal and t > goal_free_after) or t == end:
+                key = t * n + cell
+                path = []
+                while key != -1:
+                    path.append(key % n)
+                    key = parent[key]
+                path.reverse()
+                return path
+            expansions += 1
+            if expansions > max_expansions:
+                return None
+            nt = t + 1
+            base = nt * n
+            for v in nbrs[cell] + [cell]:
+                key = base + v
+                if flow is None:
+                    if key in parent:
+                        continue
+                    g = nt - t0
+                else:
+                    g = g_here + 1.0 + weight * flow.get(v * n + cell, 0) if v != cell else g_here + 1.0
+                    if g >= best.get(key, 1e18):
+                        continue
+                holder = cells_res.get(key)
+                if holder is not None and holder != robot:
+                    continue
+                park = parked.get(v)
+                if park is not None and park[1] != robot and park[0] <= nt <= park[2]:
+                    continue
+                if v != cell:
+                    other = edges_res.get((t * n + v) * n + cell)
+                    if other is not None and other != robot:
+                        continue
+                parent[key] = t * n + cell
+                best[key] = g
+                heapq.heappush(heap, (g + h[v], -nt, tie[v], g, v))
+        return None
+
+    # --------------------------------------------------------------- PIBT
+    def pibt(
+        self,
+        cells: Sequence[int],
+        goals: Sequence[int],
+        order: Sequence[int],
+        preferred: Sequence[int | None],
+    ) -> list[int]:
+        """One PIBT step: next cell of every robot, no vertex conflict, no swap.
+
+        ``order`` lists robots from the highest priority down; ``preferred``
+        is each robot's first choice (its plan's next cell) or ``None``.
+        Other candidates are tried by the Q-table's cost-to-go, ties at random.
+        """
+        n_rob = len(cells)
+        nil = -1
+        now = {c: i for i, c in enumerate(cells)}
+        nxt_of: dict[int, int] = {}
+        to = [nil] * n_rob
+        nbrs = self._nbrs
+        tie = self.rng.random(self.n_cells + 1).tolist()
+
+        def push(i: int) -> bool:
+            here = cells[i]
+            h = self.h(goals[i])
+            cand = nbrs[here] + [here]
+            cand.sort(key=lambda u: h[u] + tie[u])
+            first = preferred[i]
+            if first is not None and first in cand:
+                cand.remove(first)
+                cand.insert(0, first)
+            for v in cand:
+                if v in nxt_of:
+                    continue
+                j = now.get(v)
+                if j is not None and j != i and to[j] == here:
+                    continue  # a swap with the robot there
+                to[i] = v
+                nxt_of[v] = i
+                if j is not None and j != i and to[j] == nil and not push(j):
+                    continue
+                return True
+            to[i] = here
+            nxt_of[here] = i
+            return False
+
+        for i in order:
+            if to[i] == nil:
+                push(i)
+        return to
+
+
+class Scheduler(_Core):
+    """One-shot planning: every robot to its own goal, then parked there.
+
+    >>> from envs.maps import load_map
+    >>> from planners.qlearning import train
+    >>> w = load_map("seed")
+    >>> starts, goals = [(5, 0), (5, 10)], [(5, 10), (5, 0)]
+    >>> table = train(w, goals, mode="sweep", until_optimal=True)
+    >>> plan = Scheduler(w, table).solve(starts, goals)
+    >>> plan.solved, plan.lower_bound, plan.sum_of_costs >= plan.lower_bound
+    (True, 20, True)
+    """
+
+    def solve(
+        self,
+        starts: Sequence[Cell],
+        goals: Sequence[Cell],
+        time_limit: float = 30.0,
+        max_pibt_steps: int | None = None,
+    ) -> Plan:
+        """Plan every robot from its start to its goal.
+
+        Raises:
+            UnsolvableError: two robots with one start or one goal, a goal no
+                robot can reach from its start (names the robots).
+        """
+        t_start = time.perf_counter()
+        w = self.w
+        s_ids = [w.cell_id(tuple(s), what=f"start of robot {i}") for i, s in enumerate(starts)]
+        g_ids = [w.cell_id(tuple(g), what=f"goal of robot {i}") for i, g in enumerate(goals)]
+        if len(s_ids) != len(g_ids):
+            raise SchedulerError(f"{len(s_ids)} starts but {len(g_ids)} goals")
+        self._check_solvable(s_ids, g_ids)
+        lb = sum(self.h(g)[s] for s, g in zip(s_ids, g_ids, strict=True))
+        n = len(s_ids)
+        # Longer trips first (they have the fewest ways round); a robot that
+        # fails is moved to the front and planning starts over.
+        order = sorted(range(n), key=lambda i: -self.h(g_ids[i])[s_ids[i]])
+        attempts = 0
+        cap = 40 * self.n_cells
+        while True:
+            attempts += 1
+            res = ReservationTable(self.n_cells)
+            for i in range(n):
+                res.reserve_cell(i, s_ids[i], 0)
+            paths: list[list[int] | None] = [None] * n
+            failed = None
+            for i in order:
+                res.release(i)
+                path = self.astar(i, s_ids[i], 0, g_ids[i], res, None, cap)
+                if path is None:
+                    failed = i
+                    res.reserve_cell(i, s_ids[i], 0)
+                    break
+                res.reserve_path(i, path, park=True)
+                paths[i] = path
+                if time.perf_counter() - t_start > time_limit:
+                    break
+            if failed is None and all(p is not None for p in paths):
+                return self._plan(paths, g_ids, True, t_start, lb, {"attempts": attempts, "method": "prioritised"})
+            if time.perf_counter() - t_start > time_limit * 0.5 or failed is None:
+                break
+            order.remove(failed)
+            order.insert(0, failed)
+        return self._pibt_rounds(s_ids, g_ids, t_start, time_limit, lb, attempts, max_pibt_steps)
+
+    def _check_solvable(self, s_ids: list[int], g_ids: list[int]) -> None:
+        for what, ids in (("start", s_ids), ("goal", g_ids)):
+            first: dict[int, int] = {}
+            for i, c in enumerate(ids):
+                if c in first:
+                    raise UnsolvableError(
+                        f"robots {first[c]} and {i} have the same {what} {self.w.cell(c)}: no plan can solve it"
+                    )
+                first[c] = i
+        labels = self.w.components()
+        for i, (s, g) in enumerate(zip(s_ids, g_ids, strict=True)):
+            if labels[s] != labels[g]:
+                raise UnsolvableError(
+                    f"robot {i} cannot reach its goal {self.w.cell(g)} from {self.w.cell(s)}: "
+                    "they are in separate parts of the map"
+                )
+
+    def _pibt_rounds(self, s_ids, g_ids, t_start, time_limit, lb, attempts, max_steps) -> Plan:
+        """Fallback when prioritised planning keeps failing: PIBT steps with
+        priorities that grow while a robot is away from its goal."""
+        n = len(s_ids)
+        cells = list(s_ids)
+        prio = [self.h(g_ids[i])[s_ids[i]] / (self.n_cells + 1.0) for i in range(n)]
+        paths = [[c] for c in cells]
+        limit = max_steps if max_steps is not None else 20 * self.n_cells
+        for _ in range(limit):
+            if all(c == g for c, g in zip(cells, g_ids, strict=True)):
+                return self._plan(paths, g_ids, True, t_start, lb, {"attempts": attempts, "method": "pibt"})
+            if time.perf_counter() - t_start > time_limit:
+                break
+            for i in range(n):
+                prio[i] = prio[i] + 1 if cells[i] != g_ids[i] else prio[i] - int(prio[i])
+            order = sorted(range(n), key=lambda i: -prio[i])
+            cells = self.pibt(cells, g_ids, order, [None] * n)
+            for i in range(n):
+                paths[i].append(cells[i])
+        reason = f"no plan found within {time_limit:g} s"
+        return self._plan(paths, g_ids, False, t_start, lb, {"attempts": attempts, "method": "pibt"}, reason)
+
+    def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
+        makespan = max(len(p) for p in paths) - 1
+        full = [list(p) + [p[-1]] * (makespan + 1 - len(p)) for p in paths]
+        soc = sum(_arrival(p, g) for p, g in zip(full, g_ids, strict=True)) if solved else 0
+        cells = [tuple(tuple(int(v) for v in self.w.cells[c]) for c in p) for p in full]
+        return Plan(
+            paths=tuple(cells),
+            solved=solved,
+            sum_of_costs=soc,
+            makespan=makespan,
+            seconds=time.perf_counter() - t_start,
+            lower_bound=lb,
+            reason=reason,
+            stats=stats,
+        )
+
+
+class LifelongScheduler(_Core):
+    """Lifelong planning: a policy from the robots' cells and goals to moves.
+
+    Args:
+        warehouse: the map.
+        table: a Q-table whose goals include every goal the robots will get.
+        window: steps planned ahead (``w``).
+        replan: steps between planning rounds (``h``).
+        stuck_window: steps over which a fleet with more than half its robots
+            making no progress counts as stuck.
+        seed: seed of the tie-breaking generator.
+    """
+
+    def __init__(
+        self,
+        warehouse: Warehouse,
+        table: QTable,
+        *,
+        window: int = 8,
+        replan: int = 4,
+        stuck_window: int = 20,
+        contraflow: float = 1.0,
+        seed: int = 0,
+    ) -> None:
+        super().__init__(warehouse, table, seed=seed)
+        self.contraflow = float(contraflow)
+        if window < 1 or replan < 1 or replan > window:
+            raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
+        self.window, self.replan, self.stuck_window = window, replan, stuck_window
+        self.reset(0)
+
+    def reset(self, n_robots: int) -> None:
+        self._t = 0
+        self._res = ReservationTable(self.n_cells)
+        self._flow: dict[int, int] = {}
+        self._plans: list[tuple[int, list[int]]] = [(0, []) for _ in range(n_robots)]
+        self._full_t = -self.replan
+        self._goals = [-1] * n_robots
+        self._since = [0] * n_robots
+        self._best = [1 << 30] * n_robots
+        self._progress = [0] * n_robots
+        self._tie = self.rng.random(n_robots).tolist()
+        self.events = []
+        self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0}
+
+    def _on_plan(self, i: int, cell: int, t: int) -> bool:
+        t0, path = self._plans[i]
+        k = t - t0
+        return 0 <= k < len(path) and path[k] == cell
+
+    def step(self, cells: Sequence[int], goals: Sequence[int]) -> list[int]:
+        """Next cell of every robot (ids), given their cells and goals (ids)."""
+        n = len(cells)
+        if len(self._plans) != n:
+            self.reset(n)
+        t = self._t
+        cells = [int(c) for c in cells]
+        goals = [int(g) for g in goals]
+        redo = []
+        for i in range(n):
+            if goals[i] != self._goals[i]:
+                self._goals[i] = goals[i]
+                self._since[i] = 0
+                self._best[i] = 1 << 30
+                redo.append(i)
+            else:
+                self._since[i] += 1
+                if not self._on_plan(i, cells[i], t):
+                    redo.append(i)
+            d = self.h(goals[i])[cells[i]]
+            if d < self._best[i]:
+                self._best[i] = d
+                self._progress[i] = t
+        # Dynamic priorities: the longest on its current task plans first.
+        order = sorted(range(n), key=lambda i: (-self._since[i], self._tie[i]))
+        if t - self._full_t >= self.replan:
+            self._plan_all(cells, goals, order, t)
+        else:
+            rank = {i: k for k, i in enumerate(order)}
+            for i in sorted(redo, key=rank.__getitem__):
+                self._plan_one(i, cells[i], goals[i], t)
+        preferred = []
+        for t0, path in self._plans:
+            k = t - t0 + 1
+            preferred.append(path[k] if 0 < k < len(path) else (path[-1] if path and k > 0 else None))
+        nxt = self.pibt(cells, goals, order, preferred)
+        stuck = sum(1 for i in range(n) if t - self._progress[i] >= self.stuck_window)
+        if stuck * 2 > n:
+            self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
+            self.stats["deadlocks"] += 1
+            self._tie = self.rng.random(n).tolist()
+            self._since = [int(x) for x in self.rng.permutation(n)]
+            self._progress = [t] * n
+            self._full_t = -self.replan  # plan from scratch next step
+        self._t += 1
+        return nxt
+
+    def act(self, observations: dict[str, dict], infos: dict[str, dict] | None = None) -> dict[str, int]:
+        """The policy: the environment's observations to one action per robot
+        (0 up, 1 right, 2 down, 3 left, 4 wait). Robots keep their index in
+        the sorted agent names; a robot with no goal waits where it is."""
+        w = self.w
+        names = sorted(observations, key=lambda a: int(a.rsplit("_", 1)[1]) if a.rsplit("_", 1)[1].isdigit() else a)
+        index = w.index
+        cells = [int(index[int(observations[a]["cell"][0]), int(observations[a]["cell"][1])]) for a in names]
+        goals = []
+        for a in names:
+            g = observations[a]["goal"]
+            gid = int(index[int(g[0]), int(g[1])])
+            if infos is not None and infos.get(a, {}).get("goal", ()) is None:
+                gid = -1  # no task: the observation's goal is its own cell
+            goals.append(gid)
+        nxt = self.step(cells, goals)
+        nbr = w.neighbors
+        actions = {}
+        for a, c, v in zip(names, cells, nxt, strict=True):
+            actions[a] = 4 if v == c else int(np.flatnonzero(nbr[c] == v)[0])
+        return actions
+
+    def _count_flow(self, path: list[int], sign: int) -> None:
+        n, flow = self.n_cells, self._flow
+        for u, v in zip(path, path[1:], strict=False):
+            if u != v:
+                key = u * n + v
+                flow[key] = flow.get(key, 0) + sign
+
+    def _plan_one(self, i: int, cell: int, goal: int, t: int) -> None:
+        """(Re)plan one robot against everybody else's reservations."""
+        res = self._res
+        res.release(i)
+        self._count_flow(self._plans[i][1], -1)
+        path = self.astar(i, cell, t, goal, res, self.window, 100 * self.window, self._flow, self.contraflow)
+        self.stats["robot_replans"] += 1
+        if path is None:
+            self.stats["no_path"] += 1
+            res.reserve_cell(i, cell, t)
+            self._plans[i] = (t, [])
+            return
+        # The last cell is held to the end of the window and one round beyond, so
+        # that the robot can always stay there; a goal reached inside the window
+        # is held only until the robot has its next task (the step after arrival).
+        end = t + len(path) - 1
+        until = end + 1 if path[-1] == goal and end < t + self.window else t + self.window + self.replan
+        res.reserve_path(i, path, t0=t, park=True, until=until)
+        self._plans[i] = (t, path)
+        self._count_flow(path, +1)
+
+    def _plan_all(self, cells: list[int], goals: list[int], order: list[int], t: int) -> None:
+        """A planning round: every robot, in priority order, ``window`` steps ahead."""
+        self._res = ReservationTable(self.n_cells)
+        for i, c in enumerate(cells):
+            self._res.reserve_cell(i, c, t)
+        for i in order:
+            self._plan_one(i, cells[i], goals[i], t)
+        self._full_t = t
+        self.stats["full_replans"] += 1
