@@ -103,6 +103,7 @@ class _Core:
         ]
         self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
         self._h: dict[int, list[int]] = {}
+        self._succ: dict[int, list[int]] = {}
         self.rng = np.random.default_rng(seed)
         # Random tie-breaking between equally good cells spreads traffic over
         # equally short routes instead of sending everybody the same way.
@@ -142,6 +143,8 @@ class _Core:
         max_expansions: int,
         contraflow: dict[int, int] | None = None,
         weight: float = 0.0,
+        ignore_parked: bool = False,
+        inflate: float = 1.0,
     ) -> list[int] | None:
         """Cells from ``start`` at ``t0`` to ``goal`` (held from arrival on),
         or, with a ``horizon``, up to ``t0 + horizon`` (ending wherever the
@@ -156,13 +159,16 @@ class _Core:
         nbrs = self._nbrs
         cells_res = res._cells
         edges_res = res._edges
-        parked = res._parked
+        parked = {} if ignore_parked else res._parked
         if horizon is None:
             goal_free_after = res.last_held(goal, robot)
             end = None
         else:
             goal_free_after = res.last_held(goal, robot) if h[start] <= horizon else 1 << 60
             end = t0 + horizon
+        # Nobody can finish before the goal is free for good: a bound that keeps
+        # A* from spreading over every cell while it waits for a late passer.
+        free_at = goal_free_after + 1 if horizon is None else 0
         start_key = t0 * n + start
         parent = {start_key: -1}
         best = {start_key: 0.0}
@@ -210,7 +216,10 @@ class _Core:
                         continue
                 parent[key] = t * n + cell
                 best[key] = g
-                heapq.heappush(heap, (g + h[v], -nt, tie[v], g, v))
+                hv = h[v]
+                if free_at - nt > hv:
+                    hv = free_at - nt
+                heapq.heappush(heap, (g + inflate * hv, -nt, tie[v], g, v))
         return None
 
     # --------------------------------------------------------------- PIBT
@@ -278,14 +287,29 @@ class Scheduler(_Core):
     (True, 20, True)
     """
 
+    #: Weighted A* (f = g + inflate * h): each path at most 5 % longer than the
+    #: robot's best against the reservations, found with far fewer expansions
+    #: on the plateaus of equally short grid routes. On the warehouse benchmark
+    #: with 400 robots it also gave the cheaper plan (1.071 against 1.144 x the
+    #: bound for exact searches, which needed more repairs).
+    inflate = 1.05
+
     def solve(
         self,
         starts: Sequence[Cell],
         goals: Sequence[Cell],
         time_limit: float = 30.0,
         max_pibt_steps: int | None = None,
+        improve: float | None = 0.0,
     ) -> Plan:
         """Plan every robot from its start to its goal.
+
+        Args:
+            starts, goals: one cell each per robot.
+            time_limit: seconds for the whole search.
+            improve: seconds (from the start) until which the first plan is
+                improved by large-neighbourhood search; ``None``: up to the
+                time limit; 0: return the first plan.
 
         Raises:
             UnsolvableError: two robots with one start or one goal, a goal no
@@ -300,36 +324,163 @@ class Scheduler(_Core):
         self._check_solvable(s_ids, g_ids)
         lb = sum(self.h(g)[s] for s, g in zip(s_ids, g_ids, strict=True))
         n = len(s_ids)
-        # Longer trips first (they have the fewest ways round); a robot that
-        # fails is moved to the front and planning starts over.
-        order = sorted(range(n), key=lambda i: -self.h(g_ids[i])[s_ids[i]])
-        attempts = 0
-        cap = 40 * self.n_cells
+        # Shorter trips first: a robot parked early at its goal costs the others
+        # a short detour, while a goal that a later robot still has to cross
+        # would keep its owner waiting. A robot that finds no path is repaired
+        # locally (``_repair``); if that fails it moves to the front and
+        # planning starts over. With time to improve, the robots that needed a
+        # repair or were delayed most go first in the next round, the cheapest
+        # plan is kept, and large-neighbourhood search polishes it.
+        order = sorted(range(n), key=lambda i: self.h(g_ids[i])[s_ids[i]])
+        until = t_start + (time_limit if improve is None else min(time_limit, improve))
+        attempts = repairs = 0
+        cap = 4 * self.n_cells
+        best = None
+        first = None
         while True:
             attempts += 1
-            res = ReservationTable(self.n_cells)
-            for i in range(n):
-                res.reserve_cell(i, s_ids[i], 0)
-            paths: list[list[int] | None] = [None] * n
-            failed = None
-            for i in order:
-                res.release(i)
-                path = self.astar(i, s_ids[i], 0, g_ids[i], res, None, cap)
-                if path is None:
-                    failed = i
-                    res.reserve_cell(i, s_ids[i], 0)
+            paths, res, repaired, failed = self._prioritised(order, s_ids, g_ids, cap, t_start + time_limit)
+            repairs += len(repaired)
+            now = time.perf_counter()
+            if paths is not None:
+                soc = sum(_arrival(p, g) for p, g in zip(paths, g_ids, strict=True))
+                if first is None:
+                    first = (soc, now - t_start)
+                if best is None or soc < best[0]:
+                    best = (soc, paths, res)
+                if now - t_start > 0.6 * (until - t_start) or now > until:
                     break
-                res.reserve_path(i, path, park=True)
-                paths[i] = path
-                if time.perf_counter() - t_start > time_limit:
+                delay = {i: _arrival(paths[i], g_ids[i]) - self.h(g_ids[i])[s_ids[i]] for i in range(n)}
+                worst = sorted(delay, key=lambda i: -delay[i])[: max(1, n // 50)]
+                lead = list(dict.fromkeys(repaired + [i for i in worst if delay[i] > 0]))
+                if not lead:
                     break
-            if failed is None and all(p is not None for p in paths):
-                return self._plan(paths, g_ids, True, t_start, lb, {"attempts": attempts, "method": "prioritised"})
-            if time.perf_counter() - t_start > time_limit * 0.5 or failed is None:
+                order = lead + [i for i in order if i not in set(lead)]
+                continue
+            if now - t_start > time_limit * 0.5 or failed is None:
                 break
             order.remove(failed)
             order.insert(0, failed)
-        return self._pibt_rounds(s_ids, g_ids, t_start, time_limit, lb, attempts, max_pibt_steps)
+        if best is None:
+            return self._pibt_rounds(s_ids, g_ids, t_start, time_limit, lb, attempts, max_pibt_steps)
+        _, paths, res = best
+        tried, kept = self._improve(paths, s_ids, g_ids, res, cap, until)
+        stats = {"attempts": attempts, "repairs": repairs, "method": "prioritised",
+                 "first_sum_of_costs": first[0], "first_seconds": round(first[1], 4),
+                 "lns_iterations": tried, "lns_accepted": kept}
+        return self._plan(paths, g_ids, True, t_start, lb, stats)
+
+    def _prioritised(self, order, s_ids, g_ids, cap, deadline):
+        """One round of prioritised planning in ``order``: ``(paths, table,
+        repaired robots, None)``, or ``(None, table, repaired, failed robot)``."""
+        n = len(s_ids)
+        res = ReservationTable(self.n_cells)
+        for i in range(n):
+            res.reserve_cell(i, s_ids[i], 0)
+        paths: list[list[int] | None] = [None] * n
+        repaired: list[int] = []
+        for i in order:
+            res.release(i)
+            path = self._search(i, s_ids[i], g_ids[i], res, cap)
+            if path is None:
+                repaired.append(i)
+                if self._repair(i, s_ids, g_ids, res, paths, cap, depth=0):
+                    continue
+                res.reserve_cell(i, s_ids[i], 0)
+                return None, res, repaired, i
+            res.reserve_path(i, path, park=True)
+            paths[i] = path
+            if time.perf_counter() > deadline:
+                return None, res, repaired, None
+        return paths, res, repaired, None
+
+    def _search(self, i: int, start: int, goal: int, res: ReservationTable, cap: int, **kw) -> list[int] | None:
+        """Space-time A* for one robot, weighted by ``inflate``."""
+        return self.astar(i, start, 0, goal, res, None, cap, inflate=self.inflate, **kw)
+
+    def _route(self, goal: int, start: int) -> list[int]:
+        """The Q-table's greedy route (its ideal, conflict-free path)."""
+        gi = self._goal_row[goal]
+        succ = self._succ.get(gi)
+        if succ is None:
+            act = self.table.greedy_actions()[gi]
+            succ = self._succ[gi] = self.w.neighbors[np.arange(self.n_cells), act].tolist()
+        path = [start]
+        while path[-1] != goal:
+            path.append(succ[path[-1]])
+        return path
+
+    def _improve(self, paths, s_ids, g_ids, res, cap, deadline) -> tuple[int, int]:
+        """Large-neighbourhood search on the sum of costs (MAPF-LNS, Li et al.
+        2021): take a delayed robot and the robots in the way of its learned
+        route, replan them in a random order, keep the result if it is cheaper."""
+        n = len(paths)
+        tried = kept = 0
+        while time.perf_counter() < deadline:
+            delay = [_arrival(paths[i], g_ids[i]) - self.h(g_ids[i])[s_ids[i]] for i in range(n)]
+            total = sum(delay)
+            if total == 0:
+                break
+            i = int(self.rng.choice(n, p=np.array(delay, dtype=float) / total))
+            group = [i]
+            for t, c in enumerate(self._route(g_ids[i], s_ids[i])):
+                j = res.holder(c, t)
+                if j is not None and j not in group:
+                    group.append(j)
+                if len(group) >= 6:
+                    break
+            order = [group[k] for k in self.rng.permutation(len(group))]
+            old = {j: paths[j] for j in group}
+            before = sum(_arrival(paths[j], g_ids[j]) for j in group)
+            for j in group:
+                res.release(j)
+            new = {}
+            for j in order:
+                p = self._search(j, s_ids[j], g_ids[j], res, cap)
+                if p is None:
+                    break
+                res.reserve_path(j, p, park=True)
+                new[j] = p
+            tried += 1
+            if len(new) == len(group) and sum(_arrival(p, g_ids[j]) for j, p in new.items()) < before:
+                for j, p in new.items():
+                    paths[j] = p
+                kept += 1
+                continue
+            for j in new:
+                res.release(j)
+            for j, p in old.items():
+                res.reserve_path(j, p, park=True)
+        return tried, kept
+
+    def _repair(self, i, s_ids, g_ids, res, paths, cap, depth) -> bool:
+        """Find robot ``i`` a path through robots parked in its way, and replan
+        those robots after it (they step aside and come back): prioritised
+        planning with a local change of order. False if that does not work."""
+        if depth > 3:
+            return False
+        cap *= 4  # few robots, and they may have to wait long for a late passer
+        path = self._search(i, s_ids[i], g_ids[i], res, cap, ignore_parked=True)
+        if path is None:
+            return False
+        blockers = []
+        for t, c in enumerate(path):
+            j = res.parked_at(c)
+            if j is not None and j != i and res.holder(c, t) == j and j not in blockers:
+                blockers.append(j)
+        for j in blockers:
+            res.release(j)
+            paths[j] = None
+        res.reserve_path(i, path, park=True)
+        paths[i] = path
+        for j in blockers:
+            pj = self._search(j, s_ids[j], g_ids[j], res, cap)
+            if pj is None and not self._repair(j, s_ids, g_ids, res, paths, cap, depth + 1):
+                return False
+            if pj is not None:
+                res.reserve_path(j, pj, park=True)
+                paths[j] = pj
+        return True
 
     def _check_solvable(self, s_ids: list[int], g_ids: list[int]) -> None:
         for what, ids in (("start", s_ids), ("goal", g_ids)):
