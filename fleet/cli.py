@@ -171,6 +171,76 @@ def _cmd_route(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_plan(args: argparse.Namespace) -> int:
+    import time
+
+    from envs.scenarios import check_scen, read_scen
+    from planners.qlearning import QTable, train
+    from planners.scheduler import Scheduler, UnsolvableError
+    from planners.validate import validate_paths
+
+    warehouse = _load(args)
+    agents = read_scen(args.scen)
+    check_scen(agents, warehouse, args.scen)
+    if args.agents is not None:
+        if args.agents < 1 or args.agents > len(agents):
+            raise FleetError(f"--agents {args.agents}: {args.scen} has {len(agents)} agents")
+        agents = agents[: args.agents]
+    starts, goals = [a.start for a in agents], [a.goal for a in agents]
+    t0 = time.perf_counter()
+    if args.table:
+        table = QTable.load(args.table, warehouse)
+    else:
+        goal_set = list(dict.fromkeys(goals))
+        progress = _Progress("learning routes")
+        try:
+            table = train(warehouse, goal_set, mode="sweep", until_optimal=True, progress=progress)
+        finally:
+            progress.close()
+    learned = time.perf_counter() - t0
+    try:
+        plan = Scheduler(warehouse, table, seed=args.seed).solve(
+            starts, goals, time_limit=args.time_limit, improve=args.improve
+        )
+    except UnsolvableError as exc:
+        out = {"solved": False, "reason": str(exc), "sum_of_costs": 0, "makespan": 0, "seconds": 0.0,
+               "lower_bound": 0, "paths": []}
+        print(json.dumps(out) if args.json else f"unsolvable: {exc}")
+        return 1
+    if plan.solved:
+        validate_paths(warehouse, plan.paths)
+    if args.json:
+        print(json.dumps({
+            "solved": plan.solved,
+            "sum_of_costs": plan.sum_of_costs,
+            "makespan": plan.makespan,
+            "seconds": round(plan.seconds, 4),
+            "lower_bound": plan.lower_bound,
+            "learning_seconds": round(learned, 4),
+            "reason": plan.reason,
+            "paths": [[list(c) for c in p] for p in plan.paths] if plan.solved else [],
+        }))
+    elif plan.solved:
+        ratio = plan.sum_of_costs / plan.lower_bound if plan.lower_bound else 1.0
+        print(f"solved {len(agents)} robots on {warehouse.name}: sum of costs {plan.sum_of_costs} "
+              f"({ratio:.4f} x the BFS lower bound {plan.lower_bound}), makespan {plan.makespan}")
+        print(f"planning {plan.seconds:.2f} s ({plan.stats.get('method')}, {plan.stats.get('repairs', 0)} repairs), "
+              f"learning the Q-routes {learned:.2f} s; validated: no collisions")
+    else:
+        print(f"not solved: {plan.reason}")
+    return 0 if plan.solved else 1
+
+
+def _cmd_regress(args: argparse.Namespace) -> int:
+    from fleet.regress import format_table, run_dir
+
+    outcomes = run_dir(args.dir, update=args.update)
+    print(format_table(outcomes))
+    failed = [o for o in outcomes if not o.passed]
+    print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
+    return 1 if failed else 0
+
+
 def _cmd_map_show(args: argparse.Namespace) -> int:
     warehouse = _load(args)
     print(warehouse.show())
@@ -235,6 +305,23 @@ def build_parser() -> argparse.ArgumentParser:
     _add_training_args(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_route)
+
+    p = sub.add_parser("plan", help="plan a MovingAI scenario: conflict-free paths for every robot")
+    map_args(p)
+    p.add_argument("--scen", required=True, metavar="SCEN", help="a MovingAI .scen file")
+    p.add_argument("--agents", type=int, metavar="N", help="the first N agents (default: all)")
+    p.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="seconds for the search (default 30)")
+    p.add_argument("--improve", type=float, default=0.0, metavar="S",
+                   help="improve the first plan until S seconds from the start (default 0: first plan)")
+    p.add_argument("--table", metavar="Q.npz", help="a table from fleet train with every goal (default: learn now)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--json", action="store_true", help="print JSON with every path")
+    p.set_defaults(func=_cmd_plan)
+
+    p = sub.add_parser("regress", help="run scheduler regression scenarios against their baselines")
+    p.add_argument("dir", metavar="DIR", help="a folder of *.toml scenarios")
+    p.add_argument("--update", action="store_true", help="rewrite the baselines with this run's figures")
+    p.set_defaults(func=_cmd_regress)
 
     p = sub.add_parser("map", help="show or generate warehouse maps")
     msub = p.add_subparsers(dest="map_command", metavar="ACTION")

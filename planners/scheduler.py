@@ -45,6 +45,7 @@ import numpy as np
 
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse
+from planners.lacam import lacam
 from planners.qlearning import QTable
 from planners.reservations import ReservationTable
 
@@ -317,7 +318,6 @@ class Scheduler(_Core):
         starts: Sequence[Cell],
         goals: Sequence[Cell],
         time_limit: float = 30.0,
-        max_pibt_steps: int | None = None,
         improve: float | None = 0.0,
     ) -> Plan:
         """Plan every robot from its start to its goal.
@@ -375,12 +375,12 @@ class Scheduler(_Core):
                     break
                 order = lead + [i for i in order if i not in set(lead)]
                 continue
-            if now - t_start > time_limit * 0.5 or failed is None:
+            if now - t_start > time_limit * 0.25 or failed is None or attempts >= 4 * n + 4:
                 break
             order.remove(failed)
             order.insert(0, failed)
         if best is None:
-            return self._pibt_rounds(s_ids, g_ids, t_start, time_limit, lb, attempts, max_pibt_steps)
+            return self._complete(s_ids, g_ids, t_start, time_limit, lb, attempts)
         _, paths, res = best
         tried, kept = self._improve(paths, s_ids, g_ids, res, cap, until)
         stats = {"attempts": attempts, "repairs": repairs, "method": "prioritised",
@@ -505,27 +505,18 @@ class Scheduler(_Core):
                     "they are in separate parts of the map"
                 )
 
-    def _pibt_rounds(self, s_ids, g_ids, t_start, time_limit, lb, attempts, max_steps) -> Plan:
-        """Fallback when prioritised planning keeps failing: PIBT steps with
-        priorities that grow while a robot is away from its goal."""
-        n = len(s_ids)
-        cells = list(s_ids)
-        prio = [self.h(g_ids[i])[s_ids[i]] / (self.n_cells + 1.0) for i in range(n)]
-        paths = [[c] for c in cells]
-        limit = max_steps if max_steps is not None else 20 * self.n_cells
-        for _ in range(limit):
-            if all(c == g for c, g in zip(cells, g_ids, strict=True)):
-                return self._plan(paths, g_ids, True, t_start, lb, {"attempts": attempts, "method": "pibt"})
-            if time.perf_counter() - t_start > time_limit:
-                break
-            for i in range(n):
-                prio[i] = prio[i] + 1 if cells[i] != g_ids[i] else prio[i] - int(prio[i])
-            order = sorted(range(n), key=lambda i: -prio[i])
-            cells = self.pibt(cells, g_ids, order, [None] * n)
-            for i in range(n):
-                paths[i].append(cells[i])
-        reason = f"no plan found within {time_limit:g} s"
-        return self._plan(paths, g_ids, False, t_start, lb, {"attempts": attempts, "method": "pibt"}, reason)
+    def _complete(self, s_ids, g_ids, t_start, time_limit, lb, attempts) -> Plan:
+        """Fallback when prioritised planning keeps failing: LaCAM, a complete
+        search over joint configurations (``planners.lacam``)."""
+        dist = [self.h(g) for g in g_ids]
+        seed = int(self.rng.integers(1 << 31))
+        configs = lacam(self._nbrs, s_ids, g_ids, dist, deadline=t_start + time_limit, seed=seed)
+        stats = {"attempts": attempts, "method": "lacam"}
+        if configs is None:
+            paths = [[s] for s in s_ids]
+            return self._plan(paths, g_ids, False, t_start, lb, stats, f"no plan found within {time_limit:g} s")
+        paths = [[q[i] for q in configs] for i in range(len(s_ids))]
+        return self._plan(paths, g_ids, True, t_start, lb, stats)
 
     def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
         makespan = max(len(p) for p in paths) - 1
@@ -550,11 +541,30 @@ class LifelongScheduler(_Core):
     Args:
         warehouse: the map.
         table: a Q-table whose goals include every goal the robots will get.
-        window: steps planned ahead (``w``).
-        replan: steps between planning rounds (``h``).
+        window: steps planned ahead (``w``, default 32).
+        replan: steps between planning rounds (``h``, default 16); robots with
+            a new goal, or off their plan, are replanned at once in between.
         stuck_window: steps over which a fleet with more than half its robots
             making no progress counts as stuck.
+        contraflow: cost added per planned move of another robot, still to
+            come, over the same edge the other way (0.2 per move).
+        hold: steps a plan's last cell stays reserved past its end.
         seed: seed of the tie-breaking generator.
+
+    Defaults were chosen on kiva-33x46 (RHCR protocol, 1000 steps): windows
+    of 16 / 8 gave 2.88 tasks per step at 100 robots, 32 / 16 gave 3.3 before
+    the other changes, 64 / 16 blew the expansion budget; contraflow 0 / 0.1 /
+    0.2 / 0.5 gave 2.17 / 2.27 / 2.30 / 2.28 at 60 robots.
+
+    >>> from envs.maps import load_map
+    >>> from planners.qlearning import train
+    >>> w = load_map("seed")
+    >>> table = train(w, "endpoints", mode="sweep", until_optimal=True)
+    >>> s = LifelongScheduler(w, table, seed=0)
+    >>> cells = [w.cell_id((5, 0)), w.cell_id((5, 10))]
+    >>> goals = [w.cell_id((5, 9)), w.cell_id((5, 1))]
+    >>> [w.cell(c) for c in s.step(cells, goals)]
+    [(5, 1), (5, 9)]
     """
 
     def __init__(
@@ -562,8 +572,8 @@ class LifelongScheduler(_Core):
         warehouse: Warehouse,
         table: QTable,
         *,
-        window: int = 8,
-        replan: int = 4,
+        window: int = 32,
+        replan: int = 16,
         stuck_window: int = 20,
         contraflow: float = 0.2,
         hold: int = 1,
