@@ -36,13 +36,13 @@ Discount and precision. With discount ``g`` and the tutorial's rewards, a cell
 the best action leads the second best by ``(100 (1-g) + 1) g**(d-1)``. With the
 tutorial's 0.9 that lead falls below one float32 ulp of the value 156 steps
 from the goal, and below one float64 ulp 347 steps out: past that, greedy
-routes go wrong. ``discount="auto"`` keeps 0.9 where the map's longest route
-(from flood fills out of the goals) leaves the lead at least 1000 ulps wide,
-and otherwise takes 0.99, the largest discount for which driving into a shelf
-(-100) never looks better than a long route; ``dtype="auto"`` takes float32
-where the margin holds in float32, else float64. So: 0.9 in float32 up to 89
-steps, 0.9 in float64 up to 280, 0.99 in float32 up to 555 and in float64 up
-to 2555 (``auto_precision``).
+routes go wrong. ``discount="auto"`` and ``dtype="auto"`` pick the first of
+0.9 in float32, 0.99 in float32, 0.9 in float64, 0.99 in float64 whose lead
+stays at least 1000 ulps wide along the map's longest route (bounded from
+flood fills out of the goals): 0.9 in float32 up to 89 steps, 0.99 in float32
+up to 555, 0.99 in float64 up to 2555 (``auto_precision``). 0.99 is the
+largest discount for which driving into a shelf (-100) never looks better
+than a long route.
 
 >>> from envs.maps import load_map
 >>> table = train(load_map("seed"), until_optimal=True)
@@ -122,14 +122,14 @@ def auto_precision(route_bound: int) -> tuple[float, str]:
     """Discount and float type that keep greedy routes shortest up to
     ``route_bound`` steps (see the module docstring).
 
-    >>> auto_precision(18), auto_precision(200), auto_precision(437)
-    ((0.9, 'float32'), (0.9, 'float64'), (0.99, 'float32'))
+    >>> auto_precision(18), auto_precision(200), auto_precision(1000)
+    ((0.9, 'float32'), (0.99, 'float32'), (0.99, 'float64'))
     """
     safe = 1.0 + 1.0 / CRASH_REWARD  # 0.99: -1/(1-g) >= CRASH_REWARD
-    for discount in (0.9, safe):
-        for dtype in (np.float32, np.float64):
-            if _resolves(discount, dtype, route_bound):
-                return discount, np.dtype(dtype).name
+    # float32 first (half the memory and time of float64), the tutorial's 0.9 first.
+    for dtype, discount in ((np.float32, 0.9), (np.float32, safe), (np.float64, 0.9), (np.float64, safe)):
+        if _resolves(discount, dtype, route_bound):
+            return discount, np.dtype(dtype).name
     raise FleetError(
         f"routes up to {route_bound} steps long are beyond what the tutorial's rewards can "
         "resolve with any discount; split the map or give an explicit --discount"
