@@ -19,9 +19,10 @@ Protocol, per robot count (60, 100, 140, 200) and seed (0 .. ``--seeds`` - 1):
 - collisions come from the env; "deadlocks broken" counts the scheduler's
   jam breaks (more than half the fleet without progress over 20 steps); a run
   with none "never stalled";
-- the runs go to 2 worker processes (``multiprocessing``), each building the
-  shared Q-table once (``fleet.sim.goal_table(w, "endpoints")``, all 480
-  endpoints), so two runs share the machine at any time;
+- the runs go to ``--jobs`` worker processes (default 1, so that ms per step
+  is not inflated by a second run on this 2-core machine; ``--jobs 2`` halves
+  the wall time and leaves throughput unchanged), each building the shared
+  Q-table once (``fleet.sim.goal_table(w, "endpoints")``, all 480 endpoints);
 - figures are the median over the seeds, with min..max.
 
 ``simulate`` checks every trajectory with ``planners.validate`` (no code
@@ -54,6 +55,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing
+import os
 import statistics
 import sys
 import time
@@ -70,7 +72,7 @@ MAP_NAME = "kiva-33x46.map"
 ROBOTS = (60, 100, 140, 200)
 STEPS = 1000
 SEEDS = 3
-PROCESSES = 2
+PROCESSES = 1
 TARGETS = {60: 2.4, 100: 3.6, 140: 4.2, 200: 4.8}  # tasks per step (median)
 MS_TARGET_ROBOTS, MS_TARGET = 100, 10.0  # ms per step (median) at 100 robots
 ISSUE_MEAN_DISTANCE = 22.8  # the issue's free-flow bound: robots / 22.8
@@ -126,11 +128,11 @@ def _run(job: tuple[int, int, int]) -> dict[str, Any]:
     }
 
 
-def run_all(robots: list[int], seeds: int, steps: int) -> list[dict[str, Any]]:
-    """Every (robots, seed) run on ``PROCESSES`` workers, the longest first."""
+def run_all(robots: list[int], seeds: int, steps: int, jobs_n: int = PROCESSES) -> list[dict[str, Any]]:
+    """Every (robots, seed) run on ``jobs_n`` workers, the longest first."""
     jobs = [(n, s, steps) for n in sorted(robots, reverse=True) for s in range(seeds)]
     out = []
-    with multiprocessing.Pool(PROCESSES, initializer=_init, initargs=(str(MAPS_DIR / MAP_NAME),)) as pool:
+    with multiprocessing.Pool(jobs_n, initializer=_init, initargs=(str(MAPS_DIR / MAP_NAME),)) as pool:
         for r in pool.imap_unordered(_run, jobs):
             log(
                 f"{r['robots']} robots, seed {r['seed']}: {r['throughput']:.3f} tasks/step, "
@@ -227,8 +229,9 @@ def print_table(res: dict[str, Any]) -> None:
         f"seeds 0..{res['seeds'] - 1}, median (min..max)"
     )
     print(
-        f"ms/step: scheduler time only; {PROCESSES} worker processes, each with one Q-table "
-        f"(goal_table, {res['table_seconds']:.2f} s to build)"
+        f"ms/step: scheduler time only; {res['processes']} worker process(es), each with one Q-table "
+        f"(goal_table, {res['table_seconds']:.2f} s to build); {res['processes']} run(s) at a time on {res['cpus']} "
+        "CPUs (with 2 at a time, ms/step includes their contention)"
     )
     print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim._free_flow); issue's beside it")
     print("peers: the issue's figures (1000 steps), measured on this machine by its author\n")
@@ -256,6 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         help=f"robot counts (default {' '.join(map(str, ROBOTS))})",
     )
     ap.add_argument("--seeds", type=int, default=SEEDS, help=f"seeds 0..N-1 per count (default {SEEDS})")
+    ap.add_argument("--jobs", type=int, default=PROCESSES,
+                    help=f"worker processes (default {PROCESSES}; 2 inflates ms/step through contention)")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.seeds < 1 or min(args.robots) < 1:
@@ -268,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     t0 = time.perf_counter()
     try:
-        runs = run_all(sorted(set(args.robots)), args.seeds, args.steps)
+        runs = run_all(sorted(set(args.robots)), args.seeds, args.steps, max(1, args.jobs))
     except PlanError as exc:
         print(f"CORRECTNESS FAILURE: the trajectory breaks a rule: {exc}", file=sys.stderr)
         return 1
@@ -276,7 +281,8 @@ def main(argv: list[str] | None = None) -> int:
         "map": MAP_NAME,
         "steps": args.steps,
         "seeds": args.seeds,
-        "processes": PROCESSES,
+        "processes": max(1, args.jobs),
+        "cpus": os.cpu_count(),
         "table_seconds": statistics.median(r["table_seconds"] for r in runs),
         "seconds": time.perf_counter() - t0,
         "runs": runs,

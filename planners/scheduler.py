@@ -357,7 +357,11 @@ class Scheduler(_Core):
         first = None
         while True:
             attempts += 1
-            paths, res, repaired, failed = self._prioritised(order, s_ids, g_ids, cap, t_start + time_limit)
+            # The first plan may take the whole time limit; improving rounds stop at ``until``.
+            deadline = t_start + time_limit if best is None else until
+            paths, res, repaired, failed = self._prioritised(order, s_ids, g_ids, cap, deadline)
+            if paths is None and failed is None and best is not None:
+                break  # an improving round cut short by its deadline
             repairs += len(repaired)
             now = time.perf_counter()
             if paths is not None:
