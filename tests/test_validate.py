@@ -1,0 +1,134 @@
+"""The plan validator against hand-made plans: one case per rule, messages pinned.
+
+Every plan here is written out by hand on a tiny inline map, so the expected
+verdict (and makespan) is read off the plan itself, not computed by project code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from envs.maps import parse_map
+from planners.validate import PlanError, validate_paths
+
+# (0, 1) is a shelf; everything else is aisle.
+MAP = parse_map(
+    """
+.@..
+....
+....
+"""
+)
+
+
+# ------------------------------------------------------------ valid plans
+@pytest.mark.parametrize(
+    "paths, makespan",
+    [
+        ([[(1, 0)]], 0),  # one robot, never moves
+        ([[(1, 0), (1, 1), (1, 2), (1, 3)]], 3),
+        ([[(1, 0), (1, 0), (1, 0)]], 2),  # waits count as steps
+        # two robots, disjoint rows, different lengths: the makespan is the longest path's last step
+        ([[(2, 0), (2, 1)], [(0, 0), (1, 0), (1, 1), (1, 2), (0, 2)]], 4),
+        # following: robot 1 enters the cell robot 0 leaves at the same step
+        ([[(1, 1), (1, 2), (1, 3)], [(1, 0), (1, 1), (1, 2)]], 2),
+        # a rotation of four robots around the 2 x 2 block (1..2, 2..3): no swap, allowed
+        ([[(1, 2), (1, 3)], [(1, 3), (2, 3)], [(2, 3), (2, 2)], [(2, 2), (1, 2)]], 1),
+        # robot 0 arrives at (1, 1) after robot 1 has left it for good
+        ([[(1, 0), (1, 0), (1, 0), (1, 1)], [(1, 1), (1, 2)]], 3),
+    ],
+)
+def test_valid_plan_returns_its_makespan(paths, makespan):
+    assert validate_paths(MAP, paths) == makespan
+
+
+def test_a_shorter_path_stays_at_its_last_cell():
+    # Robot 0 stops at (1, 2) at t=1. Robot 1 later walks along row 1 towards
+    # (1, 2): entering it at t=3 is a conflict with the parked robot 0 ...
+    parked = [(1, 1), (1, 2)]
+    with pytest.raises(PlanError, match=r"^robots 0 and 1 are both at \(1, 2\) at t=3$"):
+        validate_paths(MAP, [parked, [(2, 0), (1, 0), (1, 1), (1, 2)]])
+    # ... while stopping one cell short of it is fine, and the makespan is robot 1's.
+    assert validate_paths(MAP, [parked, [(2, 0), (1, 0), (1, 1)]]) == 2
+    # The same holds with a wait written out: the parked cell is still occupied.
+    with pytest.raises(PlanError, match=r"^robots 0 and 1 are both at \(1, 2\) at t=3$"):
+        validate_paths(MAP, [[(1, 1), (1, 2), (1, 2), (1, 2)], [(2, 0), (1, 0), (1, 1), (1, 2)]])
+
+
+# ------------------------------------------------------------ broken rules
+@pytest.mark.parametrize(
+    "paths, message",
+    [
+        # a jump of two cells in one step
+        ([[(1, 0), (1, 2)]], r"^robot 0 jumps from \(1, 0\) to \(1, 2\) between t=0 and t=1$"),
+        # a diagonal move is a jump too (Manhattan distance 2)
+        ([[(1, 0), (1, 1), (2, 2)]], r"^robot 0 jumps from \(1, 1\) to \(2, 2\) between t=1 and t=2$"),
+        # off the map on each side
+        ([[(0, 0), (-1, 0)]], r"^robot 0 is off the map at t=1: \(-1, 0\)$"),
+        ([[(2, 3), (2, 4)]], r"^robot 0 is off the map at t=1: \(2, 4\)$"),
+        ([[(2, 0), (3, 0)]], r"^robot 0 is off the map at t=1: \(3, 0\)$"),
+        ([[(1, 0)], [(0, -1)]], r"^robot 1 is off the map at t=0: \(0, -1\)$"),
+        # into the shelf, and starting on it
+        ([[(1, 1), (0, 1)]], r"^robot 0 is on a shelf at t=1: \(0, 1\)$"),
+        ([[(2, 2)], [(0, 1), (1, 1)]], r"^robot 1 is on a shelf at t=0: \(0, 1\)$"),
+        # vertex conflicts: two robots enter one cell; two robots start on one cell
+        ([[(1, 0), (1, 1)], [(1, 2), (1, 1)]], r"^robots 0 and 1 are both at \(1, 1\) at t=1$"),
+        ([[(2, 2)], [(2, 2), (2, 3)]], r"^robots 0 and 1 are both at \(2, 2\) at t=0$"),
+        # a robot that arrived early and is parked, and another passing its cell later
+        (
+            [[(2, 1), (2, 2)], [(0, 2), (0, 3), (1, 3), (2, 3), (2, 2), (2, 1)]],
+            r"^robots 0 and 1 are both at \(2, 2\) at t=4$",
+        ),
+        # the same with the passer listed first: robots are named in index order
+        (
+            [[(0, 2), (0, 3), (1, 3), (2, 3), (2, 2), (2, 1)], [(2, 1), (2, 2)]],
+            r"^robots 0 and 1 are both at \(2, 2\) at t=4$",
+        ),
+        # swaps (head-on exchange of cells): at the first step, and after some waiting
+        (
+            [[(1, 0), (1, 1)], [(1, 1), (1, 0)]],
+            r"^robots 0 and 1 swap cells \(1, 0\) and \(1, 1\) between t=0 and t=1$",
+        ),
+        (
+            [[(2, 0), (2, 0), (2, 1), (2, 2)], [(2, 3), (2, 2), (2, 2), (2, 1)]],
+            r"^robots 0 and 1 swap cells \(2, 1\) and \(2, 2\) between t=2 and t=3$",
+        ),
+        # robots 1 and 2 swap, robot 0 is uninvolved
+        (
+            [[(0, 0)], [(2, 0), (2, 1)], [(2, 1), (2, 0)]],
+            r"^robots 1 and 2 swap cells \(2, 0\) and \(2, 1\) between t=0 and t=1$",
+        ),
+        # an empty path
+        ([[(1, 0)], []], r"^robot 1 has an empty path$"),
+    ],
+)
+def test_broken_rule(paths, message):
+    with pytest.raises(PlanError, match=message):
+        validate_paths(MAP, paths)
+
+
+@pytest.mark.parametrize(
+    "paths, message",
+    [
+        ([[(1, 0), (1, 2)]], r"^alpha jumps from \(1, 0\) to \(1, 2\) between t=0 and t=1$"),
+        ([[(1, 0)], [(0, 1)]], r"^beta is on a shelf at t=0: \(0, 1\)$"),
+        ([[(1, 0)], [(1, 0), (5, 5)]], r"^beta is off the map at t=1: \(5, 5\)$"),
+        ([[(1, 0), (1, 1)], [(1, 2), (1, 1)]], r"^alpha and beta are both at \(1, 1\) at t=1$"),
+        (
+            [[(1, 0), (1, 1)], [(1, 1), (1, 0)]],
+            r"^alpha and beta swap cells \(1, 0\) and \(1, 1\) between t=0 and t=1$",
+        ),
+        ([[(1, 0)], []], r"^beta has an empty path$"),
+    ],
+)
+def test_names_appear_in_messages(paths, message):
+    with pytest.raises(PlanError, match=message):
+        validate_paths(MAP, paths, names=["alpha", "beta"])
+
+
+def test_cells_may_be_lists_or_numpy_values():
+    paths = [[np.array([1, 0]), [1, 1], (np.int64(1), np.int32(2))]]
+    assert validate_paths(MAP, paths) == 2
+    with pytest.raises(PlanError, match=r"^robot 0 is on a shelf at t=1: \(0, 1\)$"):
+        validate_paths(MAP, [[np.array([1, 1]), np.array([0, 1])]])
