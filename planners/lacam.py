@@ -29,7 +29,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
-__all__ = ["lacam"]
+__all__ = ["NoSolution", "lacam"]
+
+
+class NoSolution(Exception):
+    """LaCAM explored every reachable configuration: no plan exists."""
 
 
 class _Constraint:
@@ -72,7 +76,7 @@ def lacam(
 ) -> list[tuple[int, ...]] | None:
     """Joint configurations from ``starts`` to ``goals`` (one tuple of cell ids
     per time step), or ``None`` if the deadline (``time.perf_counter()``
-    value) passes first.
+    value) passes first; ``NoSolution`` if the search space is exhausted.
 
     Args:
         nbrs: passable neighbours of every cell id (moves only, no wait).
@@ -121,7 +125,7 @@ def lacam(
         new = _Node(nxt, node, prio, goals)
         explored[nxt] = new
         stack.append(new)
-    return None
+    raise NoSolution(f"no plan exists: all {len(explored)} reachable configurations explored")
 
 
 def _pibt(nbrs, node: _Node, pairs, goals, dist) -> tuple[int, ...] | None:

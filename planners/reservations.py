@@ -73,7 +73,7 @@ class ReservationTable:
         self.n = n_cells
         self._cells: dict[int, int] = {}  # t * n + cell -> robot
         self._edges: dict[int, int] = {}  # (t * n + cell) * n + to -> robot
-        self._parked: dict[int, tuple[int, int, int]] = {}  # cell -> (t from, robot, t until)
+        self._parked: dict[int, list[tuple[int, int, int]]] = {}  # cell -> [(t from, robot, t until)]
         self._last: dict[int, dict[int, int]] = {}  # cell -> {robot: last t it holds the cell}
         self._keys: dict[int, list[tuple[int, int]]] = {}  # robot -> [(kind, key)]
 
@@ -94,7 +94,7 @@ class ReservationTable:
     def park(self, robot: int, cell: int, t: int, until: int | None = None) -> None:
         """Hold ``cell`` for ``robot`` from ``t`` onward (up to and including
         ``until``, if given: a lifelong robot's window ends, it does not park for ever)."""
-        self._parked[cell] = (t, robot, _FOREVER if until is None else until)
+        self._parked.setdefault(cell, []).append((t, robot, _FOREVER if until is None else until))
         self._keys.setdefault(robot, []).append((2, cell))
 
     def reserve_path(
@@ -125,8 +125,12 @@ class ReservationTable:
             elif kind == 1:
                 if self._edges.get(key) == robot:
                     del self._edges[key]
-            elif self._parked.get(key, (0, -1, 0))[1] == robot:
-                del self._parked[key]
+            else:
+                parks = [p for p in self._parked.get(key, ()) if p[1] != robot]
+                if parks:
+                    self._parked[key] = parks
+                else:
+                    self._parked.pop(key, None)
 
     def clear(self) -> None:
         self.__init__(self.n)
@@ -137,9 +141,9 @@ class ReservationTable:
         r = self._cells.get(t * self.n + cell)
         if r is not None:
             return r
-        park = self._parked.get(cell)
-        if park is not None and park[0] <= t <= park[2]:
-            return park[1]
+        for t_from, who, until in self._parked.get(cell, ()):
+            if t_from <= t <= until:
+                return who
         return None
 
     def cell_free(self, cell: int, t: int, robot: int = -1) -> bool:
@@ -159,18 +163,19 @@ class ReservationTable:
 
     def last_held(self, cell: int, robot: int = -1) -> int:
         """The last time step at which anybody but ``robot`` holds ``cell`` (``-1``
-        if never); a parked cell is held for ever (a very large number)."""
-        park = self._parked.get(cell)
-        if park is not None and park[1] != robot:
-            return park[2]
+        if never); a cell parked for ever is held up to a very large number."""
+        held = max((until for _, who, until in self._parked.get(cell, ()) if who != robot), default=-1)
         last = self._last.get(cell)
-        if not last:
-            return -1
-        return max((t for r, t in last.items() if r != robot), default=-1)
+        if last:
+            held = max(held, max((t for r, t in last.items() if r != robot), default=-1))
+        return held
 
-    def parked_at(self, cell: int) -> int | None:
-        park = self._parked.get(cell)
-        return None if park is None else park[1]
+    def parked_at(self, cell: int, t: int | None = None) -> int | None:
+        """The robot parked on ``cell`` (at time ``t``, if given), or None."""
+        for t_from, who, until in self._parked.get(cell, ()):
+            if t is None or t_from <= t <= until:
+                return who
+        return None
 
     # ------------------------------------------------------------ display
     def records(self, cell_of: Callable[[int], tuple[int, int]]) -> list:
@@ -183,7 +188,8 @@ class ReservationTable:
             tc, to = divmod(key, n)
             t, cell = divmod(tc, n)
             out.append(EdgeReservation(t=t, cell=cell_of(cell), to=cell_of(to), robot=robot))
-        for cell, (t, robot, until) in self._parked.items():
-            out.append(Parking(t=t, cell=cell_of(cell), robot=robot, until=None if until == _FOREVER else until))
+        for cell, parks in self._parked.items():
+            for t, robot, until in parks:
+                out.append(Parking(t=t, cell=cell_of(cell), robot=robot, until=None if until == _FOREVER else until))
         order = {Reservation: 0, EdgeReservation: 1, Parking: 2}
         return sorted(out, key=lambda r: (r.t, r.cell, order[type(r)]))

@@ -45,7 +45,7 @@ import numpy as np
 
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse
-from planners.lacam import lacam
+from planners.lacam import NoSolution, lacam
 from planners.qlearning import QTable
 from planners.reservations import ReservationTable
 
@@ -226,8 +226,8 @@ class _Core:
                 holder = cells_res.get(key)
                 if holder is not None and holder != robot:
                     continue
-                park = parked.get(v)
-                if park is not None and park[1] != robot and park[0] <= nt <= park[2]:
+                parks = parked.get(v)
+                if parks is not None and any(who != robot and a <= nt <= b for a, who, b in parks):
                     continue
                 if v != cell:
                     other = edges_res.get((t * n + v) * n + cell)
@@ -475,8 +475,8 @@ class Scheduler(_Core):
             return False
         blockers = []
         for t, c in enumerate(path):
-            j = res.parked_at(c)
-            if j is not None and j != i and res.holder(c, t) == j and j not in blockers:
+            j = res.parked_at(c, t)
+            if j is not None and j != i and j not in blockers:
                 blockers.append(j)
         for j in blockers:
             res.release(j)
@@ -514,8 +514,11 @@ class Scheduler(_Core):
         search over joint configurations (``planners.lacam``)."""
         dist = [self.h(g) for g in g_ids]
         seed = int(self.rng.integers(1 << 31))
-        configs = lacam(self._nbrs, s_ids, g_ids, dist, deadline=t_start + time_limit, seed=seed)
         stats = {"attempts": attempts, "method": "lacam"}
+        try:
+            configs = lacam(self._nbrs, s_ids, g_ids, dist, deadline=t_start + time_limit, seed=seed)
+        except NoSolution as exc:
+            return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, str(exc))
         if configs is None:
             paths = [[s] for s in s_ids]
             return self._plan(paths, g_ids, False, t_start, lb, stats, f"no plan found within {time_limit:g} s")
@@ -603,7 +606,8 @@ class LifelongScheduler(_Core):
         self._progress = [0] * n_robots
         self._tie = self.rng.random(n_robots).tolist()
         self.events = []
-        self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0}
+        self._boost = [0.0] * n_robots
+        self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0}
 
     def _on_plan(self, i: int, cell: int, t: int) -> bool:
         t0, path = self._plans[i]
@@ -624,6 +628,7 @@ class LifelongScheduler(_Core):
                 self._goals[i] = goals[i]
                 self._since[i] = 0
                 self._best[i] = 1 << 30
+                self._boost[i] = 0.0
                 redo.append(i)
             else:
                 self._since[i] += 1
@@ -633,9 +638,17 @@ class LifelongScheduler(_Core):
             if d < self._best[i]:
                 self._best[i] = d
                 self._progress[i] = t
+            elif (t - self._progress[i]) % self.stuck_window == 0 and t > self._progress[i]:
+                # A robot jammed for a whole stuck window (say, in a dead end whose
+                # only way out is held by a robot that wants its cell) draws a new
+                # random priority above everybody unjammed, and keeps it for the
+                # rest of its task: sooner or later the jammed pair changes order.
+                self._boost[i] = 1.0 + float(self.rng.random())
+                self.stats["jams"] += 1
+                self.events.append((t, "jam", f"robot {i} made no progress for {t - self._progress[i]} steps"))
         # Dynamic priorities: the longest on its current task plans first.
         # (Ordering by distance to go, either way, or by slack did no better.)
-        order = sorted(range(n), key=lambda i: (-self._since[i], self._tie[i]))
+        order = sorted(range(n), key=lambda i: (-(self._boost[i] * 1e9 + self._since[i]), self._tie[i]))
         if t - self._full_t >= self.replan:
             self._plan_all(cells, goals, order, t)
         else:

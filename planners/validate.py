@@ -41,8 +41,12 @@ def validate_paths(warehouse: Warehouse, paths: Sequence[Sequence[Cell]], names:
         names: how to call each robot in errors (default ``robot N`` / ``robots N and M``).
 
     Raises:
-        PlanError: on the first broken rule found, in time order.
+        PlanError: on the first broken rule found: each robot's own rules
+            first (continuity, cells on the map and free), then conflicts
+            between robots in time order.
     """
+    if len(paths) == 0:
+        raise PlanError("the plan has no paths")
     height, width = warehouse.shape
     kinds = warehouse.kinds
 

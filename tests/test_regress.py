@@ -95,11 +95,13 @@ def test_regress_without_baseline_fails(capsys, tmp_path):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("mode = 'one-shot'\ngrid = '...'\nstarts = [[0, 0]]\ngoals = [[0, 2]]\ncolour = 1\n", r"unknown key 'colour'"),
+        ("mode = 'one-shot'\ngrid = '...'\nstarts = [[0, 0]]\ngoals = [[0, 2]]\ncolour = 1\n",
+         r"unknown key 'colour'"),
         ("mode = 'sideways'\ngrid = '...'\n", r"mode must be 'one-shot' or 'lifelong', got 'sideways'"),
         ("mode = 'one-shot'\ngrid = '...'\nstarts = [[0, 0]]\n", r"a one-shot scenario needs 'starts' and 'goals'"),
         ("mode = 'one-shot'\nstarts = [[0, 0]]\ngoals = [[0, 1]]\n", r"give the map as 'map'"),
-        ("mode = 'one-shot'\ngrid = '...'\nstarts = [[0]]\ngoals = [[0, 1]]\n", r"starts must be a list of \[row, col\]"),
+        ("mode = 'one-shot'\ngrid = '...'\nstarts = [[0]]\ngoals = [[0, 1]]\n",
+         r"starts must be a list of \[row, col\]"),
         ("mode = = 'x'\n", r"not valid TOML"),
     ],
 )

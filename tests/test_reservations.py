@@ -238,7 +238,7 @@ def test_records_use_the_given_cell_names():
 
 
 # --------------------------------------------------------- known bugs
-@pytest.mark.xfail(strict=True, reason="park() keeps one park per cell: a second robot's park drops the first's")
+
 def test_two_bounded_parks_on_one_cell_both_hold():
     table = ReservationTable(n_cells=10)
     table.park(0, cell=5, t=3, until=6)  # robot 0 at the end of its window, t=3..6
@@ -247,7 +247,7 @@ def test_two_bounded_parks_on_one_cell_both_hold():
     assert table.holder(5, 12) == 1
 
 
-@pytest.mark.xfail(strict=True, reason="last_held() returns a bounded park's end, ignoring later cell reservations")
+
 def test_last_held_after_a_bounded_park_sees_later_cells():
     table = ReservationTable(n_cells=10)
     table.park(0, cell=5, t=3, until=6)
