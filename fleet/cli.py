@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse, load_map, parse_cells
@@ -241,6 +242,51 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from fleet.sim import goal_table, simulate
+
+    warehouse = _load(args)
+    if args.robots < 1:
+        raise FleetError(f"--robots must be at least 1, got {args.robots}")
+    if args.steps < 1:
+        raise FleetError(f"--steps must be at least 1, got {args.steps}")
+    table = goal_table(warehouse, args.tasks)
+    record = None if args.record in ("", "none") else Path(args.record)
+    if record is not None and record.parent and not record.parent.exists():
+        record.parent.mkdir(parents=True, exist_ok=True)
+    progress = _Progress(f"simulating {args.robots} robots")
+    try:
+        result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=args.tasks, starts=args.starts,
+                          table=table, record=record, step_seconds=args.step_seconds, progress=progress)
+    finally:
+        progress.close()
+    if args.json:
+        out = result.to_dict()
+        out["record"] = str(record) if record else None
+        print(json.dumps(out))
+    else:
+        print(f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks, {result.steps} steps, seed {args.seed}")
+        print(f"  tasks completed  {result.tasks_completed}  ({result.throughput:.3f} per step)")
+        print(f"  collisions       {result.collisions}")
+        print(f"  planner          {result.ms_per_step:.2f} ms per step")
+        if record:
+            print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
+    return 0
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from logs import inspect, recover
+    from planners.validate import validate_paths
+
+    if args.recover:
+        kept = recover(args.file, args.recover)
+        print(f"kept {kept} complete messages of {args.file} in {args.recover}")
+        return 0
+    report = inspect(args.file, validate=validate_paths)
+    print(json.dumps(report.to_dict()) if args.json else report)
+    return 0 if report.ok else 1
+
+
 def _cmd_map_show(args: argparse.Namespace) -> int:
     warehouse = _load(args)
     print(warehouse.show())
@@ -322,6 +368,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", metavar="DIR", help="a folder of *.toml scenarios")
     p.add_argument("--update", action="store_true", help="rewrite the baselines with this run's figures")
     p.set_defaults(func=_cmd_regress)
+
+    p = sub.add_parser("simulate", help="run the lifelong fleet simulation (and record it for Foxglove)")
+    map_args(p)
+    p.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
+    p.add_argument("--steps", type=int, default=500, help="steps to simulate (default 500)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="pickpack",
+                   help="task model (default pickpack)")
+    p.add_argument("--starts", choices=("homes", "random"), default="random",
+                   help="where robots start (default random)")
+    p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
+    p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",
+                   help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("inspect", help="summarise and check a recording (or recover a truncated one)")
+    p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")
+    p.add_argument("--recover", metavar="FIXED.mcap", help="copy every complete message of a damaged file here")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=_cmd_inspect)
 
     p = sub.add_parser("map", help="show or generate warehouse maps")
     msub = p.add_subparsers(dest="map_command", metavar="ACTION")

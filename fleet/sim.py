@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -67,13 +68,18 @@ def simulate(
     window: int = 32,
     replan: int = 16,
     validate: bool = True,
+    record: str | Path | None = None,
+    step_seconds: float = 1.0,
+    progress=None,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
     The plan validator (``planners.validate``, no code shared with the
     scheduler) checks the whole trajectory; a fleet counts as stalled when
     more than half the robots made no progress over the scheduler's stuck
-    window at least once (the scheduler then breaks the jam).
+    window at least once (the scheduler then breaks the jam). With ``record``
+    a ``logs.Recorder`` observes every step and writes the run to that MCAP
+    file; the file is closed, and valid, whatever stops the loop.
     """
     w = load_map(map)
     table = table or goal_table(w, tasks)
@@ -81,18 +87,49 @@ def simulate(
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
+    cell_rc = [(int(r), int(c)) for r, c in w.cells]
     trajectory = [[tuple(int(v) for v in obs[a]["cell"]) for a in names]]
     done = collisions = 0
     planning = 0.0
+    recorder = None
+    if record is not None:
+        from logs import Recorder
+
+        meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": tasks, "starts": starts,
+                "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
+                              "stuck_window": scheduler.stuck_window}}
+        recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
     t0 = time.perf_counter()
-    while env.agents:
-        s = time.perf_counter()
-        actions = scheduler.act(obs, infos)
-        planning += time.perf_counter() - s
-        obs, rewards, _, _, infos = env.step(actions)
-        done += sum(1 for a in names if infos[a]["tasks_completed"] > 0 and rewards[a] > 0)
-        collisions += sum(1 for a in names if infos[a]["collided"])
-        trajectory.append([tuple(int(v) for v in obs[a]["cell"]) for a in names])
+    try:
+        if recorder is not None:
+            recorder.step(0, _states(names, trajectory[0], infos, None), _metrics(0, 0, 0, 0),
+                          _events(0, names, None, infos))
+        step = 0
+        while env.agents:
+            s = time.perf_counter()
+            actions = scheduler.act(obs, infos)
+            planning += time.perf_counter() - s
+            before = trajectory[-1]
+            old_infos = infos
+            obs, rewards, _, _, infos = env.step(actions)
+            step += 1
+            finished = [a for a in names if rewards[a] > 0]
+            done += len(finished)
+            hit = [a for a in names if infos[a]["collided"]]
+            collisions += len(hit)
+            trajectory.append([tuple(int(v) for v in obs[a]["cell"]) for a in names])
+            if recorder is not None:
+                waiting = sum(1 for a, c0, c1 in zip(names, before, trajectory[-1], strict=True)
+                              if c0 == c1 and infos[a]["goal"] is not None)
+                routes = {names[i]: [cell_rc[c] for c in scheduler.plan_of(i)] for i in scheduler.replanned}
+                events = _events(step, names, old_infos, infos, finished, hit, scheduler)
+                states = _states(names, trajectory[-1], infos, before)
+                recorder.step(step, states, _metrics(step, done, waiting, collisions), events, routes or None)
+            if progress is not None:
+                progress(step, steps)
+    finally:
+        if recorder is not None:
+            recorder.close()
     seconds = time.perf_counter() - t0
     if validate:
         validate_paths(w, [list(p) for p in zip(*trajectory, strict=True)], names=names)
@@ -110,6 +147,49 @@ def simulate(
         seconds=seconds,
         stats=dict(scheduler.stats),
     )
+
+
+def _states(names, cells, infos, before):
+    """The robots as the recorder sees them: a robot that has a goal and did
+    not move this step is drawn as waiting."""
+    from logs import RobotState
+
+    out = []
+    for k, a in enumerate(names):
+        r, c = cells[k]
+        info = infos[a]
+        phase = info["phase"]
+        if before is not None and phase in ("to_pick", "to_station") and before[k] == cells[k]:
+            phase = "waiting"
+        out.append(RobotState(a, r, c, phase, info["goal"]))
+    return out
+
+
+def _metrics(step: int, done: int, waiting: int, collisions: int) -> dict:
+    return {"tasks_completed": done, "throughput": done / step if step else 0.0, "waiting": waiting,
+            "collisions": collisions}
+
+
+def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
+    """What happened at a step, for /fleet/events."""
+    from logs import Event
+
+    out = []
+    for a in finished:
+        out.append(Event("info", a, "task_finished", f"task {infos[a]['tasks_completed']} finished"))
+    for a in names:
+        goal = infos[a]["goal"]
+        if goal is not None and (old_infos is None or old_infos[a]["goal"] != goal):
+            out.append(Event("info", a, "task_assigned", f"{infos[a]['phase']} {tuple(goal)}"))
+    for a in hit:
+        out.append(Event("warning", a, "collision", "move blocked by another robot"))
+    if scheduler is not None:
+        if len(scheduler.replanned) > 1:
+            out.append(Event("info", "", "replan", f"{len(scheduler.replanned)} robots replanned"))
+        for t, kind, text in scheduler.events:
+            if t == step - 1 and kind in ("deadlock", "jam"):
+                out.append(Event("warning", "", "deadlock", text))
+    return out
 
 
 def _free_flow(warehouse: Warehouse, robots: int) -> float:

@@ -1,7 +1,27 @@
 """Recording: runs written to MCAP with Foxglove's schemas, and read back.
 
-The recorder and reader arrive with the recording work; the package exists now
-so that the layout (``fleet -> planners, logs -> envs``) is fixed from the start.
+``Recorder`` writes a run (the simulation loop calls ``Recorder.step`` once per
+step); ``logs.reader`` reads it back (``iter_steps``, ``inspect``, ``recover``).
+``foxglove-layout.json`` in this package is a Foxglove layout for the
+recordings: a 3D panel, a plot of throughput and waiting robots, and the event log.
 """
 
-__all__: list[str] = []
+from logs._types import Event, RecordingError, RobotState
+from logs.reader import Check, Report, Step, TopicInfo, inspect, iter_steps, read_metadata, read_warehouse, recover
+from logs.recorder import Recorder
+
+__all__ = [
+    "Check",
+    "Event",
+    "Recorder",
+    "RecordingError",
+    "Report",
+    "RobotState",
+    "Step",
+    "TopicInfo",
+    "inspect",
+    "iter_steps",
+    "read_metadata",
+    "read_warehouse",
+    "recover",
+]

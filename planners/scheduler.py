@@ -607,7 +607,14 @@ class LifelongScheduler(_Core):
         self._tie = self.rng.random(n_robots).tolist()
         self.events = []
         self._boost = [0.0] * n_robots
+        #: robots (indices) whose plan was made at the last step, for recorders
+        self.replanned: list[int] = []
         self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0}
+
+    def plan_of(self, i: int) -> list[int]:
+        """Robot ``i``'s current plan: cell ids from the current step on."""
+        t0, path = self._plans[i]
+        return path[max(0, self._t - t0):]
 
     def _on_plan(self, i: int, cell: int, t: int) -> bool:
         t0, path = self._plans[i]
@@ -622,6 +629,7 @@ class LifelongScheduler(_Core):
         t = self._t
         cells = [int(c) for c in cells]
         goals = [int(g) for g in goals]
+        self.replanned = []
         redo = []
         for i in range(n):
             if goals[i] != self._goals[i]:
@@ -731,6 +739,7 @@ class LifelongScheduler(_Core):
         self._res.reserve_path(i, path, t0=t, park=True, until=end + self.hold)
         self._plans[i] = (t, path)
         self._count_flow(path, +1)
+        self.replanned.append(i)
 
     def _plan_all(self, cells: list[int], goals: list[int], order: list[int], t: int) -> None:
         """A planning round: every robot, in priority order, ``window`` steps ahead."""

@@ -1,0 +1,648 @@
+"""Recordings: written by ``logs.Recorder``, read back with ``mcap``'s own reader.
+
+The oracle is the file format, not the project's reader: messages are decoded
+with ``mcap.reader.make_reader``, the protobuf decoder factory of
+``mcap_protobuf`` and plain ``json``, and the JSON topics are validated with
+``jsonschema`` against the schemas stored in the file itself. The expected
+values are read off the hand-written run below.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+from importlib import resources
+from importlib.metadata import version
+
+import jsonschema
+import numpy as np
+import pytest
+from google.protobuf.descriptor_pb2 import FileDescriptorSet
+from mcap.decoder import DecoderFactory as McapDecoderFactory
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+
+from envs.errors import FleetError
+from envs.maps import Kind, load_map, parse_map
+from logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
+from logs.reader import recover
+from planners.validate import validate_paths
+
+# Shelves around the edge and in the middle; one of each other kind of cell.
+MAP = parse_map(
+    """
+@@@@@@@
+@e...P@
+@.@@@.@
+@r...e@
+@@@@@@@
+""",
+    name="tiny",
+)
+H, W = MAP.shape
+METRICS = {"tasks_completed": 0, "throughput": 0.0, "waiting": 0, "collisions": 0}
+
+# (step, robots, events, routes). robot_2 leaves after step 1. Every phase
+# the recorder colours appears, and "done" / "collided" as their aliases.
+RUN = [
+    (
+        0,
+        [("robot_0", 1, 2, "to_pick", (1, 1)), ("robot_1", 3, 2, "to_station", (1, 5)),
+         ("robot_2", 3, 4, "waiting", None)],
+        [Event("info", "robot_0", "task_assigned", "pick at (1, 1)"),
+         Event("info", "robot_1", "task_assigned", "deliver to (1, 5)")],
+        {"robot_0": [(1, 2), (1, 1)], "robot_1": [(3, 2), (3, 3), (3, 3), (3, 4), (3, 5), (2, 5), (1, 5)],
+         "robot_2": [(3, 4)]},
+    ),
+    (1, [("robot_0", 1, 1, "to_pick", (1, 1)), ("robot_1", 3, 3, "to_station", (1, 5)),
+         ("robot_2", 3, 4, "waiting", None)], [Event("info", "", "replan", "fleet replanned")], None),
+    (2, [("robot_0", 1, 1, "parked", None), ("robot_1", 3, 4, "to_station", (1, 5))],
+     [Event("info", "robot_0", "task_finished", "picked at (1, 1)")], {"robot_1": [(3, 4), (3, 5), (2, 5), (1, 5)]}),
+    (3, [("robot_0", 1, 1, "done", None), ("robot_1", 3, 5, "to_station", (1, 5))], [], None),
+    (4, [("robot_0", 1, 1, "done", None), ("robot_1", 2, 5, "collided", (1, 5))],
+     [Event("warning", "robot_1", "collision", "blocked at (2, 5)")], None),
+    (5, [("robot_0", 1, 1, "done", None), ("robot_1", 2, 5, "crashed", None)],
+     [Event("error", "robot_1", "crash", "crashed at (2, 5)"), Event("warning", "", "deadlock", "jam broken")],
+     {"robot_1": []}),
+]
+DRAWN = {"to_pick": "to_pick", "to_station": "to_station", "waiting": "waiting", "parked": "parked",
+         "done": "parked", "crashed": "crashed", "collided": "crashed"}
+
+
+def write_run(path, run=RUN, step_seconds=0.25, **kwargs):
+    with Recorder(path, MAP, step_seconds, metadata={"robots": "3", "seed": 7, "scheduler": {"window": 32}},
+                  **kwargs) as rec:
+        for step, robots, events, routes in run:
+            metrics = dict(METRICS, tasks_completed=step // 2, throughput=step / 4, waiting=step % 2)
+            rec.step(step, [RobotState(*r) for r in robots], metrics, events, routes)
+    return path
+
+
+class JsonDecoderFactory(McapDecoderFactory):
+    def decoder_for(self, message_encoding, schema):
+        return json.loads if message_encoding == "json" else None
+
+
+def read_all(path):
+    """[(topic, schema, channel, message, decoded)] in log-time order, with mcap's own reader."""
+    with open(path, "rb") as fp:
+        reader = make_reader(fp, decoder_factories=[ProtobufDecoderFactory(), JsonDecoderFactory()])
+        return [(m.channel.topic, m.schema, m.channel, m.message, m.decoded_message)
+                for m in reader.iter_decoded_messages()]
+
+
+def by_topic(path, topic):
+    return [(msg, decoded) for t, _, _, msg, decoded in read_all(path) if t == topic]
+
+
+def ns(ts):
+    return ts.seconds * 1_000_000_000 + ts.nanos
+
+
+@pytest.fixture
+def run_file(tmp_path):
+    return write_run(tmp_path / "run.mcap")
+
+
+# ------------------------------------------------------------ topics and schemas
+def test_every_topic_has_its_well_known_schema_and_encoding(run_file):
+    want = {
+        "/map": ("foxglove.Grid", "protobuf", "protobuf"),
+        "/tf": ("foxglove.FrameTransforms", "protobuf", "protobuf"),
+        "/scene": ("foxglove.SceneUpdate", "protobuf", "protobuf"),
+        "/routes": ("foxglove.SceneUpdate", "protobuf", "protobuf"),
+        "/fleet/robots": ("fleet.RobotStates", "jsonschema", "json"),
+        "/fleet/metrics": ("fleet.Metrics", "jsonschema", "json"),
+        "/fleet/events": ("foxglove.Log", "protobuf", "protobuf"),
+    }
+    with open(run_file, "rb") as fp:
+        summary = make_reader(fp).get_summary()
+    got = {}
+    for ch in summary.channels.values():
+        schema = summary.schemas[ch.schema_id]
+        got[ch.topic] = (schema.name, schema.encoding, ch.message_encoding)
+        if schema.encoding == "protobuf":  # the descriptor set defines the named message
+            fds = FileDescriptorSet.FromString(schema.data)
+            assert any(f"{f.package}.{m.name}" == schema.name for f in fds.file for m in f.message_type)
+        else:
+            jsonschema.Draft202012Validator.check_schema(json.loads(schema.data))
+    assert got == want
+    assert summary.statistics.chunk_count >= 1
+    assert summary.chunk_indexes and all(c.compression == "zstd" for c in summary.chunk_indexes)
+    assert all(c.message_index_offsets for c in summary.chunk_indexes)  # full message indexes
+
+
+def test_messages_per_topic(run_file):
+    counts = {}
+    for topic, *_ in read_all(run_file):
+        counts[topic] = counts.get(topic, 0) + 1
+    n = len(RUN)
+    events = sum(len(e) for _, _, e, _ in RUN)
+    # /routes at steps 0, 2 and 5: robot_2's route is deleted in step 2's message, with robot_1's replan
+    assert counts == {"/map": 1, "/tf": 1, "/scene": n, "/routes": 3, "/fleet/robots": n, "/fleet/metrics": n,
+                      "/fleet/events": events}
+
+
+# ------------------------------------------------------------ time
+@pytest.mark.parametrize("step_seconds, step_ns", [(0.25, 250_000_000), (0.1, 100_000_000), (2, 2_000_000_000)])
+def test_log_publish_and_message_times_are_step_times(tmp_path, step_seconds, step_ns):
+    path = write_run(tmp_path / "run.mcap", step_seconds=step_seconds)
+    steps = [s for s, *_ in RUN]
+    seen_times = set()
+    for topic, _, _, msg, decoded in read_all(path):
+        t = msg.log_time
+        assert isinstance(t, int) and t == msg.publish_time and t % step_ns == 0 and t // step_ns in steps
+        seen_times.add(t)
+        if topic in ("/fleet/robots", "/fleet/metrics"):
+            stamps = [decoded["step"] * step_ns]
+        elif topic in ("/scene", "/routes"):
+            stamps = [ns(e.timestamp) for e in decoded.entities] + [ns(d.timestamp) for d in decoded.deletions]
+        elif topic == "/tf":
+            stamps = [ns(tf.timestamp) for tf in decoded.transforms]
+        else:
+            stamps = [ns(decoded.timestamp)]
+        assert stamps and set(stamps) == {t}, topic
+    assert seen_times == {s * step_ns for s in steps}
+
+
+def test_map_and_tf_come_at_the_first_step(run_file):
+    (grid_msg, _), = by_topic(run_file, "/map")
+    (tf_msg, tf), = by_topic(run_file, "/tf")
+    assert grid_msg.log_time == tf_msg.log_time == 0
+    (transform,) = tf.transforms
+    assert (transform.parent_frame_id, transform.child_frame_id) == ("world", "warehouse")
+    # world's origin is the map's centre: the warehouse frame's origin (top-left corner) is at (-W/2, H/2)
+    assert (transform.translation.x, transform.translation.y, transform.translation.z) == (-W / 2, H / 2, 0)
+    q = transform.rotation
+    assert (q.x, q.y, q.z, q.w) == (0, 0, 0, 1)
+
+
+# ------------------------------------------------------------ /map
+def grid_cells(grid):
+    """{field name: (H, W) array} in map orientation (row 0 at the top, the grid's last row)."""
+    rows = len(grid.data) // grid.row_stride
+    raw = np.frombuffer(grid.data, dtype=np.uint8).reshape(rows, grid.row_stride)
+    return {f.name: raw[:, f.offset: f.offset + grid.column_count * grid.cell_stride: grid.cell_stride][::-1]
+            for f in grid.fields}
+
+
+def test_the_grid_is_the_map_one_cell_per_metre(run_file):
+    (_, grid), = by_topic(run_file, "/map")
+    assert grid.frame_id == "warehouse"
+    assert grid.column_count == W and len(grid.data) == H * grid.row_stride
+    assert (grid.cell_size.x, grid.cell_size.y) == (1.0, 1.0)
+    # the grid's corner is the map's bottom-left, so that row 0 is at the top: y from -H to 0
+    p, q = grid.pose.position, grid.pose.orientation
+    assert (p.x, p.y, p.z) == (0, -H, 0) and (q.x, q.y, q.z, q.w) == (0, 0, 0, 1)
+    names = {f.name: f.type for f in grid.fields}
+    assert names.keys() == {"red", "green", "blue", "alpha", "kind"}
+    assert set(names.values()) == {1}  # UINT8
+    np.testing.assert_array_equal(grid_cells(grid)["kind"], MAP.kinds)
+    colour = rgba(grid)
+    by_kind = {}
+    for kind in Kind:
+        found = {tuple(int(v) for v in px) for px in colour[MAP.kinds == kind]}
+        assert len(found) == 1, f"{kind.name} cells have several colours: {found}"
+        by_kind[kind] = found.pop()
+    assert len(set(by_kind.values())) == len(Kind), f"kinds share a colour: {by_kind}"
+    assert all(c[3] == 255 for c in by_kind.values())
+
+
+def rgba(grid):
+    cells = grid_cells(grid)
+    return np.stack([cells[c] for c in ("red", "green", "blue", "alpha")], axis=-1)
+
+
+def test_inferred_endpoints_are_drawn_as_endpoints(tmp_path, run_file):
+    seed = load_map("seed")  # marks no 'e': every aisle cell beside a shelf is a pick endpoint
+    assert seed.endpoints_inferred
+    with Recorder(tmp_path / "seed.mcap", seed) as rec:
+        rec.step(0, [RobotState("robot_0", 3, 9, "to_station", (0, 5))], METRICS)
+    (_, grid), = by_topic(tmp_path / "seed.mcap", "/map")
+    np.testing.assert_array_equal(grid_cells(grid)["kind"], seed.kinds)  # the kinds as they are ...
+    (_, tiny), = by_topic(run_file, "/map")
+    endpoint = tuple(rgba(tiny)[MAP.kinds == Kind.ENDPOINT][0])
+    colours = rgba(grid)
+    for r, c in seed.endpoints:  # ... drawn as the marked endpoints of the tiny map are
+        assert tuple(colours[r, c]) == endpoint
+
+
+# ------------------------------------------------------------ /scene
+def colour(c):
+    return (round(c.r, 6), round(c.g, 6), round(c.b, 6), round(c.a, 6))
+
+
+def test_scene_has_one_stable_entity_per_robot_and_deletes_the_departed(run_file):
+    scenes = by_topic(run_file, "/scene")
+    assert len(scenes) == len(RUN)
+    phase_colours: dict[str, set] = {}
+    for (_, scene), (step, robots, _, _) in zip(scenes, RUN, strict=True):
+        by_id = {e.id: e for e in scene.entities}
+        assert sorted(by_id) == sorted(r[0] for r in robots)
+        for rid, r, c, phase, _ in robots:
+            e = by_id[rid]
+            assert e.frame_id == "warehouse" and e.frame_locked  # the warehouse does not move
+            assert ns(e.lifetime) == 0  # lasts until replaced or deleted
+            (cube,) = e.cubes
+            assert (cube.pose.position.x, cube.pose.position.y) == (c + 0.5, -r - 0.5)
+            assert cube.size.z > 0 and cube.pose.position.z == cube.size.z / 2
+            (text,) = e.texts
+            assert text.text == rid and (text.pose.position.x, text.pose.position.y) == (c + 0.5, -r - 0.5)
+            assert {kv.key: kv.value for kv in e.metadata} == {"phase": phase}
+            phase_colours.setdefault(DRAWN[phase], set()).add(colour(cube.color))
+        deleted = [(d.id, d.type) for d in scene.deletions]
+        assert deleted == ([("robot_2", 0)] if step == 2 else [])  # MATCHING_ID, once, when it leaves
+    assert phase_colours.keys() == set(DRAWN.values())
+    assert all(len(v) == 1 for v in phase_colours.values()), phase_colours  # done = parked, collided = crashed
+    assert len({next(iter(v)) for v in phase_colours.values()}) == 5  # five distinct colours
+
+
+def test_routes_are_line_strips_on_replans_and_deleted_with_their_robot(run_file):
+    routes = by_topic(run_file, "/routes")
+    assert [m.log_time for m, _ in routes] == [0, 2 * 250_000_000, 5 * 250_000_000]
+    expected = {s: r for s, _, _, r in RUN if r}
+    for (_, update), step in zip(routes, [0, 2, 5], strict=True):
+        drawn = {}
+        for e in update.entities:
+            assert e.frame_id == "warehouse"
+            (line,) = e.lines
+            assert line.type == 0 and line.thickness > 0  # LINE_STRIP
+            drawn[e.id] = [(round(-p.y - 0.5), round(p.x - 0.5)) for p in line.points]
+        assert drawn == {k: v for k, v in expected[step].items() if v}
+        deleted = sorted(d.id for d in update.deletions)
+        assert deleted == {0: [], 2: ["robot_2"], 5: ["robot_1"]}[step]
+
+
+# ------------------------------------------------------------ JSON topics, events, metadata
+def test_json_topics_validate_against_the_schemas_in_the_file(run_file):
+    seen = {"/fleet/robots": [], "/fleet/metrics": []}
+    for topic, schema, _, _, decoded in read_all(run_file):
+        if topic in seen:
+            jsonschema.validate(decoded, json.loads(schema.data), cls=jsonschema.Draft202012Validator)
+            seen[topic].append(decoded)
+    robots = [{"step": s, "robots": [dict(zip(("id", "row", "col", "phase", "goal"), r, strict=True)) for r in rs]}
+              for s, rs, _, _ in RUN]
+    for want in robots:
+        for r in want["robots"]:
+            r["goal"] = list(r["goal"]) if r["goal"] is not None else None
+    assert seen["/fleet/robots"] == robots
+    assert seen["/fleet/metrics"] == [
+        {"step": s, "tasks_completed": s // 2, "throughput": s / 4, "waiting": s % 2, "collisions": 0}
+        for s, *_ in RUN
+    ]
+
+
+def test_events_are_foxglove_logs_named_after_the_robot(run_file):
+    logs = [(m.log_time // 250_000_000, d.level, d.name, d.message) for m, d in by_topic(run_file, "/fleet/events")]
+    level = {"info": 2, "warning": 3, "error": 4}
+    assert logs == [
+        (s, level[e.level], e.robot or "fleet", f"{e.kind}: {e.message}") for s, _, events, _ in RUN for e in events
+    ]
+
+
+def test_metadata_records_map_robots_seed_settings_and_version(run_file):
+    with open(run_file, "rb") as fp:
+        records = list(make_reader(fp).iter_metadata())
+    (meta,) = [r for r in records if r.name == "fleet"]
+    assert meta.metadata["map"] == "tiny" and meta.metadata["map_hash"] == MAP.content_hash
+    assert meta.metadata["map_shape"] == f"{H}x{W}"
+    assert meta.metadata["robots"] == "3" and meta.metadata["seed"] == "7"
+    assert json.loads(meta.metadata["scheduler"]) == {"window": 32}
+    assert meta.metadata["step_ns"] == "250000000" and float(meta.metadata["step_seconds"]) == 0.25
+    assert meta.metadata["fleet_version"] == version("fleet")
+    assert read_metadata(run_file) == meta.metadata
+
+
+# ------------------------------------------------------------ the project's reader
+def test_iter_steps_gives_back_what_was_recorded(run_file):
+    steps = list(iter_steps(run_file))
+    assert [s.step for s in steps] == [s for s, *_ in RUN]
+    for got, (step, robots, events, routes) in zip(steps, RUN, strict=True):
+        assert got.time_ns == step * 250_000_000
+        assert got.robots == tuple(RobotState(*r) for r in robots)
+        assert got.metrics == {"tasks_completed": step // 2, "throughput": step / 4, "waiting": step % 2,
+                               "collisions": 0}
+        assert got.events == tuple(events)
+        want = {k: tuple(v) for k, v in (routes or {}).items()}
+        if step == 2:
+            want["robot_2"] = ()  # its route was deleted as it left
+        assert got.routes == want
+    assert read_warehouse(run_file).content_hash == MAP.content_hash
+
+
+def test_inspect_passes_a_good_file(run_file):
+    report = inspect(run_file)
+    assert report.ok, report.failed
+    assert [c.name for c in report.checks] == ["schemas", "time order", "timestamps", "one message per step", "map",
+                                               "conflicts"]
+    assert (report.steps, report.first_step, report.last_step) == (6, 0, 5)
+    assert report.robots == ("robot_0", "robot_1", "robot_2")
+    assert (report.start_ns, report.end_ns) == (0, 5 * 250_000_000)
+    assert report.last_metrics == {"tasks_completed": 2, "throughput": 1.25, "waiting": 1, "collisions": 0}
+    assert {t.topic: t.messages for t in report.topics}["/scene"] == 6
+    assert report.metadata["map"] == "tiny"
+    assert inspect(run_file, validate=validate_paths).ok
+    assert "[ok] conflicts" in str(report) and json.dumps(report.to_dict())
+
+
+@pytest.mark.parametrize(
+    "second, reason",
+    [
+        # two robots on one cell at step 1
+        ([("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 2, "to_pick", None)],
+         r"^robot_0 and robot_1 are both at \(1, 2\) at step 1$"),
+        # a head-on swap between step 0 and step 1
+        ([("robot_0", 1, 3, "to_pick", None), ("robot_1", 1, 2, "to_pick", None)],
+         r"^robot_0 and robot_1 swap cells \(1, 2\) and \(1, 3\) between step 0 and step 1$"),
+        # a jump of two cells
+        ([("robot_0", 3, 1, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)],
+         r"^robot_0 jumps from \(1, 2\) to \(3, 1\) between step 0 and step 1$"),
+    ],
+)
+def test_inspect_names_the_first_conflict(tmp_path, second, reason):
+    first = [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)]
+    path = write_run(tmp_path / "bad.mcap", [(0, first, [], None), (1, second, [], None)])
+    report = inspect(path)
+    assert [c.name for c in report.failed] == ["conflicts"]
+    assert re.match(reason, report.failed[0].reason), report.failed[0].reason
+    assert "[FAILED] conflicts" in str(report)
+
+
+def test_inspect_with_the_plan_validator_names_steps_not_t(tmp_path):
+    run = [(0, [("robot_0", 1, 1, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)], [], None),
+           (1, [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)], [], None),
+           # robot_2 joins at step 2, onto robot_1's cell
+           (2, [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None),
+                ("robot_2", 1, 3, "to_pick", None)], [], None)]
+    path = write_run(tmp_path / "bad.mcap", run)
+    (failed,) = inspect(path, validate=validate_paths).failed
+    assert failed.name == "conflicts"
+    assert failed.reason == "robot_1 and robot_2 are both at (1, 3) at step 2"
+    (failed,) = inspect(path).failed
+    assert failed.reason == "robot_1 and robot_2 are both at (1, 3) at step 2"
+
+
+def test_a_robot_leaving_is_not_parked_by_the_validator(run_file):
+    # robot_2 left at step 2 from (3, 4), and robot_1 drove onto (3, 4) at step 2
+    assert inspect(run_file, validate=validate_paths).ok
+
+
+# ------------------------------------------------------------ faults
+@pytest.mark.parametrize("error", [RuntimeError("boom"), KeyboardInterrupt()])
+def test_an_exception_inside_the_run_still_closes_a_valid_file(tmp_path, error):
+    path = tmp_path / "run.mcap"
+    with pytest.raises(type(error)), Recorder(path, MAP) as rec:
+        for step, robots, events, routes in RUN[:3]:
+            rec.step(step, [RobotState(*r) for r in robots], METRICS, events, routes)
+        raise error
+    assert rec.closed
+    report = inspect(path)
+    assert report.ok, report.failed
+    assert report.last_step == 2
+    last = list(iter_steps(path))[-1]
+    stop = last.events[-1]
+    assert (stop.kind, stop.robot) == ("interrupted", "")
+    assert stop.level == ("warning" if isinstance(error, KeyboardInterrupt) else "error")
+    assert type(error).__name__ in stop.message and "after step 2" in stop.message
+
+
+def test_ctrl_c_during_a_write_waits_for_the_step_to_be_whole(tmp_path):
+    path = tmp_path / "run.mcap"
+    rec = Recorder(path, MAP)
+    add = rec._writer.add_message
+    calls = []
+
+    def interrupted_add(*args):  # the signal arrives after the step's first message
+        calls.append(args[0])
+        add(*args)
+        if len(calls) == 1:
+            signal.raise_signal(signal.SIGINT)
+
+    rec._writer.add_message = interrupted_add
+    with pytest.raises(KeyboardInterrupt), rec:
+        step, robots, events, routes = RUN[0]
+        rec.step(step, [RobotState(*r) for r in robots], METRICS, events, routes)
+    assert len(calls) > 3  # the whole step was written before the interrupt surfaced
+    report = inspect(path)
+    assert report.ok, report.failed
+    assert {t.topic: t.messages for t in report.topics}["/fleet/metrics"] == 1
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def long_run(steps=40):
+    """Two robots shuttling along rows 1 and 3 (never meeting), one cell per step at most."""
+    out = []
+    for t in range(steps):
+        x = 1 + (t % 8 if t % 16 < 8 else 8 - t % 8) // 2
+        out.append((t, [("robot_0", 1, x, "to_pick", (1, 5)), ("robot_1", 3, 6 - x, "to_station", (1, 5))],
+                    [Event("info", "robot_0", "replan", f"step {t}")], {"robot_0": [(1, x), (1, 5)]}))
+    return out
+
+
+def test_long_run_is_consistent(tmp_path):
+    path = write_run(tmp_path / "long.mcap", long_run(), chunk_size=1024)
+    assert inspect(path).ok
+
+
+def chunk_messages(path):
+    """[(end offset of the chunk record, messages in it)] of a complete file, from its chunk indexes."""
+    with open(path, "rb") as fp:
+        reader = make_reader(fp)
+        summary = reader.get_summary()
+        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
+    out = []
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        n = sum(ci.message_start_time <= t <= ci.message_end_time for t in times)
+        out.append((ci.chunk_start_offset + ci.chunk_length, n))
+    assert sum(n for _, n in out) == len(times)  # chunks hold whole steps: time ranges do not overlap
+    return out
+
+
+def test_a_truncated_file_is_recovered_up_to_its_last_complete_chunk(tmp_path):
+    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
+    data = path.read_bytes()
+    chunks = chunk_messages(path)
+    assert len(chunks) >= 5
+    (end0, _), (end1, _), (end2, _) = chunks[:3]
+    cuts = [12, 60, end0 - 7, end0, end0 + 3, end1 + 40, (end1 + end2) // 2, chunks[-1][0], len(data) - 100,
+            len(data) - 1]
+    for cut in cuts:
+        cut_path = tmp_path / f"cut-{cut}.mcap"
+        cut_path.write_bytes(data[:cut])
+        truncated = rf"^{cut_path}: truncated at byte {cut}; run fleet inspect --recover$"
+        with pytest.raises(RecordingError, match=truncated):
+            inspect(cut_path)
+        out = tmp_path / f"recovered-{cut}.mcap"
+        kept = recover(cut_path, out)
+        assert kept == sum(n for end, n in chunks if end <= cut), cut
+        with open(out, "rb") as fp:  # a valid, indexed file
+            reader = make_reader(fp)
+            assert reader.get_summary().statistics.message_count == kept
+            assert len(list(reader.iter_messages())) == kept
+        report = inspect(out)
+        assert report.messages == kept
+        if kept:  # whole steps, the metadata, the map: every check passes
+            assert report.ok, (cut, report.failed)
+            assert report.metadata["map_hash"] == MAP.content_hash
+    # a complete file is copied whole
+    assert recover(path, tmp_path / "copy.mcap") == sum(n for _, n in chunks)
+
+
+def test_make_reader_alone_fails_on_a_truncated_file(tmp_path):
+    # why recover streams: the seeking reader looks for the footer and finds garbage
+    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with open(cut, "rb") as fp, pytest.raises(McapError):  # typically "record has length ... exceeds limit"
+        list(make_reader(fp).iter_messages())
+
+
+# ------------------------------------------------------------ bad input
+def test_reading_bad_files_names_the_file_and_the_problem(tmp_path):
+    missing = tmp_path / "none.mcap"
+    with pytest.raises(RecordingError, match=rf"^{missing}: no such file$"):
+        inspect(missing)
+    text = tmp_path / "run.mcap"
+    text.write_text("hello, world\n")
+    for call in (inspect, iter_steps, read_metadata, lambda p: recover(p, tmp_path / "out.mcap")):
+        with pytest.raises(RecordingError, match=rf"^{text}: not an MCAP file$"):
+            result = call(text)
+            list(result) if not isinstance(result, int) else None
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(b"")
+    with pytest.raises(RecordingError, match=r"empty.mcap: not an MCAP file \(it is empty\)$"):
+        inspect(empty)
+    with pytest.raises(RecordingError, match=r"is a directory"):
+        inspect(tmp_path)
+    good = write_run(tmp_path / "good.mcap")
+    with pytest.raises(RecordingError, match=r"would overwrite the file being recovered"):
+        recover(good, good)
+    assert issubclass(RecordingError, FleetError)
+
+
+def test_a_damaged_chunk_is_reported_not_crashed_on(tmp_path):
+    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
+    (end0, _), (end1, _) = chunk_messages(path)[:2]
+    data = bytearray(path.read_bytes())
+    data[(end0 + end1) // 2] ^= 0xFF  # one flipped byte inside the second chunk's compressed data
+    path.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match=rf"^{path}: corrupt MCAP file \(.*\); run fleet inspect --recover$"):
+        inspect(path)
+    out = tmp_path / "recovered.mcap"
+    assert recover(path, out) == chunk_messages(out)[0][1]  # the first chunk, up to the damage
+    assert inspect(out).ok
+
+
+def test_recorder_arguments_are_checked(tmp_path):
+    with pytest.raises(RecordingError, match=r"step_seconds must be positive"):
+        Recorder(tmp_path / "a.mcap", MAP, 0)
+    with pytest.raises(RecordingError, match=r"step_seconds must be a number, got 'x'"):
+        Recorder(tmp_path / "a.mcap", MAP, "x")
+    with pytest.raises(RecordingError, match=r"warehouse must be a Warehouse, got str"):
+        Recorder(tmp_path / "a.mcap", "tiny")
+    with pytest.raises(RecordingError, match=r"no-such-dir/a.mcap: cannot write the recording"):
+        Recorder(tmp_path / "no-such-dir" / "a.mcap", MAP)
+    with pytest.raises(RecordingError, match=r"metadata key 'map_hash' is written by the recorder"):
+        Recorder(tmp_path / "a.mcap", MAP, metadata={"map_hash": "x"})
+
+
+@pytest.mark.parametrize(
+    "robots, metrics, events, match",
+    [
+        ([("robot_0", 0, 9, "to_pick", None)], METRICS, (), r"step 1: robot_0 at \(0, 9\) is off the map \(rows 0..4"),
+        ([("robot_0", 1.5, 1, "to_pick", None)], METRICS, (), r"step 1: robot_0's cell must be two integers"),
+        ([("robot_0", 1, 1, "flying", None)], METRICS, (), r"step 1: robot_0 has unknown phase 'flying'"),
+        ([("robot_0", 1, 1, "to_pick", (9, 9))], METRICS, (), r"step 1: robot_0's goal \(9, 9\) is off the map"),
+        ([("robot_0", 1, 1, "to_pick", None), ("robot_0", 1, 2, "to_pick", None)], METRICS, (),
+         r"step 1: robot robot_0 appears twice"),
+        ([], {"throughput": 1.0}, (), r"step 1: metrics lack 'tasks_completed'"),
+        ([], dict(METRICS, waiting="3"), (), r"step 1: metric 'waiting' must be a number, got '3'"),
+        ([], dict(METRICS, throughput=float("nan")), (), r"step 1: metric 'throughput' is not finite"),
+        ([], METRICS, [Event("debug", "", "replan", "x")], r"step 1: event level 'debug' is not one of info"),
+        ([], METRICS, [Event("info", "", "Re plan", "x")], r"step 1: event kind must be a snake_case word"),
+    ],
+)
+def test_a_bad_step_is_refused_whole(tmp_path, robots, metrics, events, match):
+    path = tmp_path / "run.mcap"
+    with Recorder(path, MAP) as rec:
+        rec.step(0, [RobotState("robot_0", 1, 1, "to_pick", None)], METRICS)
+        with pytest.raises(RecordingError, match=rf"^{path}: {match}"):
+            rec.step(1, [RobotState(*r) for r in robots], metrics, events)
+        rec.step(1, [RobotState("robot_0", 1, 2, "to_pick", None)], METRICS)  # the step was not half-written
+    report = inspect(path)
+    assert report.ok and report.steps == 2, report.failed
+
+
+@pytest.mark.parametrize(
+    "routes, match",
+    [
+        ({"robot_0": [(1, 1), (9, 9)]}, r"step 1: robot_0's route cell \(9, 9\) is off the map"),
+        ({"robot_0": None}, r"step 1: robot_0's route must be a list of cells, got None"),
+        ([("robot_0", [(1, 1)])], r"step 1: routes must map robot names to paths"),
+    ],
+)
+def test_a_bad_route_is_refused_and_the_scene_is_left_as_it_was(tmp_path, routes, match):
+    path = tmp_path / "run.mcap"
+    two = [RobotState("robot_0", 1, 1, "to_pick", None), RobotState("robot_1", 3, 1, "to_pick", None)]
+    with Recorder(path, MAP) as rec:
+        rec.step(0, two, METRICS, routes={"robot_1": [(3, 1), (3, 2)]})
+        with pytest.raises(RecordingError, match=rf"^{path}: {match}"):
+            rec.step(1, two[:1], METRICS, routes=routes)  # robot_1 would have left here
+        rec.step(1, two[:1], METRICS)
+    (_, scene), (_, second) = by_topic(path, "/scene")
+    assert [d.id for d in second.deletions] == ["robot_1"]  # its deletion was not lost with the bad step
+    (_, first), (_, gone) = by_topic(path, "/routes")
+    assert [d.id for d in gone.deletions] == ["robot_1"] and not gone.entities
+    assert inspect(path).ok
+
+
+def test_numpy_numbers_are_recorded_as_plain_numbers(tmp_path):
+    # what a loop reading the env's observations is likely to hand over
+    path = tmp_path / "run.mcap"
+    goal = np.array([1, 5], dtype=np.int32)
+    with Recorder(path, MAP) as rec:
+        rec.step(0, [RobotState("robot_0", np.int64(1), np.int32(2), "to_pick", goal)],
+                 {"tasks_completed": np.int64(2), "throughput": np.float32(0.5), "waiting": 0, "collisions": 0},
+                 routes={"robot_0": [np.array([1, 2]), (1, 3)]})
+    (_, robots), = by_topic(path, "/fleet/robots")
+    assert robots == {"step": 0, "robots": [{"id": "robot_0", "row": 1, "col": 2, "phase": "to_pick", "goal": [1, 5]}]}
+    (_, metrics), = by_topic(path, "/fleet/metrics")
+    assert metrics == {"step": 0, "tasks_completed": 2, "throughput": 0.5, "waiting": 0, "collisions": 0}
+    (step,) = iter_steps(path)
+    assert step.routes == {"robot_0": ((1, 2), (1, 3))}
+
+
+def test_steps_must_increase_and_a_closed_recorder_refuses(tmp_path):
+    path = tmp_path / "run.mcap"
+    rec = Recorder(path, MAP)
+    rec.step(3, [], METRICS)
+    with pytest.raises(RecordingError, match=r"step 3 cannot be recorded after step 3"):
+        rec.step(3, [], METRICS)
+    with pytest.raises(RecordingError, match=r"step -1 cannot be recorded"):
+        rec.step(-1, [], METRICS)
+    rec.close()
+    rec.close()  # idempotent
+    with pytest.raises(RecordingError, match=rf"^{path}: the recording is closed$"):
+        rec.step(4, [], METRICS)
+
+
+# ------------------------------------------------------------ the layout
+def test_the_foxglove_layout_is_importable_and_uses_the_topics():
+    layout = json.loads(resources.files("logs").joinpath("foxglove-layout.json").read_text())
+    assert {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"} <= layout.keys()
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    panels = leaves(layout["layout"])
+    assert sorted(panels) == sorted(layout["configById"])
+    kinds = {p.split("!")[0]: layout["configById"][p] for p in panels}
+    assert kinds.keys() == {"3D", "Plot", "RosOut"}
+    assert {"/map", "/scene", "/routes"} <= {t for t, c in kinds["3D"]["topics"].items() if c["visible"]}
+    assert kinds["3D"]["topics"]["/map"]["colorMode"] == "rgba-fields"
+    assert kinds["3D"]["followTf"] == "world"
+    assert {p["value"] for p in kinds["Plot"]["paths"]} == {"/fleet/metrics.throughput", "/fleet/metrics.waiting"}
+    assert kinds["RosOut"]["topicToRender"] == "/fleet/events"
