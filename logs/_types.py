@@ -13,7 +13,7 @@ translation between them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from envs.errors import FleetError
 from envs.maps import Cell, Kind
@@ -35,8 +35,7 @@ class RecordingError(FleetError):
     """A recording that cannot be written or read: names the file and the problem."""
 
 
-@dataclass(frozen=True, slots=True)
-class RobotState:
+class RobotState(NamedTuple):
     """One robot at one step, as the simulation loop hands it to the recorder.
 
     ``phase`` is one of ``PHASES``; ``goal`` is the ``(row, col)`` it is heading
@@ -53,8 +52,7 @@ class RobotState:
     goal: Cell | None
 
 
-@dataclass(frozen=True, slots=True)
-class Event:
+class Event(NamedTuple):
     """Something that happened at a step, for the ``/fleet/events`` log.
 
     ``level`` is ``info``, ``warning`` or ``error``; ``robot`` the robot's name,

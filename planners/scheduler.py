@@ -103,6 +103,9 @@ class _Core:
             for c in range(self.n_cells)
         ]
         self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
+        #: (cell * n + next cell) -> the action that makes that move
+        self._move_of = {c * self.n_cells + v: a for c in range(self.n_cells)
+                         for a, v in reversed(list(enumerate(nb[c].tolist()))) if v != warehouse.shelf and v != c}
         self._h: dict[int, list[int]] = {}
         self._succ: dict[int, list[int]] = {}
         self.rng = np.random.default_rng(seed)
@@ -699,11 +702,9 @@ class LifelongScheduler(_Core):
                 gid = -1  # no task: the observation's goal is its own cell
             goals.append(gid)
         nxt = self.step(cells, goals)
-        nbr = w.neighbors
-        actions = {}
-        for a, c, v in zip(names, cells, nxt, strict=True):
-            actions[a] = 4 if v == c else int(np.flatnonzero(nbr[c] == v)[0])
-        return actions
+        move_of = self._move_of
+        n = self.n_cells
+        return {a: 4 if v == c else move_of[c * n + v] for a, c, v in zip(names, cells, nxt, strict=True)}
 
     def _count_flow(self, path: list[int], sign: int, start: int = 0) -> None:
         """Add (``sign`` 1) or remove (-1) the moves of ``path`` from index

@@ -136,3 +136,40 @@ def test_map_without_stations_says_how_to_add_them(capsys, tmp_path):
     assert code == 2 and "no packaging station" in err and "--stations" in err
     code, out, _ = run(capsys, "route", "--map", str(path), "--from", "1,0", "--stations", "0,2")
     assert code == 0 and json.loads(out.strip()) == [[1, 0], [0, 0], [0, 1], [0, 2]]
+
+
+def test_simulate_records_and_inspect_checks(capsys, tmp_path):
+    run_file = tmp_path / "run.mcap"
+    code, out, _ = run(capsys, "simulate", "--robots", "3", "--steps", "40", "--record", str(run_file), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["steps"] == 40 and data["collisions"] == 0 and "ms_per_step" in data
+    assert data["tasks_completed"] >= 1 and run_file.exists()
+    from logs import iter_steps
+
+    steps = list(iter_steps(run_file))
+    assert len(steps) == 41 and steps[-1].metrics["tasks_completed"] == data["tasks_completed"]
+    code, out, _ = run(capsys, "inspect", str(run_file))
+    assert code == 0 and "[ok] conflicts" in out and "FAIL" not in out
+    code, out, _ = run(capsys, "inspect", str(run_file), "--json")
+    assert code == 0 and json.loads(out)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(run_file.read_bytes()[: run_file.stat().st_size * 2 // 3])
+    code, _, err = run(capsys, "inspect", str(cut))
+    assert code == 2 and "truncated at byte" in err and "--recover" in err
+    fixed = tmp_path / "fixed.mcap"
+    code, out, _ = run(capsys, "inspect", str(cut), "--recover", str(fixed))
+    assert code == 0 and out.startswith("kept ")
+    code, out, _ = run(capsys, "inspect", str(fixed))
+    assert code == 0
+
+
+def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "simulate", "--steps", "20")
+    assert code == 0 and (tmp_path / "runs" / "seed.mcap").exists() and "tasks completed" in out
+    code, _, err = run(capsys, "simulate", "--robots", "0")
+    assert code == 2 and "--robots must be at least 1, got 0" in err
+    code, _, err = run(capsys, "simulate", "--robots", "99", "--record", "none")
+    assert code == 2 and "n_robots=99 is more than the 56 free cells of seed" in err
+    code, _, err = run(capsys, "inspect", str(tmp_path / "nothing.mcap"))
+    assert code == 2 and "nothing.mcap: no such file" in err
