@@ -177,9 +177,10 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     out = []
     for a in finished:
         out.append(Event("info", a, "task_finished", f"task {infos[a]['tasks_completed']} finished"))
-    for a in names:
+    # Tasks change only when one is finished (or at the start).
+    for a in names if old_infos is None else finished:
         goal = infos[a]["goal"]
-        if goal is not None and (old_infos is None or old_infos[a]["goal"] != goal):
+        if goal is not None:
             out.append(Event("info", a, "task_assigned", f"{infos[a]['phase']} {tuple(goal)}"))
     for a in hit:
         out.append(Event("warning", a, "collision", "move blocked by another robot"))
