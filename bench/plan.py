@@ -60,6 +60,7 @@ from pathlib import Path
 from typing import Any
 
 import networkx as nx
+from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Cell, Warehouse, read_map
 from envs.scenarios import read_scen
@@ -71,7 +72,6 @@ MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 TIME_LIMIT = 30.0  # seconds for one solve
 IMPROVE = 4.5  # the anytime row: improve until this many seconds from the start
 # MovingAI obstacle letters; every other letter is passable.
-OBSTACLES = frozenset("@OTW")
 
 # A peer's figure: (sum of costs, seconds), or (ratio to the bound, seconds), or a note.
 Peer = tuple[float, float] | str | None
@@ -119,29 +119,6 @@ def log(msg: str) -> None:
 
 
 # ------------------------------------------------------------------ oracle
-def map_rows(text: str) -> list[str]:
-    """The grid rows of MovingAI ``.map`` text (the lines after ``map``)."""
-    lines = text.splitlines()
-    start = lines.index("map") + 1 if "map" in lines else 0
-    return [line.rstrip("\r") for line in lines[start:] if line.strip()]
-
-
-def grid_graph(text: str) -> nx.Graph:
-    """4-neighbour graph of the passable cells, built from the map text alone."""
-    rows = map_rows(text)
-    g = nx.Graph()
-    for r, row in enumerate(rows):
-        for c, ch in enumerate(row):
-            if ch in OBSTACLES:
-                continue
-            g.add_node((r, c))
-            if r > 0 and c < len(rows[r - 1]) and rows[r - 1][c] not in OBSTACLES:
-                g.add_edge((r, c), (r - 1, c))
-            if c > 0 and row[c - 1] not in OBSTACLES:
-                g.add_edge((r, c), (r, c - 1))
-    return g
-
-
 def nx_bound(graph: nx.Graph, starts: list[Cell], goals: list[Cell]) -> int:
     """Sum of the robots' BFS distances, start to goal, on ``graph``."""
     return sum(nx.shortest_path_length(graph, s, g) for s, g in zip(starts, goals, strict=True))

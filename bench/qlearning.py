@@ -52,6 +52,7 @@ from typing import Any
 
 import networkx as nx
 import numpy as np
+from _oracle import grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Cell, Warehouse, load_map, read_map
 from planners.qlearning import QTable, RouteError, train
@@ -65,8 +66,6 @@ RATIO_TARGET = 20.0
 KIVA_SECONDS, KIVA_MB = 2.0, 50.0
 BIG_SECONDS, READ_SECONDS = 10.0, 0.5
 REPEATS = 3  # runs per figure on the shared maps
-# MovingAI obstacle letters; the project's shelf '@' is one of them. Every other letter is passable.
-OBSTACLES = frozenset("@OTW")
 
 
 class CorrectnessError(Exception):
@@ -74,29 +73,6 @@ class CorrectnessError(Exception):
 
 
 # ------------------------------------------------------------------ oracle
-def map_rows(text: str) -> list[str]:
-    """The grid rows of MovingAI ``.map`` text (the lines after ``map``)."""
-    lines = text.splitlines()
-    start = lines.index("map") + 1 if "map" in lines else 0
-    return [line.rstrip("\r") for line in lines[start:] if line.strip()]
-
-
-def grid_graph(text: str) -> nx.Graph:
-    """4-neighbour graph of the passable cells, built from the map text alone."""
-    rows = map_rows(text)
-    g = nx.Graph()
-    for r, row in enumerate(rows):
-        for c, ch in enumerate(row):
-            if ch in OBSTACLES:
-                continue
-            g.add_node((r, c))
-            if r > 0 and c < len(rows[r - 1]) and rows[r - 1][c] not in OBSTACLES:
-                g.add_edge((r, c), (r - 1, c))
-            if c > 0 and row[c - 1] not in OBSTACLES:
-                g.add_edge((r, c), (r, c - 1))
-    return g
-
-
 def bfs_table(graph: nx.Graph, w: Warehouse, goals: list[Cell]) -> np.ndarray:
     """``(len(goals), n_cells)`` BFS distances, columns indexed by the project's
     ``w.index[r, c]``; -1 where a cell cannot reach the goal."""
