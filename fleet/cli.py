@@ -266,7 +266,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(json.dumps(out))
     else:
         print(f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks, {result.steps} steps, seed {args.seed}")
-        print(f"  tasks completed  {result.tasks_completed}  ({result.throughput:.3f} per step)")
+        m = result.metrics
+        shares = m["robot_shares"]
+        print(f"  tasks completed  {result.tasks_completed}  ({result.throughput:.3f} per step, "
+              f"{m['throughput_per_hour']:.0f} per hour at {args.step_seconds:g} s per step)")
+        if m["task_time_median"] is not None:
+            print(f"  task time        median {m['task_time_median']:.0f} steps, 95th percentile "
+                  f"{m['task_time_p95']:.0f}")
+        print(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
+              f"{shares['idle']:.0%} idle")
         print(f"  collisions       {result.collisions}")
         print(f"  planner          {result.ms_per_step:.2f} ms per step")
         if record:

@@ -20,6 +20,7 @@ import numpy as np
 
 from envs.maps import Warehouse, load_map
 from envs.warehouse_v0 import parallel_env
+from fleet.metrics import FleetMetrics
 from planners.qlearning import QTable, train
 from planners.scheduler import LifelongScheduler
 from planners.validate import validate_paths
@@ -42,6 +43,7 @@ class SimResult:
     deadlocks_broken: int
     seconds: float
     stats: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)  # fleet.metrics.FleetMetrics.summary()
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -91,6 +93,7 @@ def simulate(
     trajectory = [[tuple(int(v) for v in obs[a]["cell"]) for a in names]]
     done = collisions = 0
     planning = 0.0
+    metrics = FleetMetrics(w, names, step_seconds)
     recorder = None
     if record is not None:
         from logs import Recorder
@@ -108,7 +111,8 @@ def simulate(
         while env.agents:
             s = time.perf_counter()
             actions = scheduler.act(obs, infos)
-            planning += time.perf_counter() - s
+            planned = time.perf_counter() - s
+            planning += planned
             before = trajectory[-1]
             old_infos = infos
             obs, rewards, _, _, infos = env.step(actions)
@@ -118,6 +122,7 @@ def simulate(
             hit = [a for a in names if infos[a]["collided"]]
             collisions += len(hit)
             trajectory.append([tuple(int(v) for v in obs[a]["cell"]) for a in names])
+            metrics.observe(before, trajectory[-1], infos, rewards, planned)
             if recorder is not None:
                 waiting = sum(1 for a, c0, c1 in zip(names, before, trajectory[-1], strict=True)
                               if c0 == c1 and infos[a]["goal"] is not None)
@@ -146,6 +151,7 @@ def simulate(
         deadlocks_broken=scheduler.stats["deadlocks"],
         seconds=seconds,
         stats=dict(scheduler.stats),
+        metrics=metrics.summary(),
     )
 
 

@@ -1,0 +1,108 @@
+"""Fleet metrics of a simulated run, gathered step by step.
+
+``FleetMetrics.observe`` is called once per step with where the robots were
+and where they are; ``summary`` gives the figures a warehouse engineer reads:
+tasks completed, throughput per step and per hour, task times (from a task's
+assignment to its completion: median and 95th percentile), each robot's share
+of time moving, waiting (it has a task and did not move) and idle (no task),
+waits per cell (the congestion map), collisions and planner time.
+
+>>> from envs.maps import load_map
+>>> m = FleetMetrics(load_map("seed"), ["robot_0"])
+>>> m.observe([(5, 0)], [(5, 1)], {"robot_0": {"goal": (5, 3), "collided": False}}, {"robot_0": -1.0})
+>>> m.summary()["robot_shares"]
+{'moving': 1.0, 'waiting': 0.0, 'idle': 0.0}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from envs.maps import Cell, Warehouse
+
+__all__ = ["FleetMetrics"]
+
+
+class FleetMetrics:
+    """Accumulates per-step observations of a fleet into run metrics.
+
+    Args:
+        warehouse: the map (for the congestion grid).
+        names: the robots' agent names, in a fixed order.
+        step_seconds: simulated seconds per step (for per-hour figures).
+    """
+
+    def __init__(self, warehouse: Warehouse, names: Sequence[str], step_seconds: float = 1.0) -> None:
+        self.warehouse = warehouse
+        self.names = list(names)
+        self.step_seconds = float(step_seconds)
+        n = len(self.names)
+        self.steps = 0
+        self.moving = np.zeros(n, dtype=np.int64)
+        self.waiting = np.zeros(n, dtype=np.int64)
+        self.idle = np.zeros(n, dtype=np.int64)
+        self.tasks = np.zeros(n, dtype=np.int64)
+        self.waits = np.zeros(warehouse.shape, dtype=np.int64)
+        self.collisions = 0
+        self.task_times: list[int] = []
+        self._assigned = [0] * n
+        self.planner_seconds = 0.0
+
+    def observe(
+        self,
+        before: Sequence[Cell],
+        after: Sequence[Cell],
+        infos: Mapping[str, Mapping],
+        rewards: Mapping[str, float],
+        planner_seconds: float = 0.0,
+    ) -> None:
+        """One step: the robots' cells before and after it, the env's infos and rewards."""
+        self.steps += 1
+        self.planner_seconds += planner_seconds
+        for k, name in enumerate(self.names):
+            info = infos[name]
+            if before[k] != after[k]:
+                self.moving[k] += 1
+            elif info["goal"] is not None:
+                self.waiting[k] += 1
+                r, c = after[k]
+                self.waits[r, c] += 1
+            else:
+                self.idle[k] += 1
+            if info.get("collided"):
+                self.collisions += 1
+            if rewards.get(name, 0.0) > 0:  # a goal reached (+100, even after a collision penalty)
+                self.tasks[k] += 1
+                self.task_times.append(self.steps - self._assigned[k])
+                self._assigned[k] = self.steps
+
+    def summary(self) -> dict:
+        """Every figure, as plain JSON-ready values."""
+        steps = max(self.steps, 1)
+        done = int(self.tasks.sum())
+        times = np.array(self.task_times, dtype=float)
+        robots = [
+            {"id": name, "tasks": int(self.tasks[k]), "moving": self.moving[k] / steps,
+             "waiting": self.waiting[k] / steps, "idle": self.idle[k] / steps}
+            for k, name in enumerate(self.names)
+        ]
+        n = max(len(self.names), 1)
+        return {
+            "tasks_completed": done,
+            "steps": self.steps,
+            "throughput_per_step": done / steps,
+            "throughput_per_hour": done / (steps * self.step_seconds) * 3600.0,
+            "task_time_median": float(np.median(times)) if times.size else None,
+            "task_time_p95": float(np.percentile(times, 95)) if times.size else None,
+            "robot_shares": {
+                "moving": float(self.moving.sum() / (steps * n)),
+                "waiting": float(self.waiting.sum() / (steps * n)),
+                "idle": float(self.idle.sum() / (steps * n)),
+            },
+            "robots": robots,
+            "collisions": self.collisions,
+            "ms_per_step": 1000.0 * self.planner_seconds / steps,
+            "congestion": self.waits.tolist(),
+        }
