@@ -282,6 +282,39 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from fleet.sweep import SweepSpec, main_sweep, parse_counts
+
+    _load(args)  # a bad map or station fails here, before any worker starts
+    robots = parse_counts(args.robots, "--robots")
+    seeds = parse_counts(args.seeds, "--seeds")
+    if min(robots) < 1:
+        raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
+    spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations)
+    progress = _Progress(f"{len(robots) * len(seeds)} runs")
+    try:
+        summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress)
+    finally:
+        progress.close()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"{len(robots) * len(seeds)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
+              f"results in {args.out}/results.csv, summary.json, throughput.png")
+        print("robots  throughput (median, min..max)  free-flow  waiting")
+        for p in summary["sizes"]:
+            if p["throughput_median"] is None:
+                print(f"{p['robots']:>6}  all {p['failed']} runs failed")
+                continue
+            spread = f"{p['throughput_median']:.3f} ({p['throughput_min']:.3f}..{p['throughput_max']:.3f})"
+            print(f"{p['robots']:>6}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:.0%}")
+        if summary["knee"] is not None:
+            print(f"knee: {summary['knee']} robots ({summary['knee_rule']})")
+    for note in notes:
+        print(note, file=sys.stderr)
+    return 1 if summary["failed"] else 0
+
+
 def _cmd_inspect(args: argparse.Namespace) -> int:
     from logs import inspect, recover
     from planners.validate import validate_paths
@@ -391,6 +424,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("sweep", help="simulate many fleet sizes and seeds in parallel (local or Ray)")
+    map_args(p)
+    p.add_argument("--robots", default="20,40,...,200", help="fleet sizes, e.g. 20,40,...,200 (default)")
+    p.add_argument("--seeds", default="0-9", help="seeds, e.g. 0-9 (default)")
+    p.add_argument("--steps", type=int, default=1000, help="steps per run (default 1000)")
+    p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="endpoints",
+                   help="task model (default endpoints)")
+    p.add_argument("--starts", choices=("homes", "random"), default="homes", help="where robots start (default homes)")
+    p.add_argument("--engine", choices=("local", "ray"), default="local",
+                   help="a process pool here, or Ray tasks (default local)")
+    p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, summary.json, throughput.png")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser("inspect", help="summarise and check a recording (or recover a truncated one)")
     p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")

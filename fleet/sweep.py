@@ -1,0 +1,261 @@
+"""Fleet-size sweeps: ``fleet sweep --robots 20,40,...,200 --seeds 0-9 --out DIR``.
+
+Every (robots, seed) run of the lifelong simulation, in parallel: on this
+machine with a process pool (``engine="local"``), or as Ray tasks on an
+existing cluster or a local Ray started for the sweep (``engine="ray"``), with
+no other change; a run gives the same figures on either engine. Results go to
+``DIR/results.csv`` (one row per run) and ``DIR/summary.json`` (per fleet
+size: median, min and max throughput, waiting share, the free-flow bound and
+the knee), and a plot ``DIR/throughput.png`` when matplotlib is installed. A
+failed run is reported with its parameters and does not lose the others.
+
+>>> parse_counts("20,40,...,100"), parse_counts("0-3")
+([20, 40, 60, 80, 100], [0, 1, 2, 3])
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import statistics
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from envs.errors import FleetError
+
+__all__ = ["SweepSpec", "parse_counts", "run_sweep", "summarise", "write_outputs"]
+
+#: The knee: the first fleet size beyond which one more robot adds less than
+#: this share of what a robot adds in free flow.
+KNEE_SHARE = 0.25
+
+
+def parse_counts(text: str, what: str = "--robots") -> list[int]:
+    """``"20,40,...,200"`` (an arithmetic progression), ``"0-9"`` (a range),
+    ``"1,5,9"``, or a mix; a ``FleetError`` names the bad item."""
+    items = [t.strip() for t in str(text).split(",") if t.strip()]
+    out: list[int] = []
+    try:
+        k = 0
+        while k < len(items):
+            item = items[k]
+            if item == "...":
+                if len(out) < 2 or k + 1 >= len(items):
+                    raise ValueError(item)
+                step, end = out[-1] - out[-2], int(items[k + 1])
+                if step <= 0:
+                    raise ValueError(item)
+                out.extend(range(out[-1] + step, end + 1, step))
+                if out[-1] != end:
+                    out.append(end)
+                k += 2
+                continue
+            if "-" in item[1:]:
+                lo, hi = item.split("-", 1)
+                out.extend(range(int(lo), int(hi) + 1))
+            else:
+                out.append(int(item))
+            k += 1
+    except ValueError:
+        raise FleetError(f"{what}: cannot read {text!r} (expected e.g. 20,40,...,200 or 0-9)") from None
+    if not out or any(v < 0 for v in out):
+        raise FleetError(f"{what}: expected non-negative integers, got {text!r}")
+    return list(dict.fromkeys(out))
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What every run of a sweep shares."""
+
+    map: str
+    steps: int = 1000
+    tasks: str = "endpoints"
+    starts: str = "homes"
+    stations: str | None = None
+
+
+_worker: dict = {}
+
+
+def _prepare(spec: SweepSpec) -> None:
+    """Per worker: the map and the shared Q-table, built once."""
+    from envs.maps import load_map, parse_cells
+    from fleet.sim import goal_table
+
+    w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
+    _worker.update(spec=spec, warehouse=w, table=goal_table(w, spec.tasks))
+
+
+def _run_one(spec: SweepSpec, robots: int, seed: int) -> dict:
+    """One run; never raises: a failure comes back as a row with its error."""
+    from fleet.sim import simulate
+
+    row = {"robots": robots, "seed": seed}
+    try:
+        if _worker.get("spec") != spec:
+            _prepare(spec)
+        r = simulate(_worker["warehouse"], robots, spec.steps, seed=seed, tasks=spec.tasks, starts=spec.starts,
+                     table=_worker["table"])
+        shares = r.metrics["robot_shares"]
+        row.update(tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
+                   collisions=r.collisions, moving=shares["moving"], waiting=shares["waiting"],
+                   idle=shares["idle"], deadlocks_broken=r.deadlocks_broken, seconds=r.seconds, error="")
+    except Exception as exc:  # noqa: BLE001 - a failed run is reported, the sweep goes on
+        row["error"] = f"{type(exc).__name__}: {exc}"
+        row["traceback"] = traceback.format_exc(limit=3)
+    return row
+
+
+def run_sweep(
+    spec: SweepSpec,
+    robots: Sequence[int],
+    seeds: Sequence[int],
+    engine: str = "local",
+    address: str | None = None,
+    workers: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
+    """Every (robots, seed) run; rows sorted by robots, then seed."""
+    jobs = [(n, s) for n in robots for s in seeds]
+    rows: list[dict] = []
+    if engine == "local":
+        workers = workers or os.cpu_count() or 1
+        with ProcessPoolExecutor(max_workers=workers, initializer=_prepare, initargs=(spec,)) as pool:
+            futures = [pool.submit(_run_one, spec, n, s) for n, s in jobs]
+            for k, f in enumerate(as_completed(futures), 1):
+                rows.append(f.result())
+                if progress:
+                    progress(k, len(jobs))
+    elif engine == "ray":
+        try:
+            import ray
+        except ImportError:
+            raise FleetError("--engine ray needs Ray: pip install 'fleet[ray]' (or pip install ray)") from None
+        started = not ray.is_initialized()
+        if started:
+            ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                     num_cpus=workers if address is None else None)
+        try:
+            remote = ray.remote(_run_one)
+            pending = [remote.remote(spec, n, s) for n, s in jobs]
+            done = 0
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                rows.extend(ray.get(ready))
+                done += len(ready)
+                if progress:
+                    progress(done, len(jobs))
+        finally:
+            if started:
+                ray.shutdown()
+    else:
+        raise FleetError(f"--engine must be 'local' or 'ray', got {engine!r}")
+    return sorted(rows, key=lambda r: (r["robots"], r["seed"]))
+
+
+def summarise(rows: list[dict], mean_trip: float) -> dict:
+    """Per fleet size: throughput median / min / max over seeds, waiting share,
+    the free-flow bound (robots / mean trip length) and the knee."""
+    sizes = sorted({r["robots"] for r in rows})
+    per = []
+    for n in sizes:
+        ok = [r for r in rows if r["robots"] == n and not r["error"]]
+        th = [r["throughput"] for r in ok]
+        per.append({
+            "robots": n,
+            "runs": len(ok),
+            "failed": sum(1 for r in rows if r["robots"] == n and r["error"]),
+            "throughput_median": statistics.median(th) if th else None,
+            "throughput_min": min(th) if th else None,
+            "throughput_max": max(th) if th else None,
+            "waiting_share": statistics.mean(r["waiting"] for r in ok) if ok else None,
+            "collisions": sum(r["collisions"] for r in ok),
+            "free_flow": n / mean_trip,
+        })
+    knee = None
+    good = [p for p in per if p["throughput_median"] is not None]
+    for a, b in zip(good, good[1:], strict=False):
+        gain = (b["throughput_median"] - a["throughput_median"]) / (b["robots"] - a["robots"])
+        if gain < KNEE_SHARE / mean_trip:
+            knee = a["robots"]
+            break
+    return {"sizes": per, "mean_trip": mean_trip, "knee": knee, "knee_rule":
+            f"the first size after which one more robot adds less than {KNEE_SHARE:.0%} of a free-flow robot's share"}
+
+
+def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> list[str]:
+    """``results.csv``, ``summary.json`` and (with matplotlib) ``throughput.png``;
+    returns messages for the user (a skipped plot says why)."""
+    out.mkdir(parents=True, exist_ok=True)
+    fields = ["robots", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving", "waiting",
+              "idle", "deadlocks_broken", "seconds", "error"]
+    with open(out / "results.csv", "w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
+        writer.writeheader()
+        for r in rows:
+            writer.writerow(r)
+    (out / "summary.json").write_text(json.dumps({**meta, **summary}, indent=2) + "\n", encoding="utf-8")
+    notes = []
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return ["matplotlib is not installed: no throughput.png (pip install 'fleet[render]')"]
+    sizes = [p for p in summary["sizes"] if p["throughput_median"] is not None]
+    if not sizes:
+        return ["no successful run: no throughput.png"]
+    xs = [p["robots"] for p in sizes]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    ax1.fill_between(xs, [p["throughput_min"] for p in sizes], [p["throughput_max"] for p in sizes], alpha=0.25,
+                     label="spread over seeds")
+    ax1.plot(xs, [p["throughput_median"] for p in sizes], "o-", label="throughput (median)")
+    ax1.plot(xs, [p["free_flow"] for p in sizes], "--", label="free-flow bound")
+    if summary["knee"] is not None:
+        ax1.axvline(summary["knee"], color="grey", linestyle=":", label=f"knee ({summary['knee']} robots)")
+    ax1.set_ylabel("tasks per step")
+    ax1.legend()
+    ax1.set_title(f"{meta.get('map', '')}: throughput against fleet size")
+    ax2.plot(xs, [100 * p["waiting_share"] for p in sizes], "o-", color="tab:orange")
+    ax2.set_ylabel("waiting robots (% of robot-steps)")
+    ax2.set_xlabel("robots")
+    fig.tight_layout()
+    fig.savefig(out / "throughput.png", dpi=110)
+    plt.close(fig)
+    return notes
+
+
+def _mean_trip(map_spec: str, stations: str | None) -> float:
+    from envs.maps import load_map, parse_cells
+    from fleet.sim import _free_flow
+
+    w = load_map(map_spec, stations=parse_cells(stations) if stations else None)
+    return 1.0 / _free_flow(w, 1)
+
+
+def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None) -> tuple[dict, list[str]]:
+    """What ``fleet sweep`` does: run, summarise, write; returns the summary and notes."""
+    t0 = time.perf_counter()
+    rows = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress)
+    seconds = time.perf_counter() - t0
+    summary = summarise(rows, _mean_trip(spec.map, spec.stations))
+    meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
+            "engine": engine, "seeds": list(seeds), "seconds": seconds}
+    notes = write_outputs(out, rows, summary, meta)
+    failed = [r for r in rows if r["error"]]
+    for r in failed:
+        notes.append(f"run robots={r['robots']} seed={r['seed']} failed: {r['error']}")
+    summary["seconds"] = seconds
+    summary["failed"] = len(failed)
+    return summary, notes
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit("use: fleet sweep ...")

@@ -1,0 +1,61 @@
+"""fleet sweep: counts, outputs, a failed run that loses nothing, local and Ray engines agree."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+
+from envs.errors import FleetError
+from fleet.cli import main
+from fleet.sweep import SweepSpec, parse_counts, run_sweep
+
+
+def test_parse_counts():
+    assert parse_counts("20,40,...,200") == list(range(20, 201, 20))
+    assert parse_counts("0-9") == list(range(10))
+    assert parse_counts("1,5,9,5") == [1, 5, 9]
+    assert parse_counts("10,25,...,60") == [10, 25, 40, 55, 60]
+    for bad in ("a", "20,...", "5,...,9", "", "-3"):
+        with pytest.raises(FleetError, match=r"--robots: (cannot read|expected)"):
+            parse_counts(bad)
+
+
+def test_local_sweep_writes_results_and_reports_a_failed_run(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    # 60 robots do not fit on the seed map's 56 free cells: that run fails, the others are kept.
+    code = main(["sweep", "--map", "seed", "--robots", "2,4,60", "--seeds", "0-1", "--steps", "60",
+                 "--starts", "random", "--out", str(out)])
+    text, err = capsys.readouterr()
+    assert code == 1
+    assert "run robots=60 seed=0 failed: EnvError: n_robots=60 is more than the 56 free cells of seed" in err
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [(r["robots"], r["seed"]) for r in rows] == [("2", "0"), ("2", "1"), ("4", "0"), ("4", "1"),
+                                                        ("60", "0"), ("60", "1")]
+    assert all(r["error"] == "" for r in rows[:4]) and all(r["collisions"] == "0" for r in rows[:4])
+    summary = json.loads((out / "summary.json").read_text())
+    sizes = {p["robots"]: p for p in summary["sizes"]}
+    assert sizes[2]["runs"] == 2 and sizes[60]["failed"] == 2 and sizes[60]["throughput_median"] is None
+    assert sizes[4]["free_flow"] == pytest.approx(2 * sizes[2]["free_flow"])
+    assert (out / "throughput.png").stat().st_size > 1000
+    assert "all 2 runs failed" in text
+
+
+def test_a_sweep_run_equals_the_same_simulation():
+    from fleet.sim import simulate
+
+    spec = SweepSpec(map="seed", steps=80, tasks="endpoints", starts="random")
+    rows = run_sweep(spec, [3], [5], engine="local", workers=1)
+    r = simulate("seed", 3, 80, seed=5, tasks="endpoints", starts="random")
+    assert rows[0]["tasks_completed"] == r.tasks_completed and rows[0]["throughput"] == r.throughput
+
+
+def test_local_and_ray_engines_agree():
+    pytest.importorskip("ray", reason="Ray is in the test extra; install it with pip install 'fleet[test]'")
+    spec = SweepSpec(map="seed", steps=60, tasks="endpoints", starts="random")
+    keys = ("robots", "seed", "tasks_completed", "throughput", "collisions", "moving", "waiting", "idle")
+    local = run_sweep(spec, [2, 5], [0, 1], engine="local", workers=2)
+    ray_rows = run_sweep(spec, [2, 5], [0, 1], engine="ray", workers=2)
+    assert [tuple(r[k] for k in keys) for r in local] == [tuple(r[k] for k in keys) for r in ray_rows]
+    assert all(r["error"] == "" for r in local + ray_rows)
