@@ -260,6 +260,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress)
     finally:
         progress.close()
+    if args.heatmap:
+        from fleet.metrics import save_heatmap
+
+        note = save_heatmap(warehouse, result.metrics["congestion"], args.heatmap)
+        if note:
+            print(note, file=sys.stderr)
     if args.json:
         out = result.to_dict()
         out["record"] = str(record) if record else None
@@ -422,6 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
     p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",
                    help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
+    p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_simulate)
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from envs.maps import Cell, Warehouse
 
-__all__ = ["FleetMetrics"]
+__all__ = ["FleetMetrics", "save_heatmap"]
 
 
 class FleetMetrics:
@@ -106,3 +106,32 @@ class FleetMetrics:
             "ms_per_step": 1000.0 * self.planner_seconds / steps,
             "congestion": self.waits.tolist(),
         }
+
+
+def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | None:
+    """Draw the congestion map over the layout as a PNG; returns a message
+    instead when matplotlib is missing (the run's results are unaffected)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return f"matplotlib is not installed: no {path} (pip install 'fleet[render]')"
+    from envs.maps import Kind
+
+    grid = np.asarray(waits, dtype=float)
+    shelves = warehouse.kinds == Kind.SHELF
+    h, w = warehouse.shape
+    fig, ax = plt.subplots(figsize=(max(4.0, w / 5), max(3.0, h / 5)))
+    ax.imshow(np.where(shelves, 0.25, 0.95), cmap="gray", vmin=0, vmax=1, interpolation="nearest")
+    shown = np.ma.masked_where(grid <= 0, grid)
+    im = ax.imshow(shown, cmap="YlOrRd", interpolation="nearest", alpha=0.9)
+    fig.colorbar(im, ax=ax, label="robot-steps waiting in the cell")
+    ax.set_title(title or f"{warehouse.name}: where robots wait")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return None

@@ -132,6 +132,8 @@ def simulate(
                 recorder.step(step, states, _metrics(step, done, waiting, collisions), events, routes or None)
             if progress is not None:
                 progress(step, steps)
+        if recorder is not None:
+            recorder.congestion(metrics.waits)
     finally:
         if recorder is not None:
             recorder.close()

@@ -112,6 +112,7 @@ TOPICS: dict[str, tuple[str, str, str]] = {
     "/fleet/robots": ("fleet.RobotStates", "jsonschema", "json"),
     "/fleet/metrics": ("fleet.Metrics", "jsonschema", "json"),
     "/fleet/events": ("foxglove.Log", "protobuf", "protobuf"),
+    "/fleet/congestion": ("foxglove.Grid", "protobuf", "protobuf"),
 }
 
 WORLD_FRAME = "world"

@@ -346,7 +346,7 @@ def _timestamps(topic: str, data: bytes, step_ns: int | None) -> list[int]:
     if topic in ("/scene", "/routes"):
         msg = SceneUpdate.FromString(data)
         return [_stamp(e.timestamp) for e in msg.entities] + [_stamp(d.timestamp) for d in msg.deletions]
-    if topic == "/map":
+    if topic in ("/map", "/fleet/congestion"):
         return [_stamp(Grid.FromString(data).timestamp)]
     if topic == "/tf":
         return [_stamp(tf.timestamp) for tf in FrameTransforms.FromString(data).transforms]

@@ -120,7 +120,8 @@ __all__ = ["Event", "Recorder", "RecordingError", "RobotState", "fleet_version"]
 _NS = 1_000_000_000
 _LEVELS = {"info": Log.Level.INFO, "warning": Log.Level.WARNING, "error": Log.Level.ERROR}
 _KIND = re.compile(r"[a-z][a-z0-9_]*\Z")
-_PROTO = {"/map": Grid, "/tf": FrameTransforms, "/scene": SceneUpdate, "/routes": SceneUpdate, "/fleet/events": Log}
+_PROTO = {"/map": Grid, "/tf": FrameTransforms, "/scene": SceneUpdate, "/routes": SceneUpdate, "/fleet/events": Log,
+          "/fleet/congestion": Grid}
 _JSON = {"/fleet/robots": ROBOT_STATES_SCHEMA, "/fleet/metrics": METRICS_SCHEMA}
 _CUBE = (0.8, 0.8, 0.5)  # metres; the cube stands on the floor
 _LABEL_Z = 0.9
@@ -369,6 +370,45 @@ class Recorder:
             self._fp.close()
         except OSError as exc:
             raise RecordingError(f"{self.path}: cannot finish the recording ({exc.strerror or exc})") from None
+        finally:
+            self._release_sigint(pending, previous)
+
+    def congestion(self, waits: Any) -> None:
+        """Write the congestion map on ``/fleet/congestion`` (a ``foxglove.Grid``
+        in frame ``warehouse``, at the last recorded step's time): each cell's
+        count of robot-steps spent waiting there, in the field ``waits``, and
+        colours from transparent (none) through yellow to red (the most)."""
+        if self._closed:
+            raise RecordingError(f"{self.path}: the recording is closed")
+        if self._last_step is None:
+            raise RecordingError(f"{self.path}: record a step before the congestion map")
+        grid_in = np.asarray(waits)
+        if grid_in.shape != self._shape:
+            raise RecordingError(f"{self.path}: the congestion map is {grid_in.shape}, the map {self._shape}")
+        counts = np.clip(grid_in, 0, None).astype(np.float32)
+        top = float(counts.max()) or 1.0
+        share = counts / top
+        rgba = np.zeros(self._shape + (4,), dtype=np.uint8)
+        rgba[..., 0] = 255
+        rgba[..., 1] = (220 * (1.0 - share)).astype(np.uint8)
+        rgba[..., 3] = np.where(counts > 0, 80 + 175 * share, 0).astype(np.uint8)
+        cells = np.concatenate([rgba, counts[..., None].view(np.uint8).reshape(self._shape + (4,))], axis=2)
+        t = self._last_step * self.step_ns
+        sec, nanos = divmod(t, _NS)
+        h, w = self._shape
+        grid = Grid(frame_id=WAREHOUSE_FRAME, column_count=w, row_stride=8 * w, cell_stride=8,
+                    data=np.ascontiguousarray(cells[::-1]).tobytes())
+        grid.timestamp.seconds, grid.timestamp.nanos = sec, nanos
+        grid.pose.position.y = -float(h)
+        grid.pose.position.z = 0.01  # just above /map
+        grid.pose.orientation.w = 1.0
+        grid.cell_size.x = grid.cell_size.y = 1.0
+        for offset, name in enumerate(("red", "green", "blue", "alpha")):
+            grid.fields.add(name=name, offset=offset, type=PackedElementField.NumericType.UINT8)
+        grid.fields.add(name="waits", offset=4, type=PackedElementField.NumericType.FLOAT32)
+        pending, previous = self._hold_sigint()
+        try:
+            self._write(self._channels["/fleet/congestion"], t, grid.SerializeToString())
         finally:
             self._release_sigint(pending, previous)
 

@@ -163,6 +163,15 @@ def test_simulate_records_and_inspect_checks(capsys, tmp_path):
     assert code == 0
 
 
+def test_simulate_draws_the_congestion_heatmap(capsys, tmp_path):
+    png = tmp_path / "heat.png"
+    code, out, _ = run(capsys, "simulate", "--robots", "6", "--steps", "60", "--record", "none", "--heatmap", str(png),
+                       "--json")
+    data = json.loads(out)
+    assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(data["metrics"]["congestion"]) == 11 and data["record"] is None
+
+
 def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, out, _ = run(capsys, "simulate", "--steps", "20")

@@ -116,6 +116,7 @@ def test_every_topic_has_its_well_known_schema_and_encoding(run_file):
         "/fleet/robots": ("fleet.RobotStates", "jsonschema", "json"),
         "/fleet/metrics": ("fleet.Metrics", "jsonschema", "json"),
         "/fleet/events": ("foxglove.Log", "protobuf", "protobuf"),
+        "/fleet/congestion": ("foxglove.Grid", "protobuf", "protobuf"),
     }
     with open(run_file, "rb") as fp:
         summary = make_reader(fp).get_summary()
@@ -646,3 +647,23 @@ def test_the_foxglove_layout_is_importable_and_uses_the_topics():
     assert kinds["3D"]["followTf"] == "world"
     assert {p["value"] for p in kinds["Plot"]["paths"]} == {"/fleet/metrics.throughput", "/fleet/metrics.waiting"}
     assert kinds["RosOut"]["topicToRender"] == "/fleet/events"
+
+
+def test_congestion_map_is_written_at_the_last_step(tmp_path):
+    from foxglove_schemas_protobuf.Grid_pb2 import Grid
+
+    from envs.maps import load_map
+    from fleet.sim import simulate
+
+    path = tmp_path / "run.mcap"
+    r = simulate("seed", robots=6, steps=60, tasks="endpoints", starts="random", seed=2, record=path)
+    with open(path, "rb") as fp:
+        msgs = [(m.log_time, m.data) for _, ch, m in make_reader(fp).iter_messages(topics=["/fleet/congestion"])]
+    assert len(msgs) == 1 and msgs[0][0] == 60 * 1_000_000_000
+    grid = Grid.FromString(msgs[0][1])
+    w = load_map("seed")
+    assert grid.column_count == w.width and grid.cell_stride == 8 and [f.name for f in grid.fields][-1] == "waits"
+    raw = np.frombuffer(grid.data, dtype=np.uint8).reshape(w.height, w.width, 8)[::-1]
+    waits = raw[..., 4:].copy().view(np.float32)[..., 0]
+    assert np.array_equal(waits, np.array(r.metrics["congestion"], dtype=np.float32))
+    assert ((raw[..., 3] > 0) == (waits > 0)).all()  # transparent exactly where nobody waited
