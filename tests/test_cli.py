@@ -22,7 +22,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-def test_readme_first_command_prints_the_tutorials_path(capsys):
+def test_route_prints_the_tutorials_path(capsys):
     code, out, _ = run(capsys, "route", "--map", "seed", "--from", "3,9")
     assert code == 0 and out.strip() == TUTORIAL_3_9
 
@@ -170,6 +170,22 @@ def test_simulate_draws_the_congestion_heatmap(capsys, tmp_path):
     data = json.loads(out)
     assert code == 0 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(data["metrics"]["congestion"]) == 11 and data["record"] is None
+
+
+def test_readme_first_command_runs_the_simulation_with_its_defaults(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, _ = run(capsys, "simulate")
+    lines = out.splitlines()
+    assert code == 0 and lines[0] == "seed: 4 robots, pickpack tasks, 500 steps, seed 0"
+    assert "collisions       0" in out and "recording        runs/seed.mcap" in out
+    from logs import iter_steps
+
+    steps = list(iter_steps(tmp_path / "runs" / "seed.mcap"))
+    assert len(steps) == 501 and len(steps[-1].robots) == 4
+    done = int(lines[1].split()[2])
+    assert steps[-1].metrics["tasks_completed"] == done
+    # tasks completed equals the task_finished events in the recording
+    assert sum(1 for s in steps for e in s.events if e.kind == "task_finished") == done
 
 
 def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
