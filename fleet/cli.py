@@ -23,6 +23,8 @@ from fleet import __version__
 
 __all__ = ["main"]
 
+_SIM_DEFAULTS: dict = {}  # fleet simulate's defaults, filled in by build_parser
+
 #: ``--mode auto`` trains with the tutorial's loop on maps of up to this many
 #: passable cells and (goal, cell) pairs, and by synchronous sweeps beyond, where
 #: random episodes take seconds to minutes to reach every cell (kiva-33x46 with one
@@ -242,9 +244,28 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+_SIM_CHOICES = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random")}
+
+
+def _apply_config(args: argparse.Namespace, parser_defaults: dict) -> None:
+    """Settings from ``--config`` where the command line left the default."""
+    from fleet.config import SIMULATE_KEYS, ConfigError, line_of, load_config
+
+    cfg = load_config(args.config, SIMULATE_KEYS)
+    text = Path(args.config).read_text(encoding="utf-8")
+    for key, value in cfg.items():
+        if key in _SIM_CHOICES and value not in _SIM_CHOICES[key]:
+            raise ConfigError(f"{args.config}: line {line_of(text, key)}: {key} must be one of "
+                              f"{', '.join(_SIM_CHOICES[key])}, got {value!r}")
+        if getattr(args, key) == parser_defaults.get(key):
+            setattr(args, key, value)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from fleet.sim import goal_table, simulate
 
+    if args.config:
+        _apply_config(args, _SIM_DEFAULTS)
     warehouse = _load(args)
     if args.robots < 1:
         raise FleetError(f"--robots must be at least 1, got {args.robots}")
@@ -429,8 +450,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",
                    help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
     p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
+    p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_simulate)
+    _SIM_DEFAULTS.update({a.dest: a.default for a in p._actions})
 
     p = sub.add_parser("sweep", help="simulate many fleet sizes and seeds in parallel (local or Ray)")
     map_args(p)

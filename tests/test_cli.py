@@ -198,3 +198,29 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
     assert code == 2 and "n_robots=99 is more than the 56 free cells of seed" in err
     code, _, err = run(capsys, "inspect", str(tmp_path / "nothing.mcap"))
     assert code == 2 and "nothing.mcap: no such file" in err
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('robots = 5\ncolour = "red"\n', r"cfg.toml: line 2: unknown key 'colour' (expected one of map, stations"),
+        ('robots = "five"\n', r"cfg.toml: line 1: robots must be int, got 'five'"),
+        ('steps = 10\ntasks = "dance"\n', r"cfg.toml: line 2: tasks must be one of pickpack, endpoints, got 'dance'"),
+        ("steps = = 10\n", r"cfg.toml: Invalid value (at line 1, column 9)"),
+    ],
+)
+def test_bad_config_file_names_the_key_and_line(capsys, tmp_path, text, message):
+    cfg = tmp_path / "cfg.toml"
+    cfg.write_text(text)
+    code, out, err = run(capsys, "simulate", "--config", str(cfg), "--record", "none")
+    assert code == 2 and message in err and "Traceback" not in err
+
+
+def test_config_file_and_command_line(capsys, tmp_path):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('robots = 5\nsteps = 40\ntasks = "endpoints"\nrecord = "none"\n')
+    code, out, _ = run(capsys, "simulate", "--config", str(cfg), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["robots"] == 5 and data["steps"] == 40 and data["record"] is None
+    code, out, _ = run(capsys, "simulate", "--config", str(cfg), "--robots", "3", "--json")
+    assert json.loads(out)["robots"] == 3  # the command line wins

@@ -1,0 +1,78 @@
+"""Run settings from a TOML file: ``fleet simulate --config run.toml``.
+
+Every key is a ``fleet simulate`` option (``robots = 60``, ``tasks =
+"endpoints"``, ...); options given on the command line win over the file. An
+unknown key or a value of the wrong type is an error that names the file, the
+line and the key.
+
+>>> import tempfile, pathlib
+>>> p = pathlib.Path(tempfile.mkdtemp()) / "run.toml"
+>>> _ = p.write_text('robots = 6\\nsteps = 100\\n')
+>>> load_config(p, SIMULATE_KEYS)
+{'robots': 6, 'steps': 100}
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from envs.errors import FleetError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["ConfigError", "SIMULATE_KEYS", "line_of", "load_config"]
+
+#: ``fleet simulate``'s settings and their types.
+SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
+    "map": str,
+    "stations": str,
+    "robots": int,
+    "steps": int,
+    "seed": int,
+    "tasks": str,
+    "starts": str,
+    "step_seconds": (int, float),
+    "record": str,
+    "heatmap": str,
+}
+
+
+class ConfigError(FleetError):
+    """A configuration file that cannot be used (names the file, line and key)."""
+
+
+def line_of(text: str, key: str) -> int:
+    for n, line in enumerate(text.splitlines(), start=1):
+        if re.match(rf"\s*{re.escape(key)}\s*=", line):
+            return n
+    return 0
+
+
+def load_config(path: str | Path, keys: dict[str, type | tuple[type, ...]]) -> dict:
+    """The settings in ``path``, checked against ``keys`` (name -> type)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such configuration file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    out = {}
+    for key, value in data.items():
+        line = line_of(text, key)
+        where = f"{path}: line {line}" if line else str(path)
+        if key not in keys:
+            raise ConfigError(f"{where}: unknown key {key!r} (expected one of {', '.join(keys)})")
+        want = keys[key]
+        if isinstance(value, bool) or not isinstance(value, want):
+            names = " or ".join(t.__name__ for t in (want if isinstance(want, tuple) else (want,)))
+            raise ConfigError(f"{where}: {key} must be {names}, got {value!r}")
+        out[key] = value
+    return out
