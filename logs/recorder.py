@@ -35,7 +35,7 @@ the step length, the project's version and the caller's ``metadata``
 (robots, seed, scheduler settings).
 
 Encoding. Foxglove reads its schemas in protobuf or JSON; this recorder uses
-protobuf (``foxglove-schemas-protobuf``). ``logs/_encoding_benchmark.py`` writes
+protobuf (``foxglove-schemas-protobuf``). ``bench/encoding.py`` writes
 ``/scene`` plus ``/routes`` for 100 random-walking robots, 1000 steps, both ways
 through the same writer settings; on this project's 2-core machine
 (2026-12-12): protobuf 0.92-1.00 ms/step and 16.8 bytes per robot-step on disk,
@@ -45,7 +45,7 @@ update it in place (``/scene`` then takes 0.07 ms per step) and merge routes in
 from cached encodings. The two project topics stay JSON Schema, as their
 contract says.
 
-Cost (``logs/_recorder_benchmark.py``, same machine): ``Recorder.step`` with 100
+Cost (``bench/recorder_step.py``, same machine): ``Recorder.step`` with 100
 robots on ``kiva-33x46``, about ten 32-cell route replans and four events per
 step, takes 0.36 ms per step (building the 100 ``RobotState`` values 0.08 ms
 more), and the file holds 25 bytes per robot-step. Inside the lifelong loop

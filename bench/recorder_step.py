@@ -1,6 +1,6 @@
 """What recording costs per step: a measurement, not a test.
 
-``python logs/_recorder_benchmark.py [robots] [steps] [map]`` records random
+``python bench/recorder_step.py [robots] [steps] [map]`` records random
 robots with ``Recorder.step`` (default 100 robots, 1000 steps, on
 ``../shared/maps/kiva-33x46.map`` or a 33 x 46 open grid when it is absent) and
 prints the milliseconds per step (building the ``RobotState`` values, and

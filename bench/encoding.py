@@ -7,7 +7,7 @@ full state every step), plus the ``/routes`` replans, both ways through the
 same ``mcap`` writer settings as the recorder (zstd chunks of 128 KiB), and
 prints the time per step and the bytes on disk per robot-step.
 
-Run it from the project root: ``python logs/_encoding_benchmark.py [robots] [steps]``.
+Run it from the project root: ``python bench/encoding.py [robots] [steps]``.
 The robots random-walk on a 33 x 46 grid (the size of ``kiva-33x46``); about
 one robot in 25 replans a 32-cell route each step, and every robot every 16
 steps, as the lifelong scheduler does.
