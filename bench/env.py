@@ -71,6 +71,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.warehouse_v0 import parallel_env
 
@@ -372,11 +373,7 @@ def print_table(res: dict[str, Any]) -> None:
     else:
         print(f"POGEMA: not available ({p['reason']}); published figures only")
     print()
-    for name, met, figure in targets(res):
-        print(f"  {'met   ' if met else 'MISSED'}  {name:<30} {figure}")
-    met = [name for name, ok, _ in targets(res) if ok]
-    missed = [f"{name} ({fig})" for name, ok, fig in targets(res) if not ok]
-    print(f"\ntargets met: {len(met)} of {len(met) + len(missed)}; missed: {', '.join(missed) or 'none'}")
+    print_verdicts(targets(res))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -441,12 +438,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         for n in ROBOTS
     }
-    res["targets"] = [{"target": name, "met": ok, "figure": fig} for name, ok, fig in targets(res)]
-    if args.json:
-        print(json.dumps(res, indent=2))
-    else:
-        print_table(res)
-    return 0
+    return finish(res, targets(res), print_table, args.json)
 
 
 if __name__ == "__main__":

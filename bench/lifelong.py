@@ -53,7 +53,6 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing
 import os
 import statistics
@@ -61,6 +60,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Warehouse, read_map
 from fleet.sim import _free_flow, goal_table, simulate
@@ -239,13 +240,8 @@ def print_table(res: dict[str, Any]) -> None:
     for r in rows:
         print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
     print()
-    wt = max(len(name) for name, _, _ in targets(res))
-    for name, met, figure in targets(res):
-        print(f"  {'met   ' if met else 'MISSED'}  {name:<{wt}}  {figure}")
-    met = [name for name, ok, _ in targets(res) if ok]
-    missed = [f"{name} ({fig})" for name, ok, fig in targets(res) if not ok]
     note = "" if res["steps"] == STEPS else f"; {res['steps']} steps, not the protocol's {STEPS}"
-    print(f"\ntargets met: {len(met)} of {len(met) + len(missed)}; missed: {', '.join(missed) or 'none'}{note}")
+    print_verdicts(targets(res), note)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -288,12 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs": runs,
     }
     res["summary"] = summarise(runs, read_map(path))
-    res["targets"] = [{"target": n, "met": ok, "figure": f} for n, ok, f in targets(res)]
-    if args.json:
-        print(json.dumps(res, indent=2))
-    else:
-        print_table(res)
-    return 0
+    return finish(res, targets(res), print_table, args.json)
 
 
 if __name__ == "__main__":

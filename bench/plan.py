@@ -52,7 +52,6 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from dataclasses import dataclass
@@ -61,6 +60,7 @@ from typing import Any
 
 import networkx as nx
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Cell, Warehouse, read_map
 from envs.scenarios import read_scen
@@ -345,13 +345,8 @@ def print_table(res: dict[str, Any]) -> None:
         ]
         print(f"  {name:<{wname}}  {'; '.join(parts)}")
     print()
-    wt = max(len(name) for name, _, _ in targets(res))
-    for name, met, figure in targets(res):
-        print(f"  {'met   ' if met else 'MISSED'}  {name:<{wt}}  {figure}")
-    met = [name for name, ok, _ in targets(res) if ok]
-    missed = [f"{name} ({fig})" for name, ok, fig in targets(res) if not ok]
     quick = "; --quick: N=200, N=400 and random-32-32-10 not run" if res["quick"] else ""
-    print(f"\ntargets met: {len(met)} of {len(met) + len(missed)}; missed: {', '.join(missed) or 'none'}{quick}")
+    print_verdicts(targets(res), quick)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -373,12 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     except CorrectnessError as exc:
         print(f"CORRECTNESS FAILURE: {exc}", file=sys.stderr)
         return 1
-    res["targets"] = [{"target": n, "met": ok, "figure": f} for n, ok, f in targets(res)]
-    if args.json:
-        print(json.dumps(res, indent=2))
-    else:
-        print_table(res)
-    return 0
+    return finish(res, targets(res), print_table, args.json)
 
 
 if __name__ == "__main__":

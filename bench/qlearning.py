@@ -41,7 +41,6 @@ Run from the repository root::
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -53,6 +52,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 from _oracle import grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Cell, Warehouse, load_map, read_map
 from planners.qlearning import QTable, RouteError, train
@@ -561,12 +561,8 @@ def print_table(res: dict[str, Any]) -> None:
         else:
             print(f"{r[0]:<{wid0}}  {r[1]:<{widths[0]}}  {r[2]:<{widths[1]}}  {r[3]}")
     print()
-    for name, met, figure in targets(res):
-        print(f"  {'met   ' if met else 'MISSED'}  {name:<32} {figure}")
-    met = [name for name, ok, _ in targets(res) if ok]
-    missed = [f"{name} ({fig})" for name, ok, fig in targets(res) if not ok]
     skipped = "" if MAPS_DIR.is_dir() else f"; parts 2 and 3 skipped ({MAPS_DIR} absent)"
-    print(f"\ntargets met: {len(met)} of {len(met) + len(missed)}; missed: {', '.join(missed) or 'none'}{skipped}")
+    print_verdicts(targets(res), skipped)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -587,12 +583,7 @@ def main(argv: list[str] | None = None) -> int:
     except (CorrectnessError, RouteError) as exc:
         print(f"CORRECTNESS FAILURE: {exc}", file=sys.stderr)
         return 1
-    res["targets"] = [{"target": n, "met": ok, "figure": f} for n, ok, f in targets(res)]
-    if args.json:
-        print(json.dumps(res, indent=2))
-    else:
-        print_table(res)
-    return 0
+    return finish(res, targets(res), print_table, args.json)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from _report import print_verdicts  # bench/ is on sys.path when a script in it runs
+
 from envs.maps import read_map
 from fleet.sim import goal_table, simulate
 from logs import inspect
@@ -79,10 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  file size                     {statistics.median(sizes) / 1e6:.2f} MB, "
           f"{per_robot_step:.1f} bytes per robot-step   target <= 60")
     print(f"  inspect                       all checks pass ({len(report.checks)})")
-    met = [("overhead <= 15 %", overhead <= 0.15, f"{overhead:+.1%}"),
-           ("<= 60 bytes per robot-step", per_robot_step <= 60, f"{per_robot_step:.1f}")]
-    for name, ok, value in met:
-        print(f"  {'met    ' if ok else 'MISSED '} {name:<28} {value}")
+    print_verdicts([("overhead <= 15 %", overhead <= 0.15, f"{overhead:+.1%}"),
+                    ("<= 60 bytes per robot-step", per_robot_step <= 60, f"{per_robot_step:.1f}")])
     return 0
 
 

@@ -1,0 +1,30 @@
+"""The benchmarks' shared ending: the met / MISSED lines, and JSON or the table."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+
+__all__ = ["finish", "print_verdicts"]
+
+Target = tuple[str, bool, str]  # (target, met, figure)
+
+
+def print_verdicts(targets: Sequence[Target], note: str = "") -> None:
+    """One line per target, then the count and the missed ones with their figures."""
+    width = max((len(name) for name, _, _ in targets), default=0)
+    for name, met, figure in targets:
+        print(f"  {'met   ' if met else 'MISSED'}  {name:<{width}}  {figure}")
+    met = [name for name, ok, _ in targets if ok]
+    missed = [f"{name} ({fig})" for name, ok, fig in targets if not ok]
+    print(f"\ntargets met: {len(met)} of {len(targets)}; missed: {', '.join(missed) or 'none'}{note}")
+
+
+def finish(res: dict, targets: Sequence[Target], print_table: Callable[[dict], None], as_json: bool) -> int:
+    """Store the verdicts in ``res`` and print it as JSON or as the table; exit status 0."""
+    res["targets"] = [{"target": name, "met": ok, "figure": fig} for name, ok, fig in targets]
+    if as_json:
+        print(json.dumps(res, indent=2))
+    else:
+        print_table(res)
+    return 0
