@@ -20,6 +20,7 @@ from pathlib import Path
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
+from fleet.config import SIMULATE_CHOICES
 
 __all__ = ["main"]
 
@@ -244,19 +245,11 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-_SIM_CHOICES = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random")}
-
-
 def _apply_config(args: argparse.Namespace, parser_defaults: dict) -> None:
     """Settings from ``--config`` where the command line left the default."""
-    from fleet.config import SIMULATE_KEYS, ConfigError, line_of, load_config
+    from fleet.config import SIMULATE_CHOICES, SIMULATE_KEYS, load_config
 
-    cfg = load_config(args.config, SIMULATE_KEYS)
-    text = Path(args.config).read_text(encoding="utf-8")
-    for key, value in cfg.items():
-        if key in _SIM_CHOICES and value not in _SIM_CHOICES[key]:
-            raise ConfigError(f"{args.config}: line {line_of(text, key)}: {key} must be one of "
-                              f"{', '.join(_SIM_CHOICES[key])}, got {value!r}")
+    for key, value in load_config(args.config, SIMULATE_KEYS, SIMULATE_CHOICES).items():
         if getattr(args, key) == parser_defaults.get(key):
             setattr(args, key, value)
 
@@ -442,9 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
     p.add_argument("--steps", type=int, default=500, help="steps to simulate (default 500)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="pickpack",
+    p.add_argument("--tasks", choices=SIMULATE_CHOICES["tasks"], default="pickpack",
                    help="task model (default pickpack)")
-    p.add_argument("--starts", choices=("homes", "random"), default="random",
+    p.add_argument("--starts", choices=SIMULATE_CHOICES["starts"], default="random",
                    help="where robots start (default random)")
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
     p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",

@@ -25,7 +25,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["ConfigError", "SIMULATE_KEYS", "line_of", "load_config"]
+__all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_config"]
 
 #: ``fleet simulate``'s settings and their types.
 SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
@@ -41,6 +41,9 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "heatmap": str,
 }
 
+#: The values ``fleet simulate`` accepts for its options with choices.
+SIMULATE_CHOICES: dict[str, tuple] = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random")}
+
 
 class ConfigError(FleetError):
     """A configuration file that cannot be used (names the file, line and key)."""
@@ -53,8 +56,11 @@ def line_of(text: str, key: str) -> int:
     return 0
 
 
-def load_config(path: str | Path, keys: dict[str, type | tuple[type, ...]]) -> dict:
-    """The settings in ``path``, checked against ``keys`` (name -> type)."""
+def load_config(
+    path: str | Path, keys: dict[str, type | tuple[type, ...]], choices: dict[str, tuple] | None = None
+) -> dict:
+    """The settings in ``path``, checked against ``keys`` (name -> type) and
+    ``choices`` (name -> the values allowed)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -74,5 +80,8 @@ def load_config(path: str | Path, keys: dict[str, type | tuple[type, ...]]) -> d
         if isinstance(value, bool) or not isinstance(value, want):
             names = " or ".join(t.__name__ for t in (want if isinstance(want, tuple) else (want,)))
             raise ConfigError(f"{where}: {key} must be {names}, got {value!r}")
+        allowed = (choices or {}).get(key)
+        if allowed is not None and value not in allowed:
+            raise ConfigError(f"{where}: {key} must be one of {', '.join(allowed)}, got {value!r}")
         out[key] = value
     return out
