@@ -19,7 +19,6 @@ import csv
 import json
 import os
 import statistics
-import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -255,7 +254,3 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
     summary["seconds"] = seconds
     summary["failed"] = len(failed)
     return summary, notes
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit("use: fleet sweep ...")

@@ -103,9 +103,6 @@ class _Core:
             for c in range(self.n_cells)
         ]
         self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
-        #: (cell * n + next cell) -> the action that makes that move
-        self._move_of = {c * self.n_cells + v: a for c in range(self.n_cells)
-                         for a, v in reversed(list(enumerate(nb[c].tolist()))) if v != warehouse.shelf and v != c}
         self._h: dict[int, list[int]] = {}
         self._succ: dict[int, list[int]] = {}
         self.rng = np.random.default_rng(seed)
@@ -590,6 +587,10 @@ class LifelongScheduler(_Core):
         seed: int = 0,
     ) -> None:
         super().__init__(warehouse, table, seed=seed)
+        #: (cell * n + next cell) -> the action that makes that move (for ``act``)
+        nb = warehouse.neighbors.tolist()
+        self._move_of = {c * self.n_cells + v: a for c in range(self.n_cells)
+                         for a, v in reversed(list(enumerate(nb[c]))) if v != warehouse.shelf and v != c}
         self.contraflow = float(contraflow)
         self.hold = int(hold)
         if window < 1 or replan < 1 or replan > window:
