@@ -195,9 +195,13 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     if scheduler is not None:
         if len(scheduler.replanned) > 1:
             out.append(Event("info", "", "replan", f"{len(scheduler.replanned)} robots replanned"))
-        for t, kind, text in scheduler.events:
+        new = []
+        for t, kind, text in reversed(scheduler.events):  # only this step's, at the end of the list
+            if t < step - 1:
+                break
             if t == step - 1 and kind in ("deadlock", "jam"):
-                out.append(Event("warning", "", "deadlock", text))
+                new.append(Event("warning", "", "deadlock", text))
+        out.extend(reversed(new))
     return out
 
 
