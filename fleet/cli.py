@@ -264,6 +264,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise FleetError(f"--robots must be at least 1, got {args.robots}")
     if args.steps < 1:
         raise FleetError(f"--steps must be at least 1, got {args.steps}")
+    if args.tasks == "pickpack" and warehouse.station_ids.size == 0:
+        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
+                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     table = goal_table(warehouse, args.tasks)
     record = None if args.record in ("", "none") else Path(args.record)
     if record is not None and record.parent and not record.parent.exists():

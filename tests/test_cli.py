@@ -196,6 +196,10 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
     assert code == 2 and "--robots must be at least 1, got 0" in err
     code, _, err = run(capsys, "simulate", "--robots", "99", "--record", "none")
     assert code == 2 and "n_robots=99 is more than the 56 free cells of seed" in err
+    plain = tmp_path / "plain.map"
+    plain.write_text("....\n.@..\n")
+    code, _, err = run(capsys, "simulate", "--map", str(plain), "--record", "none")
+    assert code == 2 and "pickpack tasks need packaging stations" in err and "--tasks endpoints" in err
     code, _, err = run(capsys, "inspect", str(tmp_path / "nothing.mcap"))
     assert code == 2 and "nothing.mcap: no such file" in err
 
