@@ -73,6 +73,7 @@ def simulate(
     record: str | Path | None = None,
     step_seconds: float = 1.0,
     progress=None,
+    retable=None,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -82,6 +83,11 @@ def simulate(
     window at least once (the scheduler then breaks the jam). With ``record``
     a ``logs.Recorder`` observes every step and writes the run to that MCAP
     file; the file is closed, and valid, whatever stops the loop.
+
+    ``retable(step, waits)``, if given, is called after every step with the
+    step number and the ``(H, W)`` waits-per-cell counts so far; a ``QTable``
+    it returns replaces the scheduler's table from the next step on (the
+    learned-congestion experiment's hook).
     """
     w = load_map(map)
     table = table or goal_table(w, tasks)
@@ -130,6 +136,10 @@ def simulate(
                 events = _events(step, names, old_infos, infos, finished, hit, scheduler)
                 states = _states(names, trajectory[-1], infos, before)
                 recorder.step(step, states, _metrics(step, done, waiting, collisions), events, routes or None)
+            if retable is not None:
+                new = retable(step, metrics.waits)
+                if new is not None:
+                    scheduler.set_table(new)
             if progress is not None:
                 progress(step, steps)
         if recorder is not None:

@@ -615,6 +615,16 @@ class LifelongScheduler(_Core):
         self.replanned: list[int] = []
         self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0}
 
+    def set_table(self, table: QTable) -> None:
+        """Route by another Q-table of the same map and goals from the next
+        step on (plans already made are kept until their next replan)."""
+        if table.warehouse.content_hash != self.w.content_hash:
+            raise SchedulerError("the Q-table was trained on another map")
+        self.table = table
+        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
+        self._h.clear()
+        self._succ.clear()
+
     def plan_of(self, i: int) -> list[int]:
         """Robot ``i``'s current plan: cell ids from the current step on."""
         t0, path = self._plans[i]
