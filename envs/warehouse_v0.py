@@ -28,11 +28,12 @@ from pettingzoo.utils import conversions, wrappers
 from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, WAIT, resolve
 from envs.errors import EnvError, FleetError
 from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
-from envs.tasks import PHASES, TaskSource, make_tasks
+from envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
 
 __all__ = ["WarehouseEnv", "env", "parallel_env", "raw_env"]
 
 DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.index("collided")
+_HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
 _CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
     Kind.AISLE: (245, 245, 245),
     Kind.SHELF: (60, 60, 70),
@@ -72,10 +73,19 @@ class WarehouseEnv(ParallelEnv):
     ``Box(uint8, (3, H, W))``: shelves, robots, goals.
 
     ``infos[agent]`` holds ``goal`` (``(row, col)`` or ``None``), ``phase``
-    (``to_pick``, ``to_station``, ``done``, ``crashed``, ``collided``),
-    ``tasks_completed`` (goals reached), ``collided`` (this step) and
-    ``action_mask`` (``int8``, 5 entries: 0 for a move into a shelf or off the
-    map; wait is always allowed).
+    (``to_pick``, ``to_station``, ``picking``, ``dropping``, ``idle``,
+    ``done``, ``crashed``, ``collided``), ``tasks_completed`` (goals
+    reached), ``collided`` (this step), ``busy`` (steps of work left where it
+    stands: picking or dropping) and ``action_mask`` (``int8``, 5 entries: 0
+    for a move into a shelf or off the map; wait is always allowed, and is
+    the only action of a busy robot).
+
+    ## Work and orders
+    A task source may keep a robot at the goal it reached (``dwell``): it is
+    ``picking`` or ``dropping`` and ``busy`` for that many steps, and any
+    move it is given is a wait. A source may also answer "nothing to do" (the
+    robot is ``idle``, with no goal, and is asked again every step) and be
+    told each step has begun (``tick``: orders arrive). See ``envs.tasks``.
 
     ## Rewards
     The tutorial's: -1 for each step, +100 for reaching the current goal (a
@@ -253,7 +263,10 @@ class WarehouseEnv(ParallelEnv):
         self._phase = np.full(n, DONE, dtype=np.int64)
         self._done_tasks = np.zeros(n, dtype=np.int64)
         self._collided = np.zeros(n, dtype=bool)
+        self._busy = np.zeros(n, dtype=np.int64)
         self._t = 0
+        self._dwell = getattr(self.tasks, "dwell", None)
+        self._tick = getattr(self.tasks, "tick", None)
         self.tasks.reset(w, n, rng)
         for i in range(n):
             self._assign(i)
@@ -294,8 +307,12 @@ class WarehouseEnv(ParallelEnv):
             act[i] = int(a)
 
         w = self.warehouse
+        held = self._busy[live] > 0  # at work: stays put whatever it was told
+        act[live[held]] = WAIT
         nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
         self._t += 1
+        if self._tick is not None:
+            self._tick(self._t, self._rng)
         self._collided[:] = False
         self._collided[live] = collided
         reward = np.full(len(live), STEP_REWARD)
@@ -316,12 +333,24 @@ class WarehouseEnv(ParallelEnv):
             terminated |= collided
             self._phase[live[collided]] = COLLIDED
             self._goal[live[collided]] = -1
-        arrived = moved & (nxt == self._goal[live]) & ~terminated
+        arrived = moved & (nxt == self._goal[live]) & ~terminated & ~held
+        for j in np.flatnonzero(held):  # work goes on; when it is done, the next task
+            i = int(live[j])
+            self._busy[i] -= 1
+            if self._busy[i] == 0 and not self._assign(i):
+                terminated[j] = True
         for j in np.flatnonzero(arrived):
             i = int(live[j])
             reward[j] = GOAL_REWARD + (self.collision_reward if collided[j] else 0.0)
             self._done_tasks[i] += 1
-            if not self._assign(i):
+            stay = self._dwell(i, int(self._phase[i])) if self._dwell is not None else 0
+            if stay > 0:
+                self._busy[i] = stay
+                self._phase[i] = PICKING if self._phase[i] == TO_PICK else DROPPING
+            elif not self._assign(i):
+                terminated[j] = True
+        for j in np.flatnonzero(self._phase[live] == IDLE):  # nothing to do: is there now?
+            if not terminated[j] and not self._assign(int(live[j])):
                 terminated[j] = True
         truncated = (self._t >= self.max_cycles) & ~terminated
         self._alive[live[terminated | truncated]] = False
@@ -368,6 +397,11 @@ class WarehouseEnv(ParallelEnv):
         goals = self._goal[idx]
         goal_rc = w.cells[np.maximum(goals, 0)].tolist()
         masks = self._mask[np.minimum(self._pos[idx], w.n_cells - 1)]
+        busy = self._busy[idx]
+        if busy.any():
+            masks = masks.copy()
+            masks[busy > 0] = _HELD
+        busy = busy.tolist()
         phases = self._phase[idx].tolist()
         done = self._done_tasks[idx].tolist()
         hit = self._collided[idx].tolist()
@@ -378,6 +412,7 @@ class WarehouseEnv(ParallelEnv):
                 "phase": PHASES[phases[j]],
                 "tasks_completed": done[j],
                 "collided": hit[j],
+                "busy": busy[j],
                 "action_mask": masks[j],
             }
         return out

@@ -21,6 +21,7 @@ from envs.errors import FleetError
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
 from fleet.config import SIMULATE_CHOICES
+from fleet.sim import DROP_TIME, PICK_TIME
 
 __all__ = ["main"]
 
@@ -267,14 +268,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.tasks == "pickpack" and warehouse.station_ids.size == 0:
         raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
+    _check_orders(args)
     table = goal_table(warehouse, args.tasks)
     record = None if args.record in ("", "none") else Path(args.record)
     if record is not None and record.parent and not record.parent.exists():
         record.parent.mkdir(parents=True, exist_ok=True)
     progress = _Progress(f"simulating {args.robots} robots")
     try:
+        orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
+                  "backlog": args.backlog} if args.tasks == "pickpack" else {}
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=args.tasks, starts=args.starts,
-                          table=table, record=record, step_seconds=args.step_seconds, progress=progress)
+                          table=table, record=record, step_seconds=args.step_seconds, progress=progress, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -296,13 +300,43 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if m["task_time_median"] is not None:
             print(f"  task time        median {m['task_time_median']:.0f} steps, 95th percentile "
                   f"{m['task_time_p95']:.0f}")
+        if "orders_delivered" in m:
+            print(f"  orders           {m['orders_delivered']} delivered ({m['orders_per_hour']:.0f} per hour), "
+                  f"{m['orders_arrived']} arrived, {m['orders_waiting']} waiting at the end")
+            if m["order_cycle_time_median_s"] is not None:
+                print(f"  order cycle time median {m['order_cycle_time_median_s']:.0f} s, 95th percentile "
+                      f"{m['order_cycle_time_p95_s']:.0f} s (arrival to delivery)")
+            for st in m["stations"]:
+                print(f"  station {tuple(st['cell'])}  busy {st['busy']:.0%}, queue mean {st['queue_mean']:.2f}, "
+                      f"longest {st['queue_max']}")
         print(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
-              f"{shares['idle']:.0%} idle")
+              f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
         print(f"  collisions       {result.collisions}")
         print(f"  planner          {result.ms_per_step:.2f} ms per step")
         if record:
             print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
     return 0
+
+
+def _check_orders(args: argparse.Namespace) -> None:
+    """Order options are for pickpack runs, and must make sense."""
+    if args.tasks != "pickpack":
+        given = [f"--{k.replace('_', '-')}" for k in ("order_rate", "backlog") if getattr(args, k, None) is not None]
+        if given:
+            verb = "need" if len(given) > 1 else "needs"
+            raise FleetError(f"{' and '.join(given)} {verb} --tasks pickpack (the orders model), not {args.tasks}")
+    for key in ("pick_time", "drop_time"):
+        v = getattr(args, key, 0.0)
+        if not (v >= 0) or v == float("inf"):
+            raise FleetError(f"--{key.replace('_', '-')} must be a number of seconds >= 0, got {v}")
+    rate = getattr(args, "order_rate", None)
+    if rate is not None and not (0 < rate < float("inf")):
+        raise FleetError(f"--order-rate must be a number of orders per hour > 0, got {rate}")
+    backlog = getattr(args, "backlog", None)
+    if backlog is not None and backlog < 0:
+        raise FleetError(f"--backlog must be at least 0, got {backlog}")
+    if not (getattr(args, "step_seconds", 1.0) > 0):
+        raise FleetError(f"--step-seconds must be > 0, got {args.step_seconds}")
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -313,7 +347,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
         raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
-    spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations)
+    _check_orders(args)
+    spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
+                     pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate)
     progress = _Progress(f"{len(robots) * len(seeds)} runs")
     try:
         summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress)
@@ -391,6 +427,14 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--map", default="seed", help="a built-in map (seed) or a .map file (default seed)")
         p.add_argument("--stations", metavar="R,C;R,C", help="add packaging stations at these cells")
 
+    def order_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--order-rate", type=float, metavar="R",
+                       help="pickpack: orders arrive as a Poisson stream of R per hour (default: an endless backlog)")
+        p.add_argument("--pick-time", type=float, default=PICK_TIME, metavar="S",
+                       help=f"pickpack: seconds a robot spends picking at the endpoint (default {PICK_TIME:g})")
+        p.add_argument("--drop-time", type=float, default=DROP_TIME, metavar="S",
+                       help=f"pickpack: seconds a robot spends at the packaging station (default {DROP_TIME:g})")
+
     p = sub.add_parser("train", help="learn a shared Q-table and save it (.npz)")
     map_args(p)
     p.add_argument("--goals", choices=("stations", "endpoints"), default="stations",
@@ -443,6 +487,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", choices=SIMULATE_CHOICES["starts"], default="random",
                    help="where robots start (default random)")
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
+    order_args(p)
+    p.add_argument("--backlog", type=int, metavar="N",
+                   help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
     p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",
                    help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
     p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
@@ -459,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="endpoints",
                    help="task model (default endpoints)")
     p.add_argument("--starts", choices=("homes", "random"), default="homes", help="where robots start (default homes)")
+    order_args(p)
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")

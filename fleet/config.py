@@ -37,6 +37,10 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "tasks": str,
     "starts": str,
     "step_seconds": (int, float),
+    "pick_time": (int, float),
+    "drop_time": (int, float),
+    "order_rate": (int, float),
+    "backlog": int,
     "record": str,
     "heatmap": str,
 }

@@ -4,14 +4,19 @@
 and where they are; ``summary`` gives the figures a warehouse engineer reads:
 tasks completed, throughput per step and per hour, task times (from a task's
 assignment to its completion: median and 95th percentile), each robot's share
-of time moving, waiting (it has a task and did not move) and idle (no task),
-waits per cell (the congestion map), collisions and planner time.
+of time moving, waiting (it has a task and did not move), working (picking or
+dropping) and idle (no task), waits per cell (the congestion map), station
+queues (robots bound for a station waiting while another robot is dropping
+there: mean and longest, with each station's busy share), collisions and
+planner time. ``add_orders`` adds the order figures of a pick-and-pack run:
+orders arrived, delivered and still waiting, orders per hour, and the order
+cycle time from arrival to delivery (median and 95th percentile, seconds).
 
 >>> from envs.maps import load_map
 >>> m = FleetMetrics(load_map("seed"), ["robot_0"])
 >>> m.observe([(5, 0)], [(5, 1)], {"robot_0": {"goal": (5, 3), "collided": False}}, {"robot_0": -1.0})
 >>> m.summary()["robot_shares"]
-{'moving': 1.0, 'waiting': 0.0, 'idle': 0.0}
+{'moving': 1.0, 'waiting': 0.0, 'working': 0.0, 'idle': 0.0}
 """
 
 from __future__ import annotations
@@ -43,6 +48,13 @@ class FleetMetrics:
         self.moving = np.zeros(n, dtype=np.int64)
         self.waiting = np.zeros(n, dtype=np.int64)
         self.idle = np.zeros(n, dtype=np.int64)
+        self.working = np.zeros(n, dtype=np.int64)
+        self.stations = [tuple(int(v) for v in warehouse.cells[s]) for s in warehouse.station_ids]
+        self._station_index = {rc: k for k, rc in enumerate(self.stations)}
+        self.station_busy = np.zeros(len(self.stations), dtype=np.int64)
+        self.queue_sum = np.zeros(len(self.stations), dtype=np.int64)
+        self.queue_max = np.zeros(len(self.stations), dtype=np.int64)
+        self.orders: dict | None = None
         self.tasks = np.zeros(n, dtype=np.int64)
         self.waits = np.zeros(warehouse.shape, dtype=np.int64)
         self.collisions = 0
@@ -61,11 +73,21 @@ class FleetMetrics:
         """One step: the robots' cells before and after it, the env's infos and rewards."""
         self.steps += 1
         self.planner_seconds += planner_seconds
+        index = self._station_index
+        serving = [index[after[k]] for k, name in enumerate(self.names)
+                   if infos[name].get("phase") == "dropping" and after[k] in index] if index else ()
+        queue = np.zeros(len(self.stations), dtype=np.int64)
         for k, name in enumerate(self.names):
             info = infos[name]
             if before[k] != after[k]:
                 self.moving[k] += 1
+            elif info.get("busy", 0) > 0:
+                self.working[k] += 1
             elif info["goal"] is not None:
+                if serving and info.get("phase") == "to_station":
+                    s = index.get(info["goal"])
+                    if s is not None and s in serving:
+                        queue[s] += 1
                 self.waiting[k] += 1
                 r, c = after[k]
                 self.waits[r, c] += 1
@@ -77,6 +99,26 @@ class FleetMetrics:
                 self.tasks[k] += 1
                 self.task_times.append(self.steps - self._assigned[k])
                 self._assigned[k] = self.steps
+        if index:
+            for s in serving:
+                self.station_busy[s] += 1
+            self.queue_sum += queue
+            np.maximum(self.queue_max, queue, out=self.queue_max)
+
+    def add_orders(self, orders: Sequence, waiting: int) -> None:
+        """The order figures, from a pick-and-pack source's order log
+        (``envs.tasks.Order`` records) and the orders still unassigned."""
+        cycles = np.array([o.cycle_time for o in orders if o.cycle_time is not None], dtype=float)
+        cycles *= self.step_seconds
+        span = max(self.steps, 1) * self.step_seconds
+        self.orders = {
+            "orders_arrived": len(orders),
+            "orders_delivered": int(cycles.size),
+            "orders_waiting": int(waiting),
+            "orders_per_hour": cycles.size / span * 3600.0,
+            "order_cycle_time_median_s": float(np.median(cycles)) if cycles.size else None,
+            "order_cycle_time_p95_s": float(np.percentile(cycles, 95)) if cycles.size else None,
+        }
 
     def summary(self) -> dict:
         """Every figure, as plain JSON-ready values."""
@@ -85,10 +127,15 @@ class FleetMetrics:
         times = np.array(self.task_times, dtype=float)
         robots = [
             {"id": name, "tasks": int(self.tasks[k]), "moving": self.moving[k] / steps,
-             "waiting": self.waiting[k] / steps, "idle": self.idle[k] / steps}
+             "waiting": self.waiting[k] / steps, "working": self.working[k] / steps, "idle": self.idle[k] / steps}
             for k, name in enumerate(self.names)
         ]
         n = max(len(self.names), 1)
+        stations = [
+            {"cell": list(rc), "busy": self.station_busy[k] / steps, "queue_mean": self.queue_sum[k] / steps,
+             "queue_max": int(self.queue_max[k])}
+            for k, rc in enumerate(self.stations)
+        ]
         return {
             "tasks_completed": done,
             "steps": self.steps,
@@ -99,8 +146,13 @@ class FleetMetrics:
             "robot_shares": {
                 "moving": float(self.moving.sum() / (steps * n)),
                 "waiting": float(self.waiting.sum() / (steps * n)),
+                "working": float(self.working.sum() / (steps * n)),
                 "idle": float(self.idle.sum() / (steps * n)),
             },
+            **(self.orders or {}),
+            "station_queue_mean": float(self.queue_sum.sum() / steps),
+            "station_queue_max": int(self.queue_max.max()) if self.stations else 0,
+            "stations": stations,
             "robots": robots,
             "collisions": self.collisions,
             "ms_per_step": 1000.0 * self.planner_seconds / steps,

@@ -1,31 +1,44 @@
 """The lifelong simulation loop: environment, scheduler (the policy), validation.
 
-This is the loop of the scheduler's lifelong benchmark (the RHCR protocol:
-robots start on the home cells, every goal a uniformly random pick endpoint,
-throughput = tasks finished per step). The simulation work grows it into the
-product (metrics, recordings, order streams).
+One loop for every run: the environment hosts the robots and the task
+source, the lifelong scheduler is the policy handed its observations, the
+metrics and, optionally, a recorder observe each step. ``tasks="endpoints"``
+is the RHCR protocol (robots start on the home cells, every goal a uniformly
+random pick endpoint, throughput = tasks finished per step);
+``tasks="pickpack"`` runs orders: pick and drop times, a backlog or a Poisson
+order stream, stations serving one robot at a time.
 
 >>> result = simulate("seed", robots=3, steps=30, tasks="endpoints", starts="random", seed=1)
 >>> result.collisions, result.steps
 (0, 30)
+>>> run = simulate("seed", robots=4, steps=200, tasks="pickpack", starts="random", order_rate=360.0)
+>>> run.metrics["orders_delivered"] > 0, run.collisions
+(True, 0)
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from envs.errors import EnvError
 from envs.maps import Warehouse, load_map
+from envs.tasks import PickPackTasks
 from envs.warehouse_v0 import parallel_env
 from fleet.metrics import FleetMetrics
 from planners.qlearning import QTable, train
 from planners.scheduler import LifelongScheduler
 from planners.validate import validate_paths
 
-__all__ = ["SimResult", "goal_table", "simulate"]
+__all__ = ["SimResult", "goal_table", "order_source", "simulate"]
+
+#: Default pick and drop times of ``pickpack`` runs, seconds.
+PICK_TIME = 5.0
+DROP_TIME = 5.0
 
 
 @dataclass(frozen=True)
@@ -58,6 +71,24 @@ def goal_table(warehouse: Warehouse, tasks: str) -> QTable:
     return train(warehouse, warehouse.cells_of(goals), mode="sweep", until_optimal=True)
 
 
+def order_source(
+    pick_time: float = PICK_TIME,
+    drop_time: float = DROP_TIME,
+    order_rate: float | None = None,
+    backlog: int | None = None,
+    step_seconds: float = 1.0,
+) -> PickPackTasks:
+    """The ``pickpack`` task source for times in seconds (rounded up to whole
+    steps of ``step_seconds``) and an order stream (orders per hour)."""
+    def steps_of(value: float, name: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise EnvError(f"{name} must be a number of seconds >= 0, got {value!r}")
+        return math.ceil(value / step_seconds - 1e-9)
+
+    return PickPackTasks(pick_steps=steps_of(pick_time, "pick_time"), drop_steps=steps_of(drop_time, "drop_time"),
+                         order_rate=order_rate, backlog=backlog, step_seconds=step_seconds)
+
+
 def simulate(
     map: str | Warehouse,
     robots: int,
@@ -66,6 +97,10 @@ def simulate(
     seed: int = 0,
     tasks: str = "endpoints",
     starts: str = "homes",
+    pick_time: float = PICK_TIME,
+    drop_time: float = DROP_TIME,
+    order_rate: float | None = None,
+    backlog: int | None = None,
     table: QTable | None = None,
     window: int = 32,
     replan: int = 16,
@@ -84,6 +119,11 @@ def simulate(
     a ``logs.Recorder`` observes every step and writes the run to that MCAP
     file; the file is closed, and valid, whatever stops the loop.
 
+    ``pick_time``, ``drop_time`` (seconds), ``order_rate`` (orders per hour,
+    a Poisson stream) and ``backlog`` (orders waiting at the start) shape
+    ``pickpack`` runs (see ``envs.tasks.PickPackTasks``); with neither a
+    rate nor a backlog, robots always have an order.
+
     ``retable(step, waits)``, if given, is called after every step with the
     step number and the ``(H, W)`` waits-per-cell counts so far; a ``QTable``
     it returns replaces the scheduler's table from the next step on (the
@@ -91,7 +131,12 @@ def simulate(
     """
     w = load_map(map)
     table = table or goal_table(w, tasks)
-    env = parallel_env(map=w, n_robots=robots, tasks=tasks, starts=starts, max_cycles=steps, shelves="block")
+    source = tasks
+    if tasks == "pickpack":
+        source = order_source(pick_time, drop_time, order_rate, backlog, step_seconds)
+    elif order_rate is not None or backlog is not None:
+        raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {tasks!r}")
+    env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block")
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
@@ -105,14 +150,16 @@ def simulate(
         from logs import Recorder
 
         meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": tasks, "starts": starts,
+                **({"orders": _order_meta(source)} if tasks == "pickpack" else {}),
                 "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
                               "stuck_window": scheduler.stuck_window}}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
+    orders = _OrderLog(source, names, w) if tasks == "pickpack" else None
     t0 = time.perf_counter()
     try:
         if recorder is not None:
-            recorder.step(0, _states(names, trajectory[0], infos, None), _metrics(0, 0, 0, 0),
-                          _events(0, names, None, infos))
+            recorder.step(0, _states(names, trajectory[0], infos, None), _metrics(0, 0, 0, 0, orders),
+                          _events(0, names, None, infos) + (orders.events(0) if orders else []))
         step = 0
         while env.agents:
             s = time.perf_counter()
@@ -134,8 +181,11 @@ def simulate(
                               if c0 == c1 and infos[a]["goal"] is not None)
                 routes = {names[i]: [cell_rc[c] for c in scheduler.plan_of(i)] for i in scheduler.replanned}
                 events = _events(step, names, old_infos, infos, finished, hit, scheduler)
+                if orders is not None:
+                    events += orders.events(step)
                 states = _states(names, trajectory[-1], infos, before)
-                recorder.step(step, states, _metrics(step, done, waiting, collisions), events, routes or None)
+                recorder.step(step, states, _metrics(step, done, waiting, collisions, orders), events,
+                              routes or None)
             if retable is not None:
                 new = retable(step, metrics.waits)
                 if new is not None:
@@ -145,6 +195,8 @@ def simulate(
         if recorder is not None:
             recorder.congestion(metrics.waits)
     finally:
+        if tasks == "pickpack":
+            metrics.add_orders(source.orders, source.waiting)
         if recorder is not None:
             recorder.close()
     seconds = time.perf_counter() - t0
@@ -183,9 +235,58 @@ def _states(names, cells, infos, before):
     return out
 
 
-def _metrics(step: int, done: int, waiting: int, collisions: int) -> dict:
-    return {"tasks_completed": done, "throughput": done / step if step else 0.0, "waiting": waiting,
-            "collisions": collisions}
+def _metrics(step: int, done: int, waiting: int, collisions: int, orders=None) -> dict:
+    out = {"tasks_completed": done, "throughput": done / step if step else 0.0, "waiting": waiting,
+           "collisions": collisions}
+    if orders is not None:
+        out["orders_delivered"] = orders.delivered
+        out["orders_waiting"] = orders.source.waiting
+    return out
+
+
+def _order_meta(source: PickPackTasks) -> dict:
+    return {"pick_steps": source.pick_steps, "drop_steps": source.drop_steps, "order_rate": source.order_rate,
+            "backlog": source.backlog}
+
+
+class _OrderLog:
+    """Turns the order source's log into /fleet/events, step by step: each
+    order's arrival, assignment, pick and delivery (with its cycle time)."""
+
+    def __init__(self, source: PickPackTasks, names: list[str], warehouse: Warehouse) -> None:
+        self.source, self.names, self.cell = source, names, warehouse.cell
+        self.seen = 0  # orders announced
+        self.held = [None] * len(names)  # the order each robot held, and whether it was picked
+        self.delivered = 0
+
+    def events(self, step: int) -> list:
+        from logs import Event
+
+        src, out = self.source, []
+        orders = src.orders
+        for o in orders[self.seen:]:
+            out.append(Event("info", "", "order_arrived", f"order {o.id} for pick {self.cell(o.pick)}"))
+        self.seen = len(orders)
+        for k, name in enumerate(self.names):
+            now = src.order_of(k)
+            was = self.held[k]
+            if was is not None and (now is None or now.id != was[0]):
+                o = orders[was[0]]
+                out.append(Event("info", name, "order_delivered",
+                                 f"order {o.id} delivered at {self.cell(o.station)}, "
+                                 f"{o.cycle_time} steps after it arrived"))
+                self.delivered += 1
+                was = None
+            if now is not None:
+                if was is None:
+                    out.append(Event("info", name, "order_assigned", f"order {now.id} to pick {self.cell(now.pick)}"))
+                    was = (now.id, False)
+                if now.picked >= 0 and not was[1]:
+                    out.append(Event("info", name, "order_picked",
+                                     f"order {now.id} picked, to station {self.cell(now.station)}"))
+                    was = (now.id, True)
+            self.held[k] = was
+        return out
 
 
 def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
@@ -195,10 +296,11 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     out = []
     for a in finished:
         out.append(Event("info", a, "task_finished", f"task {infos[a]['tasks_completed']} finished"))
-    # Tasks change only when one is finished (or at the start).
-    for a in names if old_infos is None else finished:
+    # A new goal is a new task (at a goal, or after the work there).
+    for a in names:
         goal = infos[a]["goal"]
-        if goal is not None:
+        if goal is not None and infos[a]["phase"] in ("to_pick", "to_station") and (
+                old_infos is None or old_infos[a]["goal"] != goal):
             out.append(Event("info", a, "task_assigned", f"{infos[a]['phase']} {tuple(goal)}"))
     for a in hit:
         out.append(Event("warning", a, "collision", "move blocked by another robot"))

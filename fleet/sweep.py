@@ -77,6 +77,9 @@ class SweepSpec:
     tasks: str = "endpoints"
     starts: str = "homes"
     stations: str | None = None
+    pick_time: float = 5.0  # pickpack runs only: seconds (fleet.sim.PICK_TIME)
+    drop_time: float = 5.0
+    order_rate: float | None = None
 
 
 _worker: dict = {}
@@ -99,12 +102,19 @@ def _run_one(spec: SweepSpec, robots: int, seed: int) -> dict:
     try:
         if _worker.get("spec") != spec:
             _prepare(spec)
+        orders = {"pick_time": spec.pick_time, "drop_time": spec.drop_time,
+                  "order_rate": spec.order_rate} if spec.tasks == "pickpack" else {}
         r = simulate(_worker["warehouse"], robots, spec.steps, seed=seed, tasks=spec.tasks, starts=spec.starts,
-                     table=_worker["table"])
-        shares = r.metrics["robot_shares"]
+                     table=_worker["table"], **orders)
+        m = r.metrics
+        shares = m["robot_shares"]
         row.update(tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
                    collisions=r.collisions, moving=shares["moving"], waiting=shares["waiting"],
-                   idle=shares["idle"], deadlocks_broken=r.deadlocks_broken, seconds=r.seconds, error="")
+                   working=shares["working"], idle=shares["idle"], deadlocks_broken=r.deadlocks_broken,
+                   orders_delivered=m.get("orders_delivered", ""), orders_per_hour=m.get("orders_per_hour", ""),
+                   order_cycle_time_median_s=m.get("order_cycle_time_median_s", ""),
+                   order_cycle_time_p95_s=m.get("order_cycle_time_p95_s", ""),
+                   station_queue_mean=m["station_queue_mean"], seconds=r.seconds, error="")
     except Exception as exc:  # noqa: BLE001 - a failed run is reported, the sweep goes on
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback"] = traceback.format_exc(limit=3)
@@ -193,7 +203,8 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     returns messages for the user (a skipped plot says why)."""
     out.mkdir(parents=True, exist_ok=True)
     fields = ["robots", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving", "waiting",
-              "idle", "deadlocks_broken", "seconds", "error"]
+              "working", "idle", "deadlocks_broken", "orders_delivered", "orders_per_hour",
+              "order_cycle_time_median_s", "order_cycle_time_p95_s", "station_queue_mean", "seconds", "error"]
     with open(out / "results.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         writer.writeheader()

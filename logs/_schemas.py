@@ -35,7 +35,8 @@ ROBOT_STATES_SCHEMA: dict = {
                     "col": {"type": "integer", "minimum": 0},
                     "phase": {
                         "type": "string",
-                        "enum": ["to_pick", "to_station", "waiting", "parked", "done", "crashed", "collided"],
+                        "enum": ["to_pick", "to_station", "waiting", "parked", "done", "crashed", "collided",
+                                 "picking", "dropping", "idle"],
                     },
                     "goal": {"oneOf": [_CELL, {"type": "null"}]},
                 },

@@ -69,12 +69,16 @@ class Event(NamedTuple):
     message: str
 
 
-#: Phase -> the phase it is drawn as. The env's ``done`` is drawn as parked,
-#: ``collided`` as crashed.
+#: Phase -> the phase it is drawn as. The env's ``done`` and ``idle`` are
+#: drawn as parked, ``collided`` as crashed, ``picking`` and ``dropping`` as
+#: working.
 PHASES: dict[str, str] = {
     "to_pick": "to_pick",
     "to_station": "to_station",
     "waiting": "waiting",
+    "picking": "working",
+    "dropping": "working",
+    "idle": "parked",
     "parked": "parked",
     "done": "parked",
     "crashed": "crashed",
@@ -86,6 +90,7 @@ PHASE_COLOURS: dict[str, tuple[float, float, float]] = {
     "to_pick": (0.16, 0.47, 0.96),  # blue
     "to_station": (0.96, 0.55, 0.10),  # orange
     "waiting": (0.98, 0.85, 0.15),  # yellow
+    "working": (0.58, 0.30, 0.80),  # purple
     "parked": (0.55, 0.55, 0.60),  # grey
     "crashed": (0.86, 0.10, 0.12),  # red
 }
@@ -101,7 +106,8 @@ KIND_COLOURS: dict[Kind, tuple[int, int, int, int]] = {
 }
 
 EVENT_LEVELS = ("info", "warning", "error")
-EVENT_KINDS = ("task_assigned", "task_finished", "replan", "deadlock", "collision", "crash", "interrupted")
+EVENT_KINDS = ("task_assigned", "task_finished", "replan", "deadlock", "collision", "crash", "interrupted",
+               "order_arrived", "order_assigned", "order_picked", "order_delivered")
 
 #: topic -> (schema name, schema encoding, message encoding)
 TOPICS: dict[str, tuple[str, str, str]] = {

@@ -113,10 +113,13 @@ class _Core:
     # ---------------------------------------------------------- heuristic
     def h(self, goal: int) -> list[int]:
         """Cost-to-go to ``goal`` from every cell, from the Q-table (cached);
-        all zeros for ``goal = -1`` (no goal: anywhere will do)."""
+        for ``goal = -1`` (no goal: anywhere will do, but off the packaging
+        stations, which others need) 1 on a station and 0 elsewhere."""
         row = self._h.get(goal)
         if row is None and goal < 0:
-            row = self._h[goal] = [0] * self.n_cells
+            row = np.zeros(self.n_cells, dtype=np.int64)
+            row[self.w.station_ids] = 1
+            row = self._h[goal] = row.tolist()
         if row is None:
             gi = self._goal_row.get(goal)
             if gi is None:
@@ -248,18 +251,23 @@ class _Core:
         goals: Sequence[int],
         order: Sequence[int],
         preferred: Sequence[int | None],
+        fixed: Sequence[int] = (),
     ) -> list[int]:
         """One PIBT step: next cell of every robot, no vertex conflict, no swap.
 
         ``order`` lists robots from the highest priority down; ``preferred``
         is each robot's first choice (its plan's next cell) or ``None``.
         Other candidates are tried by the Q-table's cost-to-go, ties at random.
+        Robots in ``fixed`` (at work where they stand) do not move.
         """
         n_rob = len(cells)
         nil = -1
         now = {c: i for i, c in enumerate(cells)}
         nxt_of: dict[int, int] = {}
         to = [nil] * n_rob
+        for i in fixed:
+            to[i] = cells[i]
+            nxt_of[cells[i]] = i
         nbrs = self._nbrs
         tie = self.rng.random(self.n_cells + 1).tolist()
 
@@ -596,11 +604,13 @@ class LifelongScheduler(_Core):
         if window < 1 or replan < 1 or replan > window:
             raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
         self.window, self.replan, self.stuck_window = window, replan, stuck_window
+        self._stations = {int(c) for c in warehouse.station_ids}
         self.reset(0)
 
     def reset(self, n_robots: int) -> None:
         self._t = 0
         self._res = ReservationTable(self.n_cells)
+        self._busy: list[int] = []
         self._flow: dict[int, int] = {}
         self._plans: list[tuple[int, list[int]]] = [(0, []) for _ in range(n_robots)]
         self._full_t = -self.replan
@@ -635,17 +645,36 @@ class LifelongScheduler(_Core):
         k = t - t0
         return 0 <= k < len(path) and path[k] == cell
 
-    def step(self, cells: Sequence[int], goals: Sequence[int]) -> list[int]:
-        """Next cell of every robot (ids), given their cells and goals (ids)."""
+    def step(self, cells: Sequence[int], goals: Sequence[int], busy: Sequence[int] | None = None) -> list[int]:
+        """Next cell of every robot (ids), given their cells and goals (ids,
+        -1 for a robot with nothing to do) and, in ``busy``, the steps each
+        still has to stay where it is (at work on a pick or a drop).
+
+        A busy robot is held where it stands, reserved to the end of its work,
+        and plans first; an idle one (goal -1) plans last, stays put and is
+        pushed aside by PIBT when others need its cell; a robot standing on a
+        packaging station it is not bound for goes right after the busy ones.
+        """
         n = len(cells)
         if len(self._plans) != n:
             self.reset(n)
         t = self._t
         cells = [int(c) for c in cells]
         goals = [int(g) for g in goals]
+        self._busy = busy = [0] * n if busy is None else [int(b) for b in busy]
         self.replanned = []
         redo = []
+        group = [2] * n
         for i in range(n):
+            if busy[i] > 0 or goals[i] < 0:
+                group[i] = 0 if busy[i] > 0 else 3
+                self._goals[i] = goals[i]
+                self._progress[i] = t  # at work or at rest: not stuck
+                self._best[i] = 1 << 30
+                redo.append(i)
+                continue
+            if cells[i] in self._stations and goals[i] != cells[i]:
+                group[i] = 1
             if goals[i] != self._goals[i]:
                 self._goals[i] = goals[i]
                 self._since[i] = 0
@@ -670,7 +699,7 @@ class LifelongScheduler(_Core):
                 self.events.append((t, "jam", f"robot {i} made no progress for {t - self._progress[i]} steps"))
         # Dynamic priorities: the longest on its current task plans first.
         # (Ordering by distance to go, either way, or by slack did no better.)
-        order = sorted(range(n), key=lambda i: (-(self._boost[i] * 1e9 + self._since[i]), self._tie[i]))
+        order = sorted(range(n), key=lambda i: (group[i], -(self._boost[i] * 1e9 + self._since[i]), self._tie[i]))
         if t - self._full_t >= self.replan:
             self._plan_all(cells, goals, order, t)
         else:
@@ -681,12 +710,19 @@ class LifelongScheduler(_Core):
         for t0, path in self._plans:
             k = t - t0 + 1
             preferred.append(path[k] if 0 < k < len(path) else (path[-1] if path and k > 0 else None))
-        nxt = self.pibt(cells, goals, order, preferred)
+        fixed = []
+        for i in range(n):
+            if busy[i] > 0:
+                fixed.append(i)
+            elif goals[i] < 0:  # idle: stays put, unless it is on a station
+                preferred[i] = None if cells[i] in self._stations else cells[i]
+        nxt = self.pibt(cells, goals, order, preferred, fixed)
         for t0, path in self._plans:  # this step's planned moves are done: no longer to come
             k = t - t0
             if 0 <= k < len(path) - 1 and path[k] != path[k + 1]:
                 self._flow[path[k] * self.n_cells + path[k + 1]] -= 1
         stuck = sum(1 for i in range(n) if t - self._progress[i] >= self.stuck_window)
+        # (busy and idle robots count as making progress: they are not in a jam)
         if stuck * 2 > n:
             self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
             self.stats["deadlocks"] += 1
@@ -705,6 +741,7 @@ class LifelongScheduler(_Core):
         names = sorted(observations, key=lambda a: int(a.rsplit("_", 1)[1]) if a.rsplit("_", 1)[1].isdigit() else a)
         index = w.index
         cells = [int(index[int(observations[a]["cell"][0]), int(observations[a]["cell"][1])]) for a in names]
+        busy = [int(infos.get(a, {}).get("busy", 0)) for a in names] if infos is not None else None
         goals = []
         for a in names:
             g = observations[a]["goal"]
@@ -712,7 +749,7 @@ class LifelongScheduler(_Core):
             if infos is not None and infos.get(a, {}).get("goal", ()) is None:
                 gid = -1  # no task: the observation's goal is its own cell
             goals.append(gid)
-        nxt = self.step(cells, goals)
+        nxt = self.step(cells, goals, busy)
         move_of = self._move_of
         n = self.n_cells
         return {a: 4 if v == c else move_of[c * n + v] for a, c, v in zip(names, cells, nxt, strict=True)}
@@ -726,12 +763,23 @@ class LifelongScheduler(_Core):
                 key = u * n + v
                 flow[key] = flow.get(key, 0) + sign
 
-    def _plan_one(self, i: int, cell: int, goal: int, t: int) -> None:
-        """(Re)plan one robot against everybody else's reservations."""
+    def _plan_one(self, i: int, cell: int, goal: int, t: int, keep: bool = True) -> None:
+        """(Re)plan one robot against everybody else's reservations (``keep``:
+        a busy robot already held to the end of its work stays as it is)."""
         res = self._res
-        res.release(i)
         t0, old = self._plans[i]
+        busy = self._busy[i] if i < len(self._busy) else 0
+        if keep and busy > 0 and t0 + len(old) - 1 >= t + busy and self._on_plan(i, cell, t):
+            return  # already held to the end of its work
+        res.release(i)
         self._count_flow(old, -1, max(0, t - t0))
+        if busy > 0:  # at work: held where it stands to the end of it
+            self._commit(i, t, [cell] * (busy + 1))
+            return
+        if goal < 0:  # nothing to do: here for now, and PIBT may push it on
+            res.reserve_cell(i, cell, t)
+            self._plans[i] = (t, [cell])
+            return
         path = self.astar(i, cell, t, goal, res, self.window, 100 * self.window, self._flow, self.contraflow)
         self.stats["robot_replans"] += 1
         if path is None:
@@ -759,6 +807,6 @@ class LifelongScheduler(_Core):
         for i, c in enumerate(cells):
             self._res.reserve_cell(i, c, t)
         for i in order:
-            self._plan_one(i, cells[i], goals[i], t)
+            self._plan_one(i, cells[i], goals[i], t, keep=False)
         self._full_t = t
         self.stats["full_replans"] += 1

@@ -22,9 +22,9 @@ def test_hand_computed_steps():
     assert s["tasks_completed"] == 1 and s["steps"] == 2
     assert s["throughput_per_step"] == 0.5 and s["throughput_per_hour"] == pytest.approx(0.5 / 2.0 * 3600)
     assert s["task_time_median"] == 2.0 and s["collisions"] == 1
-    assert s["robots"][0] == {"id": "a", "tasks": 1, "moving": 1.0, "waiting": 0.0, "idle": 0.0}
-    assert s["robots"][1] == {"id": "b", "tasks": 0, "moving": 0.0, "waiting": 0.5, "idle": 0.5}
-    assert s["robot_shares"] == {"moving": 0.5, "waiting": 0.25, "idle": 0.25}
+    assert s["robots"][0] == {"id": "a", "tasks": 1, "moving": 1.0, "waiting": 0.0, "working": 0.0, "idle": 0.0}
+    assert s["robots"][1] == {"id": "b", "tasks": 0, "moving": 0.0, "waiting": 0.5, "working": 0.0, "idle": 0.5}
+    assert s["robot_shares"] == {"moving": 0.5, "waiting": 0.25, "working": 0.0, "idle": 0.25}
     congestion = np.array(s["congestion"])
     assert congestion.shape == (11, 11) and congestion.sum() == 1 and congestion[5, 9] == 1
 
@@ -36,9 +36,33 @@ def test_metrics_agree_with_the_run(tasks):
     assert m["tasks_completed"] == r.tasks_completed == sum(x["tasks"] for x in m["robots"])
     assert m["steps"] == r.steps == 200 and m["collisions"] == r.collisions == 0
     for x in m["robots"]:
-        assert x["moving"] + x["waiting"] + x["idle"] == pytest.approx(1.0)
+        assert x["moving"] + x["waiting"] + x["working"] + x["idle"] == pytest.approx(1.0)
     waits = sum(x["waiting"] for x in m["robots"]) * 200
     assert np.array(m["congestion"]).sum() == pytest.approx(waits)
     assert m["task_time_median"] >= 1 and m["task_time_p95"] >= m["task_time_median"]
     again = simulate("seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3).metrics
     assert {k: v for k, v in again.items() if k != "ms_per_step"} == {k: v for k, v in m.items() if k != "ms_per_step"}
+
+
+def test_station_queue_by_hand():
+    """One station, (0, 5): a robot dropping there, two bound for it waiting
+    behind, one bound for it moving (not queued), one waiting for a pick."""
+    w = load_map("seed")
+    names = ["a", "b", "c", "d", "e"]
+    m = FleetMetrics(w, names)
+    before = [(0, 5), (1, 5), (1, 4), (2, 1), (7, 1)]
+    after = [(0, 5), (1, 5), (1, 4), (3, 1), (7, 1)]
+    infos = {
+        "a": {"goal": (0, 5), "phase": "dropping", "busy": 3, "collided": False},
+        "b": {"goal": (0, 5), "phase": "to_station", "busy": 0, "collided": False},
+        "c": {"goal": (0, 5), "phase": "to_station", "busy": 0, "collided": False},
+        "d": {"goal": (0, 5), "phase": "to_station", "busy": 0, "collided": False},
+        "e": {"goal": (7, 3), "phase": "to_pick", "busy": 0, "collided": False},
+    }
+    m.observe(before, after, infos, {})
+    infos["a"] = {"goal": (3, 3), "phase": "to_pick", "busy": 0, "collided": False}  # done, not yet out
+    m.observe(after, after, infos, {})
+    s = m.summary()
+    assert s["stations"] == [{"cell": [0, 5], "busy": 0.5, "queue_mean": 1.0, "queue_max": 2}]
+    assert s["station_queue_mean"] == 1.0 and s["station_queue_max"] == 2
+    assert s["robots"][0]["working"] == 0.5 and s["robots"][0]["waiting"] == 0.5
