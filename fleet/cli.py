@@ -270,6 +270,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     _check_orders(args)
     table = goal_table(warehouse, args.tasks)
+    if args.record is None:  # the default: runs/<map name>.mcap
+        args.record = f"runs/{warehouse.name}.mcap"
     record = None if args.record in ("", "none") else Path(args.record)
     if record is not None and record.parent and not record.parent.exists():
         record.parent.mkdir(parents=True, exist_ok=True)
@@ -360,13 +362,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     else:
         print(f"{len(robots) * len(seeds)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
               f"results in {args.out}/results.csv, summary.json, throughput.png")
-        print("robots  throughput (median, min..max)  free-flow  waiting")
+        orders = any("orders_per_hour_median" in p for p in summary["sizes"])
+        head = "robots  throughput (median, min..max)  free-flow  waiting"
+        print(head + ("  orders/h  p95 cycle s" if orders else ""))
         for p in summary["sizes"]:
             if p["throughput_median"] is None:
                 print(f"{p['robots']:>6}  all {p['failed']} runs failed")
                 continue
             spread = f"{p['throughput_median']:.3f} ({p['throughput_min']:.3f}..{p['throughput_max']:.3f})"
-            print(f"{p['robots']:>6}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:.0%}")
+            line = f"{p['robots']:>6}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:>7.0%}"
+            if "orders_per_hour_median" in p:
+                p95 = p["order_cycle_time_p95_s_median"]
+                line += f"  {p['orders_per_hour_median']:>8.0f}  {'-' if p95 is None else f'{p95:.0f}':>8}"
+            print(line)
         if summary["knee"] is not None:
             print(f"knee: {summary['knee']} robots ({summary['knee_rule']})")
     for note in notes:
@@ -490,8 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     order_args(p)
     p.add_argument("--backlog", type=int, metavar="N",
                    help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
-    p.add_argument("--record", default="runs/seed.mcap", metavar="RUN.mcap",
-                   help="MCAP file to record to (default runs/seed.mcap; 'none' for no recording)")
+    p.add_argument("--record", metavar="RUN.mcap",
+                   help="MCAP file to record to (default runs/MAP.mcap, runs/seed.mcap for the built-in map; "
+                        "'none' for no recording)")
     p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -317,11 +317,19 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     return out
 
 
-def _free_flow(warehouse: Warehouse, robots: int) -> float:
-    """Robots divided by the mean BFS distance between distinct endpoints."""
+def _free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work_steps: int = 0) -> float:
+    """Tasks per step if nobody ever waited: robots divided by the mean trip.
+
+    ``endpoints``: the mean BFS distance between distinct endpoints.
+    ``pickpack``: a task is a trip between a pick and its nearest station
+    (either way), plus half an order's ``work_steps`` (pick and drop time).
+    """
     from planners.bfs import distance_table
 
     ep = warehouse.endpoint_ids
+    if tasks == "pickpack":
+        d = distance_table(warehouse, warehouse.require_stations())[:, ep].astype(float)
+        return robots / (float(d.min(axis=0).mean()) + work_steps / 2.0)
     d = distance_table(warehouse, ep)[:, ep].astype(float)
     np.fill_diagonal(d, np.nan)
     return robots / float(np.nanmean(d))

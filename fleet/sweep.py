@@ -187,6 +187,14 @@ def summarise(rows: list[dict], mean_trip: float) -> dict:
             "collisions": sum(r["collisions"] for r in ok),
             "free_flow": n / mean_trip,
         })
+        orders = [r for r in ok if r.get("orders_per_hour", "") != ""]
+        if orders:  # a pickpack sweep: what a warehouse engineer sizes a fleet by
+            cycles = [r["order_cycle_time_p95_s"] for r in orders if r["order_cycle_time_p95_s"] is not None]
+            per[-1].update(
+                orders_per_hour_median=statistics.median(r["orders_per_hour"] for r in orders),
+                order_cycle_time_p95_s_median=statistics.median(cycles) if cycles else None,
+                station_queue_mean=statistics.mean(r["station_queue_mean"] for r in orders),
+            )
     knee = None
     good = [p for p in per if p["throughput_median"] is not None]
     for a, b in zip(good, good[1:], strict=False):
@@ -242,12 +250,16 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     return notes
 
 
-def _mean_trip(map_spec: str, stations: str | None) -> float:
+def _mean_trip(spec: SweepSpec) -> float:
     from envs.maps import load_map, parse_cells
-    from fleet.sim import _free_flow
+    from fleet.sim import _free_flow, order_source
 
-    w = load_map(map_spec, stations=parse_cells(stations) if stations else None)
-    return 1.0 / _free_flow(w, 1)
+    w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
+    work = 0
+    if spec.tasks == "pickpack":
+        src = order_source(spec.pick_time, spec.drop_time)
+        work = src.pick_steps + src.drop_steps
+    return 1.0 / _free_flow(w, 1, spec.tasks, work)
 
 
 def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None) -> tuple[dict, list[str]]:
@@ -255,7 +267,7 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
     t0 = time.perf_counter()
     rows = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress)
     seconds = time.perf_counter() - t0
-    summary = summarise(rows, _mean_trip(spec.map, spec.stations))
+    summary = summarise(rows, _mean_trip(spec))
     meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
             "engine": engine, "seeds": list(seeds), "seconds": seconds}
     notes = write_outputs(out, rows, summary, meta)

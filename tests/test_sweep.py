@@ -59,3 +59,32 @@ def test_local_and_ray_engines_agree():
     ray_rows = run_sweep(spec, [2, 5], [0, 1], engine="ray", workers=2)
     assert [tuple(r[k] for k in keys) for r in local] == [tuple(r[k] for k in keys) for r in ray_rows]
     assert all(r["error"] == "" for r in local + ray_rows)
+
+
+def test_pickpack_sweep_reports_orders_and_its_free_flow_bound(tmp_path, capsys):
+    import networkx as nx
+
+    from envs.maps import load_map
+    from fleet.sim import simulate
+    from tests.oracle import grid_graph
+
+    out = tmp_path / "orders"
+    code = main(["sweep", "--map", "seed", "--robots", "2,4", "--seeds", "0-1", "--steps", "150", "--starts", "random",
+                 "--tasks", "pickpack", "--order-rate", "500", "--pick-time", "2", "--drop-time", "3",
+                 "--out", str(out)])
+    text, _ = capsys.readouterr()
+    assert code == 0 and "orders/h" in text
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    r = simulate("seed", 4, 150, seed=1, tasks="pickpack", starts="random", order_rate=500.0, pick_time=2,
+                 drop_time=3).metrics
+    row = next(x for x in rows if x["robots"] == "4" and x["seed"] == "1")
+    assert int(row["orders_delivered"]) == r["orders_delivered"]
+    assert float(row["orders_per_hour"]) == pytest.approx(r["orders_per_hour"])
+    sizes = {p["robots"]: p for p in json.loads((out / "summary.json").read_text())["sizes"]}
+    per_hour = sorted(float(x["orders_per_hour"]) for x in rows if x["robots"] == "2")
+    assert sizes[2]["orders_per_hour_median"] == pytest.approx(sum(per_hour) / 2)
+    # free flow: one robot does a pick-to-nearest-station trip per task, plus half the work of an order
+    w = load_map("seed")
+    g = grid_graph(w.to_text())
+    trips = [min(nx.shortest_path_length(g, e, s) for s in w.stations) for e in w.endpoints]
+    assert sizes[2]["free_flow"] == pytest.approx(2 / (sum(trips) / len(trips) + (2 + 3) / 2))
