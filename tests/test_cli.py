@@ -211,6 +211,7 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
         ('robots = "five"\n', r"cfg.toml: line 1: robots must be int, got 'five'"),
         ('steps = 10\ntasks = "dance"\n', r"cfg.toml: line 2: tasks must be one of pickpack, endpoints, got 'dance'"),
         ("steps = = 10\n", r"cfg.toml: Invalid value (at line 1, column 9)"),
+        ('robots = 3\n\norder_rate = "fast"\n', r"cfg.toml: line 3: order_rate must be int or float, got 'fast'"),
     ],
 )
 def test_bad_config_file_names_the_key_and_line(capsys, tmp_path, text, message):
