@@ -645,7 +645,8 @@ def test_the_foxglove_layout_is_importable_and_uses_the_topics():
     assert {"/map", "/scene", "/routes"} <= {t for t, c in kinds["3D"]["topics"].items() if c["visible"]}
     assert kinds["3D"]["topics"]["/map"]["colorMode"] == "rgba-fields"
     assert kinds["3D"]["followTf"] == "world"
-    assert {p["value"] for p in kinds["Plot"]["paths"]} == {"/fleet/metrics.throughput", "/fleet/metrics.waiting"}
+    assert {p["value"] for p in kinds["Plot"]["paths"]} == {"/fleet/metrics.throughput", "/fleet/metrics.waiting",
+                                                           "/fleet/metrics.orders_waiting"}
     assert kinds["RosOut"]["topicToRender"] == "/fleet/events"
 
 
