@@ -10,6 +10,19 @@ __all__ = ["finish", "print_verdicts"]
 Target = tuple[str, bool, str]  # (target, met, figure)
 
 
+def spread(x: dict[str, float], fmt: str = ".3f") -> str:
+    """``median (min..max)`` of a summary with those keys."""
+    return f"{x['median']:{fmt}} ({x['min']:{fmt}}..{x['max']:{fmt}})"
+
+
+def print_columns(head: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
+    """A table of text cells, each column as wide as its widest cell."""
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    print("  ".join(f"{h:<{w}}" for h, w in zip(head, widths, strict=True)).rstrip())
+    for r in rows:
+        print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
+
+
 def print_verdicts(targets: Sequence[Target], note: str = "") -> None:
     """One line per target, then the count and the missed ones with their figures."""
     width = max((len(name) for name, _, _ in targets), default=0)

@@ -71,7 +71,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.warehouse_v0 import parallel_env
 
@@ -331,13 +331,10 @@ def print_table(res: dict[str, Any]) -> None:
                 f">= {TARGETS[n]:g}",
             )
         )
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     print(f"env steps/s on {MAP_NAME}, uniformly random actions, median (min..max) over seeds {SEEDS[0]}..{SEEDS[-1]}")
     steps = ", ".join(f"{res['steps'][str(n)]} at {n} robots" for n in ROBOTS)
     print(f"timed steps per seed: {steps}; reset not timed, action drawing timed\n")
-    print("  ".join(f"{h:<{w}}" for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
-        print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
+    print_columns(head, rows)
 
     print("\nratios from this run (medians)")
     for n in ROBOTS:

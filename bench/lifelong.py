@@ -61,7 +61,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_columns, print_verdicts, spread  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Warehouse, read_map
 from fleet.sim import _free_flow, goal_table, simulate
@@ -185,10 +185,6 @@ def targets(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
     return out
 
 
-def _f(x: dict[str, float], fmt: str = ".3f") -> str:
-    return f"{x['median']:{fmt}} ({x['min']:{fmt}}..{x['max']:{fmt}})"
-
-
 def print_table(res: dict[str, Any]) -> None:
     head = (
         "robots",
@@ -210,21 +206,20 @@ def print_table(res: dict[str, Any]) -> None:
         rows.append(
             (
                 key,
-                _f(s["throughput"]),
+                spread(s["throughput"]),
                 f">= {TARGETS[n]:g}" if n in TARGETS else "-",
                 RHCR.get(n, "-"),
                 f"{PYPIBT[n]:.2f}" if n in PYPIBT else "-",
                 f"{s['free_flow']:.2f} ({s['free_flow_issue']:.2f})",
                 f"{s['share_of_free_flow']['median']:.0%} "
                 f"({s['share_of_free_flow']['min']:.0%}..{s['share_of_free_flow']['max']:.0%})",
-                _f(s["ms_per_step"], ".2f"),
+                spread(s["ms_per_step"], ".2f"),
                 f"<= {MS_TARGET:g}" if n == MS_TARGET_ROBOTS else "",
                 f"{s['collisions']}",
-                _f(s["deadlocks_broken"], "g"),
+                spread(s["deadlocks_broken"], "g"),
                 f"{s['never_stalled']} of {s['runs']} runs",
             )
         )
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     print(
         f"lifelong MAPF on {MAP_NAME} (RHCR protocol): starts='homes', tasks='endpoints', {res['steps']} steps, "
         f"seeds 0..{res['seeds'] - 1}, median (min..max)"
@@ -236,9 +231,7 @@ def print_table(res: dict[str, Any]) -> None:
     )
     print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim._free_flow); issue's beside it")
     print("peers: the issue's figures (1000 steps), measured on this machine by its author\n")
-    print("  ".join(f"{h:<{w}}" for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
-        print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
+    print_columns(head, rows)
     print()
     note = "" if res["steps"] == STEPS else f"; {res['steps']} steps, not the protocol's {STEPS}"
     print_verdicts(targets(res), note)

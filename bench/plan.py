@@ -60,7 +60,7 @@ from typing import Any
 
 import networkx as nx
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
-from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Cell, Warehouse, read_map
 from envs.scenarios import read_scen
@@ -311,7 +311,6 @@ def print_table(res: dict[str, Any]) -> None:
                     target_text(inst) if first else "(info)",
                 )
             )
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     print("one-shot MAPF: Scheduler(w, table).solve(starts, goals, time_limit=30.0), first N agents of each scenario")
     print(
         "planning s: wall time of Scheduler(...) + solve(), Q-table training excluded (reported beside it as "
@@ -326,9 +325,7 @@ def print_table(res: dict[str, Any]) -> None:
         "issue: the bound the issue gives"
     )
     print("peers: the issue's figures (sum of costs (x bound) in s), measured on this machine by its author\n")
-    print("  ".join(f"{h:<{w}}" for h, w in zip(head, widths, strict=True)).rstrip())
-    for r in rows:
-        print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
+    print_columns(head, rows)
     print("\nsearch statistics (plan.stats)")
     wname = max(len(name) for name in res["instances"])
     for name, r in res["instances"].items():

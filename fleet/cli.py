@@ -280,7 +280,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
                   "backlog": args.backlog} if args.tasks == "pickpack" else {}
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=args.tasks, starts=args.starts,
-                          table=table, record=record, step_seconds=args.step_seconds, progress=progress, **orders)
+                          table=table, record=record, step_seconds=args.step_seconds, progress=progress,
+                          learn_congestion=args.learn_congestion, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -315,6 +316,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
               f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
         print(f"  collisions       {result.collisions}")
         print(f"  planner          {result.ms_per_step:.2f} ms per step")
+        if args.learn_congestion:
+            k = result.stats.get("relearned", 0)
+            print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
+                  "(--learn-congestion)")
         if record:
             print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
     return 0
@@ -351,7 +356,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
     _check_orders(args)
     spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
-                     pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate)
+                     pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
+                     learn_congestion=args.learn_congestion)
     progress = _Progress(f"{len(robots) * len(seeds)} runs")
     try:
         summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress)
@@ -442,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"pickpack: seconds a robot spends picking at the endpoint (default {PICK_TIME:g})")
         p.add_argument("--drop-time", type=float, default=DROP_TIME, metavar="S",
                        help=f"pickpack: seconds a robot spends at the packaging station (default {DROP_TIME:g})")
+        p.add_argument("--learn-congestion", action="store_true",
+                       help="keep learning the shared Q-table from where robots wait, so routes avoid hot spots "
+                            "(+3.6%% tasks per step at 200 robots on kiva-33x46, nothing at 60 or 100)")
 
     p = sub.add_parser("train", help="learn a shared Q-table and save it (.npz)")
     map_args(p)

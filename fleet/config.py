@@ -41,6 +41,7 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "drop_time": (int, float),
     "order_rate": (int, float),
     "backlog": int,
+    "learn_congestion": bool,
     "record": str,
     "heatmap": str,
 }
@@ -81,7 +82,7 @@ def load_config(
         if key not in keys:
             raise ConfigError(f"{where}: unknown key {key!r} (expected one of {', '.join(keys)})")
         want = keys[key]
-        if isinstance(value, bool) or not isinstance(value, want):
+        if (isinstance(value, bool) and want is not bool) or not isinstance(value, want):
             names = " or ".join(t.__name__ for t in (want if isinstance(want, tuple) else (want,)))
             raise ConfigError(f"{where}: {key} must be {names}, got {value!r}")
         allowed = (choices or {}).get(key)

@@ -108,6 +108,7 @@ def simulate(
     record: str | Path | None = None,
     step_seconds: float = 1.0,
     progress=None,
+    learn_congestion: bool = False,
     retable=None,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
@@ -124,6 +125,11 @@ def simulate(
     ``pickpack`` runs (see ``envs.tasks.PickPackTasks``); with neither a
     rate nor a backlog, robots always have an order.
 
+    ``learn_congestion`` keeps the shared Q-table learning from the run:
+    every 100 steps it is learned again with each cell costing more the more
+    robots waited in it (``planners.congestion.CongestionLearner``), and the
+    scheduler routes by the new table.
+
     ``retable(step, waits)``, if given, is called after every step with the
     step number and the ``(H, W)`` waits-per-cell counts so far; a ``QTable``
     it returns replaces the scheduler's table from the next step on (the
@@ -131,6 +137,10 @@ def simulate(
     """
     w = load_map(map)
     table = table or goal_table(w, tasks)
+    if learn_congestion and retable is None:
+        from planners.congestion import CongestionLearner
+
+        retable = CongestionLearner(table)
     source = tasks
     if tasks == "pickpack":
         source = order_source(pick_time, drop_time, order_rate, backlog, step_seconds)
@@ -152,7 +162,8 @@ def simulate(
         meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": tasks, "starts": starts,
                 **({"orders": _order_meta(source)} if tasks == "pickpack" else {}),
                 "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
-                              "stuck_window": scheduler.stuck_window}}
+                              "stuck_window": scheduler.stuck_window},
+                "learn_congestion": bool(learn_congestion)}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
     orders = _OrderLog(source, names, w) if tasks == "pickpack" else None
     t0 = time.perf_counter()
@@ -200,6 +211,9 @@ def simulate(
         if recorder is not None:
             recorder.close()
     seconds = time.perf_counter() - t0
+    stats = dict(scheduler.stats)
+    if retable is not None and hasattr(retable, "history"):
+        stats["relearned"] = len(retable.history)
     if validate:
         validate_paths(w, [list(p) for p in zip(*trajectory, strict=True)], names=names)
     n_steps = len(trajectory) - 1
@@ -214,7 +228,7 @@ def simulate(
         stalled=scheduler.stats["deadlocks"] > 0,
         deadlocks_broken=scheduler.stats["deadlocks"],
         seconds=seconds,
-        stats=dict(scheduler.stats),
+        stats=stats,
         metrics=metrics.summary(),
     )
 

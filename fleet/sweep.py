@@ -80,6 +80,7 @@ class SweepSpec:
     pick_time: float = 5.0  # pickpack runs only: seconds (fleet.sim.PICK_TIME)
     drop_time: float = 5.0
     order_rate: float | None = None
+    learn_congestion: bool = False
 
 
 _worker: dict = {}
@@ -105,7 +106,7 @@ def _run_one(spec: SweepSpec, robots: int, seed: int) -> dict:
         orders = {"pick_time": spec.pick_time, "drop_time": spec.drop_time,
                   "order_rate": spec.order_rate} if spec.tasks == "pickpack" else {}
         r = simulate(_worker["warehouse"], robots, spec.steps, seed=seed, tasks=spec.tasks, starts=spec.starts,
-                     table=_worker["table"], **orders)
+                     table=_worker["table"], learn_congestion=spec.learn_congestion, **orders)
         m = r.metrics
         shares = m["robot_shares"]
         row.update(tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
