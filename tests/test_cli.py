@@ -212,6 +212,8 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
         ('steps = 10\ntasks = "dance"\n', r"cfg.toml: line 2: tasks must be one of pickpack, endpoints, got 'dance'"),
         ("steps = = 10\n", r"cfg.toml: Invalid value (at line 1, column 9)"),
         ('robots = 3\n\norder_rate = "fast"\n', r"cfg.toml: line 3: order_rate must be int or float, got 'fast'"),
+        ("robots = true\n", r"cfg.toml: line 1: robots must be int, got True"),
+        ("learn_congestion = 1\n", r"cfg.toml: line 1: learn_congestion must be bool, got 1"),
     ],
 )
 def test_bad_config_file_names_the_key_and_line(capsys, tmp_path, text, message):
@@ -229,3 +231,13 @@ def test_config_file_and_command_line(capsys, tmp_path):
     assert code == 0 and data["robots"] == 5 and data["steps"] == 40 and data["record"] is None
     code, out, _ = run(capsys, "simulate", "--config", str(cfg), "--robots", "3", "--json")
     assert json.loads(out)["robots"] == 3  # the command line wins
+
+
+def test_simulate_learns_congestion_on_request(capsys, tmp_path):
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('robots = 8\nsteps = 250\ntasks = "endpoints"\nrecord = "none"\nlearn_congestion = true\n')
+    code, out, _ = run(capsys, "simulate", "--config", str(cfg), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["stats"]["relearned"] == 2 and data["collisions"] == 0
+    code, out, _ = run(capsys, "simulate", "--steps", "120", "--record", "none", "--learn-congestion")
+    assert code == 0 and "learned again 1 time from where robots waited" in out
