@@ -1,17 +1,25 @@
-"""The world: warehouse maps, grid dynamics, scenarios (and, later, tasks and the PettingZoo env)."""
+"""The world: warehouse maps, grid dynamics, scenarios, tasks and orders, and
+the PettingZoo environment (``envs.warehouse_v0``, imported on its own)."""
 
-from envs.errors import FleetError, MapError, ScenarioError
+from envs.errors import EnvError, FleetError, MapError, ScenarioError
 from envs.maps import ACTIONS, BUILTIN_MAPS, OFFSETS, Cell, Kind, Warehouse, load_map, parse_cells, parse_map, read_map
+from envs.tasks import EndpointTasks, Order, PickPackTasks, SingleTrip, TaskSource
 
 __all__ = [
     "ACTIONS",
     "BUILTIN_MAPS",
     "Cell",
+    "EndpointTasks",
+    "EnvError",
     "FleetError",
     "Kind",
     "MapError",
     "OFFSETS",
+    "Order",
+    "PickPackTasks",
     "ScenarioError",
+    "SingleTrip",
+    "TaskSource",
     "Warehouse",
     "load_map",
     "parse_cells",

@@ -1,15 +1,29 @@
-"""Decisions: BFS distances, Q-learning (and, later, reservations and the scheduler)."""
+"""Decisions: BFS distances, Q-learning, congestion-aware re-learning, the
+reservation table, the scheduler (one-shot and lifelong) and the plan validator."""
 
 from planners.bfs import distance_table, optimal_fraction
+from planners.congestion import CongestionLearner
 from planners.qlearning import Hyperparameters, QTable, QTableError, RouteError, auto_precision, train
+from planners.reservations import ReservationTable
+from planners.scheduler import LifelongScheduler, Plan, Scheduler, SchedulerError, UnsolvableError
+from planners.validate import PlanError, validate_paths
 
 __all__ = [
+    "CongestionLearner",
     "Hyperparameters",
+    "LifelongScheduler",
+    "Plan",
+    "PlanError",
     "QTable",
     "QTableError",
+    "ReservationTable",
     "RouteError",
+    "Scheduler",
+    "SchedulerError",
+    "UnsolvableError",
     "auto_precision",
     "distance_table",
     "optimal_fraction",
     "train",
+    "validate_paths",
 ]
