@@ -23,9 +23,10 @@ source          goals
 Any object with the ``TaskSource`` methods can be passed instead. A source
 may also have the optional methods of ``OrderSource``: ``dwell`` (steps a
 robot stays at a goal it reached: picking or dropping), ``tick`` (called once
-per step, before any robot is assigned: orders arrive) and it may answer
+per step, before any robot is assigned: orders arrive), and it may answer
 ``assign`` with ``(-1, IDLE)``, "nothing to do now": the environment then
-asks again every step.
+asks again every step or, if the source has ``dispatch``, hands it all the
+idle robots at once, once per step, to match them with waiting work.
 """
 
 from __future__ import annotations
@@ -84,6 +85,10 @@ class OrderSource(TaskSource, Protocol):
 
     def tick(self, t: int, rng: np.random.Generator) -> None:
         """Step ``t`` has begun: orders due now arrive."""
+
+    def dispatch(self, robots: list[int], cells: list[int], rng: np.random.Generator) -> dict[int, tuple[int, int]]:
+        """Work for some of the idle ``robots`` (standing on ``cells``):
+        robot -> ``(goal cell id, phase code)``; the others stay idle."""
 
 
 def nearest_station(warehouse: Warehouse) -> np.ndarray:
@@ -165,8 +170,11 @@ class PickPackTasks:
     a new order at once (an endless backlog; the order's cycle time then runs
     from that moment). ``backlog`` orders wait at step 0; ``order_rate``
     orders per hour arrive as a Poisson stream (``step_seconds`` per step).
-    A free robot with no order waiting is ``idle`` until one comes; orders go
-    oldest first, to free robots in index order.
+    A free robot with no order waiting is ``idle`` until one comes. Once per
+    step the waiting orders go, oldest first, each to the idle robot nearest
+    its pick (BFS distance; ties to the lower index), as a warehouse's order
+    dispatcher would; with the endless backlog a free robot simply takes a
+    new order.
 
     >>> from envs.maps import load_map
     >>> w = load_map("seed")
@@ -174,9 +182,12 @@ class PickPackTasks:
     >>> rng = np.random.default_rng(0)
     >>> src.reset(w, 2, rng)
     >>> [PHASES[p] for _, p in (src.assign(0, 0, rng), src.assign(1, 1, rng))]
-    ['to_pick', 'idle']
-    >>> src.dwell(0, TO_PICK), src.orders[0].robot
-    (2, 0)
+    ['idle', 'idle']
+    >>> task = src.dispatch([0, 1], [0, 1], rng)  # the one order, to the robot nearer its pick
+    >>> len(task), PHASES[next(iter(task.values()))[1]], src.waiting
+    (1, 'to_pick', 0)
+    >>> src.dwell(0, TO_PICK)
+    2
     """
 
     lifelong = True
@@ -215,6 +226,7 @@ class PickPackTasks:
         self._order = np.full(n_robots, -1, dtype=np.int64)
         self._bound = np.zeros(len(self._stations), dtype=np.int64)  # robots bound for each station
         self._t = 0
+        self._warehouse = warehouse
         #: every order of the run so far, by id
         self.orders: list[Order] = []
         self._waiting: list[int] = []  # ids, oldest first
@@ -261,16 +273,30 @@ class PickPackTasks:
             self._bound[int(np.flatnonzero(self._stations == order.station)[0])] -= 1
             self._order[robot] = -1
         if self.endless:
-            order = self._new_order(_other_endpoint(self._endpoints, cell, rng))
-        if self._next_waiting == len(self._waiting):
-            self._phase[robot] = IDLE
-            return -1, IDLE
-        order = self.orders[self._waiting[self._next_waiting]]
+            self._new_order(_other_endpoint(self._endpoints, cell, rng))
+            return self._give(robot, self.orders[self._waiting[self._next_waiting]])
+        self._phase[robot] = IDLE  # waiting orders are matched with idle robots by ``dispatch``
+        return -1, IDLE
+
+    def _give(self, robot: int, order: Order) -> tuple[int, int]:
         self._next_waiting += 1
-        order.robot, order.assigned = robot, t
+        order.robot, order.assigned = robot, self._t
         self._order[robot] = order.id
         self._phase[robot] = TO_PICK
         return order.pick, TO_PICK
+
+    def dispatch(self, robots: list[int], cells: list[int], rng: np.random.Generator) -> dict[int, tuple[int, int]]:
+        out: dict[int, tuple[int, int]] = {}
+        free = [(r, c) for r, c in zip(robots, cells, strict=True) if self._phase[r] == IDLE]
+        while free and self._next_waiting < len(self._waiting):
+            order = self.orders[self._waiting[self._next_waiting]]
+            depth = self._warehouse.reach([order.pick])  # BFS distance from the pick to every cell
+            far = np.iinfo(np.int64).max
+            k = min(range(len(free)), key=lambda j: (int(depth[free[j][1]]) if depth[free[j][1]] >= 0 else far,
+                                                     free[j][0]))
+            robot, _ = free.pop(k)
+            out[robot] = self._give(robot, order)
+        return out
 
 
 class EndpointTasks:

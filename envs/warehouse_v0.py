@@ -267,9 +267,11 @@ class WarehouseEnv(ParallelEnv):
         self._t = 0
         self._dwell = getattr(self.tasks, "dwell", None)
         self._tick = getattr(self.tasks, "tick", None)
+        self._dispatch = getattr(self.tasks, "dispatch", None)
         self.tasks.reset(w, n, rng)
         for i in range(n):
             self._assign(i)
+        self._give_orders(np.arange(n))
         self.agents = self.possible_agents[:]
         idx = np.arange(n)
         return self._observations(idx), self._infos(idx)
@@ -283,6 +285,15 @@ class WarehouseEnv(ParallelEnv):
         goal, phase = task
         self._goal[i], self._phase[i] = int(goal), int(phase)
         return True
+
+    def _give_orders(self, idx: np.ndarray) -> None:
+        """Let a dispatching source hand work to the idle robots among ``idx``."""
+        if self._dispatch is None:
+            return
+        idle = idx[self._phase[idx] == IDLE]
+        if idle.size:
+            for i, (goal, phase) in self._dispatch(idle.tolist(), self._pos[idle].tolist(), self._rng).items():
+                self._goal[i], self._phase[i] = int(goal), int(phase)
 
     # --------------------------------------------------------------- step
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -349,9 +360,12 @@ class WarehouseEnv(ParallelEnv):
                 self._phase[i] = PICKING if self._phase[i] == TO_PICK else DROPPING
             elif not self._assign(i):
                 terminated[j] = True
-        for j in np.flatnonzero(self._phase[live] == IDLE):  # nothing to do: is there now?
-            if not terminated[j] and not self._assign(int(live[j])):
-                terminated[j] = True
+        if self._dispatch is not None:
+            self._give_orders(live[~terminated])
+        else:
+            for j in np.flatnonzero(self._phase[live] == IDLE):  # nothing to do: is there now?
+                if not terminated[j] and not self._assign(int(live[j])):
+                    terminated[j] = True
         truncated = (self._t >= self.max_cycles) & ~terminated
         self._alive[live[terminated | truncated]] = False
 

@@ -18,8 +18,9 @@ from envs.errors import EnvError
 from envs.maps import load_map, parse_map
 from envs.tasks import TO_PICK, PickPackTasks
 from envs.warehouse_v0 import parallel_env
-from fleet.sim import order_source, simulate
+from fleet.sim import goal_table, order_source, simulate
 from logs import iter_steps
+from planners.scheduler import LifelongScheduler
 from tests.oracle import grid_graph
 from tests.test_cli import run
 from tests.test_env import DICT_OBS_WARNINGS
@@ -88,6 +89,34 @@ def test_backlog_runs_out_and_robots_go_idle():
         _, rew, term, _, infos = e.step({})
         assert infos[idle]["phase"] == "idle" and rew[idle] == -1.0 and not term[idle]
     assert len(e.tasks.orders) == 2 and e.tasks.waiting == 0
+
+
+def test_an_order_goes_to_the_idle_robot_nearest_its_pick():
+    starts = [(9, 0), (1, 1), (5, 10), (7, 9)]
+    graph = None
+    for seed in range(6):
+        e = parallel_env(n_robots=4, starts=starts, tasks=PickPackTasks(backlog=1))
+        _, infos = e.reset(seed=seed)
+        graph = graph or grid_graph(e.warehouse.to_text())
+        pick = e.warehouse.cell(e.tasks.orders[0].pick)
+        dist = [nx.shortest_path_length(graph, s, pick) for s in starts]
+        taker = min(range(4), key=lambda i: (dist[i], i))
+        assert [infos[f"robot_{i}"]["phase"] for i in range(4)] == ["to_pick" if i == taker else "idle"
+                                                                     for i in range(4)]
+        assert infos[f"robot_{taker}"]["goal"] == pick
+
+
+def test_orders_are_taken_oldest_first():
+    r = PickPackTasks(order_rate=2400.0, pick_steps=2, drop_steps=3)
+    e = parallel_env(n_robots=5, tasks=r, max_cycles=400)
+    s = LifelongScheduler(e.warehouse, goal_table(e.warehouse, "pickpack"), seed=3)
+    obs, infos = e.reset(seed=3)
+    while e.agents:
+        obs, _, _, _, infos = e.step(s.act(obs, infos))
+    taken = [o for o in r.orders if o.assigned >= 0]
+    assert len(taken) > 20 and [o.id for o in taken] == list(range(len(taken)))  # a prefix, in order
+    assert all(o.arrived <= o.assigned <= o.picked <= o.delivered for o in taken if o.delivered >= 0)
+    assert all(o.picked - o.assigned >= 2 for o in taken if o.picked >= 0)
 
 
 def test_poisson_order_stream_has_the_rate_and_the_spread():
