@@ -10,6 +10,8 @@ import warnings
 import networkx as nx
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test
 
 from envs import warehouse_v0
@@ -24,6 +26,7 @@ from planners.scheduler import LifelongScheduler
 from tests.oracle import grid_graph
 from tests.test_cli import run
 from tests.test_env import DICT_OBS_WARNINGS
+from tests.test_scheduler import instances
 
 MOVES = {(-1, 0): 0, (0, 1): 1, (1, 0): 2, (0, -1): 3}
 
@@ -269,3 +272,22 @@ def test_cli_order_options(capsys):
     assert code == 2 and "--backlog must be at least 0, got -2" in err
     code, _, err = run(capsys, "simulate", "--drop-time", "inf", "--record", "none")
     assert code == 2 and "--drop-time must be a number of seconds >= 0, got inf" in err and "Traceback" not in err
+
+
+@settings(max_examples=80, deadline=None)
+@given(instances(max_side=10, robots=(2, 8), biconnected=False), st.integers(0, 3), st.integers(0, 4),
+       st.sampled_from([None, 900.0, 3600.0]), st.integers(0, 2**16))
+def test_random_layouts_with_orders_run_clean(instance, pick, drop, rate, seed):
+    """Any layout, work times and stream: no collision, no error, a valid
+    trajectory (simulate validates it), work held for exactly its time."""
+    text, starts, _ = instance
+    w = parse_map(text)
+    stations = [starts[0]] + ([starts[1]] if len(starts) > 3 else [])
+    w = w.with_stations(stations)
+    assume(w.endpoint_ids.size > 0)
+    robots = max(1, len(starts) - len(stations))
+    r = simulate(w, robots, 120, tasks="pickpack", starts="random", seed=seed, pick_time=pick, drop_time=drop,
+                 order_rate=rate)
+    m = r.metrics
+    assert r.collisions == 0 and m["orders_delivered"] <= m["orders_arrived"]
+    assert m["robot_shares"]["working"] <= 1.0 and all(s["queue_max"] <= robots for s in m["stations"])
