@@ -75,10 +75,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs.dynamics import move
 from envs.errors import FleetError
 from envs.maps import Warehouse
-from planners.qlearning import Hyperparameters, QTable, RouteError
+from planners.qlearning import Hyperparameters, QTable, RouteError, transitions
 
 __all__ = ["CongestionLearner", "Relearn", "learn_routes"]
 
@@ -170,8 +169,7 @@ def learn_routes(
     if dt not in (np.float32, np.float64):
         raise FleetError(f"dtype must be float32 or float64, got {dtype!r}")
     t0 = time.perf_counter()
-    nxt, _ = move(w, np.repeat(np.arange(n), 4), np.tile(np.arange(4), n))
-    gather = nxt.reshape(n, 4).T.ravel().astype(np.intp)  # (4 S,) next cell of (action, cell); S = the shelf
+    gather = transitions(w).T.ravel().astype(np.intp)  # (4 S,) next cell of (action, cell); S = the shelf
     step_cost = np.append(c, 0.0)[gather].astype(dt)[:, None]  # cost of entering it; 0 into a shelf
     rows = np.arange(g)
     # Cell-major values qa[action * S + cell, goal]: the pass gathers whole rows of v (one row

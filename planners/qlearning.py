@@ -181,6 +181,14 @@ def greedy_steps(successor: np.ndarray, goal_ids: np.ndarray, shelf: int, horizo
     return np.where(arrived & (count <= limit), count, -1)[:, :s]
 
 
+def transitions(w: Warehouse) -> np.ndarray:
+    """``(n_cells, 4)`` the cell each (cell, action) leads to, from the world's
+    step function (``envs.dynamics.move``; ``w.shelf`` for a move into a shelf)."""
+    n = w.n_cells
+    nxt, _ = move(w, np.repeat(np.arange(n), 4), np.tile(np.arange(4), n))
+    return nxt.reshape(n, 4)
+
+
 def _steps_of(w: Warehouse, goal_ids: np.ndarray, actions: np.ndarray, horizon: int | None = None) -> np.ndarray:
     """Greedy route lengths from ``(G, S)`` greedy actions."""
     succ = w.neighbors[np.arange(w.n_cells)[None, :], actions]
@@ -416,9 +424,7 @@ def _train_tutorial(
     n, shelf = w.n_cells, w.shelf
     goals = [int(g) for g in goal_ids]
     n_goals = len(goals)
-    # The transition of every (cell, action), from the world's step function.
-    nxt_np, _ = move(w, np.repeat(np.arange(n), 4), np.tile(np.arange(4), n))
-    nxt = nxt_np.reshape(n, 4).tolist()
+    nxt = transitions(w).tolist()
     q = [[[0.0] * 4 for _ in range(n)] for _ in range(n_goals)]
     rnd = _Stream(hp.seed)
     lr, gamma, eps = hp.learning_rate, hp.discount, hp.epsilon
@@ -553,8 +559,7 @@ def _train_sweep(
     n = w.n_cells
     g = len(goal_ids)
     dt = np.dtype(hp.dtype).type
-    nxt, _ = move(w, np.repeat(np.arange(n), 4), np.tile(np.arange(4), n))
-    nxt_a = nxt.reshape(n, 4).T.copy()  # (4, S): next cell of each action; S = the shelf
+    nxt_a = transitions(w).T.copy()  # (4, S): next cell of each action; S = the shelf
     lr, gamma = dt(hp.learning_rate), dt(hp.discount)
     # Q <- Q + lr (r + gamma V' - Q), arranged as (1 - lr) Q + lr r + lr gamma V'.
     lr_r = (hp.learning_rate * reward(w, nxt_a[None], goal_ids[:, None, None])).astype(dt)  # (G, 4, S)
