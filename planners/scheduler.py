@@ -92,23 +92,28 @@ class _Core:
     """What both modes share: the map, the Q-table's cost-to-go, space-time A*, PIBT."""
 
     def __init__(self, warehouse: Warehouse, table: QTable, seed: int = 0) -> None:
-        if table.warehouse.content_hash != warehouse.content_hash:
-            raise SchedulerError("the Q-table was trained on another map")
         self.w = warehouse
-        self.table = table
         self.n_cells = warehouse.n_cells
         nb = warehouse.neighbors
         self._nbrs = [
             [int(v) for v in dict.fromkeys(nb[c].tolist()) if v != warehouse.shelf and v != c]
             for c in range(self.n_cells)
         ]
-        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
-        self._h: dict[int, list[int]] = {}
-        self._succ: dict[int, list[int]] = {}
+        self.set_table(table)
         self.rng = np.random.default_rng(seed)
         # Random tie-breaking between equally good cells spreads traffic over
         # equally short routes instead of sending everybody the same way.
         self._tie_cells = self.rng.random(self.n_cells).tolist()
+
+    def set_table(self, table: QTable) -> None:
+        """Route by ``table`` (a Q-table of this map) from now on; plans already
+        made are kept until their next replan."""
+        if table.warehouse.content_hash != self.w.content_hash:
+            raise SchedulerError("the Q-table was trained on another map")
+        self.table = table
+        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
+        self._h: dict[int, list[int]] = {}  # cost-to-go rows and greedy successors, per goal, as asked for
+        self._succ: dict[int, list[int]] = {}
 
     # ---------------------------------------------------------- heuristic
     def h(self, goal: int) -> list[int]:
@@ -625,16 +630,6 @@ class LifelongScheduler(_Core):
         self.replanned: list[int] = []
         self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0}
 
-    def set_table(self, table: QTable) -> None:
-        """Route by another Q-table of the same map and goals from the next
-        step on (plans already made are kept until their next replan)."""
-        if table.warehouse.content_hash != self.w.content_hash:
-            raise SchedulerError("the Q-table was trained on another map")
-        self.table = table
-        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
-        self._h.clear()
-        self._succ.clear()
-
     def plan_of(self, i: int) -> list[int]:
         """Robot ``i``'s current plan: cell ids from the current step on."""
         t0, path = self._plans[i]
@@ -768,7 +763,7 @@ class LifelongScheduler(_Core):
         a busy robot already held to the end of its work stays as it is)."""
         res = self._res
         t0, old = self._plans[i]
-        busy = self._busy[i] if i < len(self._busy) else 0
+        busy = self._busy[i]
         if keep and busy > 0 and t0 + len(old) - 1 >= t + busy and self._on_plan(i, cell, t):
             return  # already held to the end of its work
         res.release(i)
