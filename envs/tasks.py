@@ -51,6 +51,7 @@ __all__ = [
     "TaskSource",
     "make_tasks",
     "nearest_station",
+    "station_depth",
 ]
 
 #: Phase names, in the order of their codes in ``WarehouseEnv`` arrays:
@@ -91,13 +92,20 @@ class OrderSource(TaskSource, Protocol):
         robot -> ``(goal cell id, phase code)``; the others stay idle."""
 
 
+def station_depth(warehouse: Warehouse) -> np.ndarray:
+    """``(stations, n_cells)`` BFS distance from each packaging station (in
+    ``warehouse.station_ids`` order) to every cell, int64, with unreachable
+    cells as a huge number; a ``MapError`` if the map has none."""
+    stations = warehouse.require_stations()
+    depth = np.stack([warehouse.reach([int(s)]) for s in stations]).astype(np.int64)
+    depth[depth < 0] = 1 << 40
+    return depth
+
+
 def nearest_station(warehouse: Warehouse) -> np.ndarray:
     """``(n_cells,)`` id of the packaging station nearest to every cell (BFS
     distance; ties go to the lower id); a ``MapError`` if the map has none."""
-    stations = warehouse.require_stations()
-    depth = np.stack([warehouse.reach([int(s)]) for s in stations]).astype(np.int64)
-    depth[depth < 0] = np.iinfo(np.int64).max
-    return stations[depth.argmin(axis=0)]
+    return warehouse.require_stations()[station_depth(warehouse).argmin(axis=0)]
 
 
 def _other_endpoint(endpoints: np.ndarray, cell: int, rng: np.random.Generator) -> int:
@@ -219,9 +227,8 @@ class PickPackTasks:
     def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
         self._endpoints = _endpoints_of(warehouse)
         self._stations = warehouse.require_stations()
-        depth = np.stack([warehouse.reach([int(s)]) for s in self._stations]).astype(np.int64)
-        depth[depth < 0] = 1 << 40
-        self._depth = depth  # (stations, cells) BFS distances
+        self._station_k = {int(s): k for k, s in enumerate(self._stations)}
+        self._depth = station_depth(warehouse)
         self._phase = np.full(n_robots, -1, dtype=np.int64)
         self._order = np.full(n_robots, -1, dtype=np.int64)
         self._bound = np.zeros(len(self._stations), dtype=np.int64)  # robots bound for each station
@@ -270,7 +277,7 @@ class PickPackTasks:
             return order.station, TO_STATION
         if phase == TO_STATION:  # delivered
             order.delivered = t
-            self._bound[int(np.flatnonzero(self._stations == order.station)[0])] -= 1
+            self._bound[self._station_k[order.station]] -= 1
             self._order[robot] = -1
         if self.endless:
             self._new_order(_other_endpoint(self._endpoints, cell, rng))

@@ -84,8 +84,9 @@ class WarehouseEnv(ParallelEnv):
     A task source may keep a robot at the goal it reached (``dwell``): it is
     ``picking`` or ``dropping`` and ``busy`` for that many steps, and any
     move it is given is a wait. A source may also answer "nothing to do" (the
-    robot is ``idle``, with no goal, and is asked again every step) and be
-    told each step has begun (``tick``: orders arrive). See ``envs.tasks``.
+    robot is ``idle``, with no goal, and is asked again every step, or handed
+    with the other idle robots to the source's ``dispatch`` once per step) and
+    be told each step has begun (``tick``: orders arrive). See ``envs.tasks``.
 
     ## Rewards
     The tutorial's: -1 for each step, +100 for reaching the current goal (a

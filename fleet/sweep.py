@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from envs.errors import FleetError
+from fleet.sim import DROP_TIME, PICK_TIME
 
 __all__ = ["SweepSpec", "parse_counts", "run_sweep", "summarise", "write_outputs"]
 
@@ -77,8 +78,8 @@ class SweepSpec:
     tasks: str = "endpoints"
     starts: str = "homes"
     stations: str | None = None
-    pick_time: float = 5.0  # pickpack runs only: seconds (fleet.sim.PICK_TIME)
-    drop_time: float = 5.0
+    pick_time: float = PICK_TIME  # pickpack runs only: seconds
+    drop_time: float = DROP_TIME
     order_rate: float | None = None
     learn_congestion: bool = False
 
