@@ -23,6 +23,16 @@ def print_columns(head: Sequence[str], rows: Sequence[Sequence[str]]) -> None:
         print("  ".join(f"{c:<{w}}" for c, w in zip(r, widths, strict=True)).rstrip())
 
 
+def print_results(head: Sequence[str], rows: Sequence[Sequence[str]], targets: Sequence[Target], steps: int,
+                  protocol_steps: int) -> None:
+    """The table, then the verdicts, flagged when the run was shorter or
+    longer than the protocol's ``protocol_steps``."""
+    print_columns(head, rows)
+    print()
+    note = "" if steps == protocol_steps else f"; {steps} steps, not the protocol's {protocol_steps}"
+    print_verdicts(targets, note)
+
+
 def print_verdicts(targets: Sequence[Target], note: str = "") -> None:
     """One line per target, then the count and the missed ones with their figures."""
     width = max((len(name) for name, _, _ in targets), default=0)

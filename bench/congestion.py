@@ -56,7 +56,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_columns, print_verdicts, spread  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import read_map
 from fleet.sim import goal_table, simulate
@@ -203,10 +203,7 @@ def print_table(res: dict[str, Any]) -> None:
     )
     print("paired ratio: congestion / plain on the same seed; collisions: plain / congestion; "
           "routes longer: share of (goal, cell) routes longer than shortest at the end\n")
-    print_columns(head, rows)
-    print()
-    note = "" if res["steps"] == STEPS else f"; {res['steps']} steps, not the protocol's {STEPS}"
-    print_verdicts(targets(res), note)
+    print_results(head, rows, targets(res), res["steps"], STEPS)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -61,7 +61,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_columns, print_verdicts, spread  # bench/ is on sys.path when a script in it runs
+from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
 from envs.maps import Warehouse, read_map
 from fleet.sim import _free_flow, goal_table, simulate
@@ -231,10 +231,7 @@ def print_table(res: dict[str, Any]) -> None:
     )
     print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim._free_flow); issue's beside it")
     print("peers: the issue's figures (1000 steps), measured on this machine by its author\n")
-    print_columns(head, rows)
-    print()
-    note = "" if res["steps"] == STEPS else f"; {res['steps']} steps, not the protocol's {STEPS}"
-    print_verdicts(targets(res), note)
+    print_results(head, rows, targets(res), res["steps"], STEPS)
 
 
 def main(argv: list[str] | None = None) -> int:
