@@ -15,9 +15,10 @@ The file format is MovingAI's ``.map`` (``type octile``, ``height``,
 ====== ======================== ==========================
 letter kind                     notes
 ====== ======================== ==========================
-``.``  aisle                    also ``G`` and ``S`` (MovingAI passable)
+``.``  aisle                    also ``G`` (MovingAI passable)
 ``@``  shelf                    also ``O``, ``T``, ``W`` (MovingAI obstacles)
-``e``  pick endpoint            passable
+``e``  pick endpoint            passable; also ``S`` and ``E``, the League of
+                                Robot Runners' service and emitter points
 ``r``  robot home               passable
 ``P``  packaging station        passable, a goal
 ====== ======================== ==========================
@@ -76,7 +77,8 @@ class Kind(enum.IntEnum):
 _LETTERS: dict[str, Kind] = {
     ".": Kind.AISLE,
     "G": Kind.AISLE,
-    "S": Kind.AISLE,
+    "S": Kind.ENDPOINT,
+    "E": Kind.ENDPOINT,
     "@": Kind.SHELF,
     "O": Kind.SHELF,
     "T": Kind.SHELF,
@@ -152,6 +154,7 @@ class Warehouse:
         for arr in (self.index, self.cells, self.neighbors, self.kind_of):
             arr.setflags(write=False)
         self._endpoints: np.ndarray | None = None
+        self._labels: np.ndarray | None = None
 
     # ----------------------------------------------------------------- shape
     @property
@@ -326,15 +329,45 @@ class Warehouse:
 
     def components(self) -> np.ndarray:
         """Connected-component label of every passable cell (0, 1, ...), in
-        order of each component's first cell."""
-        labels = np.full(self.n_cells, -1, dtype=np.int32)
-        label = 0
-        while True:
-            todo = np.flatnonzero(labels < 0)
-            if todo.size == 0:
-                return labels
-            labels[self.reach([int(todo[0])]) >= 0] = label
-            label += 1
+        order of each component's first cell (read-only, computed once).
+
+        Union by minimum id with pointer jumping over the right and down
+        edges, a few vectorised rounds even on maps with thousands of pockets.
+
+        >>> parse_map("..@.\\n..@.").components().tolist()
+        [0, 0, 1, 0, 0, 1]
+        """
+        if self._labels is None:
+            n = self.n_cells
+            parent = np.arange(n, dtype=np.int64)
+            ids = np.arange(n)
+            u = np.concatenate([ids, ids])
+            v = np.concatenate([self.neighbors[:, 1], self.neighbors[:, 2]]).astype(np.int64)
+            keep = (v != self.shelf) & (v != u)
+            u, v = u[keep], v[keep]
+            while True:
+                pu, pv = parent[u], parent[v]
+                differ = pu != pv
+                if not differ.any():
+                    break
+                lo, hi = np.minimum(pu, pv)[differ], np.maximum(pu, pv)[differ]
+                np.minimum.at(parent, hi, lo)  # hook each root under the smaller root it touches
+                while True:  # pointer jumping: every cell straight to its root
+                    up = parent[parent]
+                    if np.array_equal(up, parent):
+                        break
+                    parent = up
+            _, labels = np.unique(parent, return_inverse=True)  # roots are each component's smallest id
+            labels = labels.astype(np.int32)
+            labels.setflags(write=False)
+            self._labels = labels
+        return self._labels
+
+    def largest_component(self) -> np.ndarray:
+        """Ids of the cells of the largest connected part of the map (the
+        lowest label on a tie)."""
+        labels = self.components()
+        return np.flatnonzero(labels == int(np.bincount(labels).argmax())).astype(np.int32)
 
     def validate_goals(self, goal_ids: Sequence[int], what: str = "goal") -> None:
         """Check that routes to every goal exist from every passable cell.

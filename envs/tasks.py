@@ -307,15 +307,31 @@ class PickPackTasks:
 
 
 class EndpointTasks:
-    """Lifelong: uniformly random pick endpoints one after another (RHCR's KIVA)."""
+    """Lifelong: uniformly random pick endpoints one after another (RHCR's KIVA),
+    each drawn from the part of the map the robot stands in (a map may have
+    closed-off pockets; a robot in a part with no endpoint is an error)."""
 
     lifelong = True
 
     def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
         self._endpoints = _endpoints_of(warehouse)
+        self._labels = warehouse.components()
+        if self._labels.max() == 0:
+            self._by_part = None
+            return
+        part = self._labels[self._endpoints]
+        self._by_part = {int(k): self._endpoints[part == k] for k in np.unique(part)}
+        self._warehouse = warehouse
 
     def assign(self, robot: int, cell: int, rng: np.random.Generator) -> tuple[int, int] | None:
-        return _other_endpoint(self._endpoints, cell, rng), TO_PICK
+        if self._by_part is None:
+            return _other_endpoint(self._endpoints, cell, rng), TO_PICK
+        ours = self._by_part.get(int(self._labels[cell]))
+        if ours is None:
+            w = self._warehouse
+            raise EnvError(f"robot_{robot} at {w.cell(cell)} stands in a part of {w.name} with no pick endpoint "
+                           "(closed off from the rest of the map)")
+        return _other_endpoint(ours, cell, rng), TO_PICK
 
 
 _SOURCES = {"single": SingleTrip, "pickpack": PickPackTasks, "endpoints": EndpointTasks}

@@ -106,7 +106,7 @@ class WarehouseEnv(ParallelEnv):
     ``map``: a built-in name (``seed``), a ``.map`` path or a ``Warehouse``;
     ``n_robots``; ``max_cycles`` (default 500); ``tasks``: ``single``,
     ``pickpack`` (default), ``endpoints`` or a ``TaskSource``; ``starts``:
-    ``random`` (distinct random passable cells, not stations), ``homes``
+    ``random`` (distinct random passable cells of the largest connected part, not stations), ``homes``
     (random distinct ``r`` cells; robots beyond the number of homes start on
     random free cells) or a list of ``(row, col)``; ``collisions``:
     ``block`` (default) or ``terminate``; ``shelves``: ``crash`` (default, the
@@ -213,9 +213,11 @@ class WarehouseEnv(ParallelEnv):
         w, n = self.warehouse, self.n_robots
         if isinstance(starts, str):
             if starts == "random":
-                free = w.n_cells - len(w.station_ids)
+                free = len(np.setdiff1d(w.largest_component(), w.station_ids))
                 if n > free:
-                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name} (stations excluded)")
+                    where = "" if free == w.n_cells - len(w.station_ids) else " in its largest connected part"
+                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name}{where} "
+                                   "(stations excluded)")
             elif starts == "homes":
                 if len(w.home_ids) == 0:
                     raise EnvError(f"starts='homes' but {w.name} has no robot homes ('r' cells)")
@@ -254,8 +256,8 @@ class WarehouseEnv(ParallelEnv):
             if k < n:  # more robots than homes: the rest start on random free cells
                 free = np.setdiff1d(np.arange(w.n_cells), np.concatenate([w.station_ids, w.home_ids]))
                 pos = np.concatenate([pos, rng.choice(free, size=n - k, replace=False)]).astype(np.intp)
-        else:
-            free = np.setdiff1d(np.arange(w.n_cells), w.station_ids)
+        else:  # in the largest part of the map: closed-off pockets are not where the fleet works
+            free = np.setdiff1d(w.largest_component(), w.station_ids)
             pos = rng.choice(free, size=n, replace=False).astype(np.intp)
         self._pos = pos
         self._rc = w.cells[pos].astype(np.int32)

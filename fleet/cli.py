@@ -17,6 +17,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
@@ -77,7 +79,9 @@ def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal:
             len(warehouse.endpoint_ids) if goals == "endpoints" else max(1, len(warehouse.station_ids))
         )
         small = warehouse.n_cells <= AUTO_TUTORIAL_CELLS and n_goals * warehouse.n_cells <= AUTO_TUTORIAL_PAIRS
-        mode = "tutorial" if small else "sweep"
+        mode = "tutorial" if small else "prioritised"
+    if mode == "prioritised":
+        return _learn_routes(warehouse, goals, getattr(args, "route_memory", None))
     progress = _Progress(f"training ({mode})")
     try:
         return train(
@@ -94,6 +98,27 @@ def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal:
         progress.close()
 
 
+def _learn_routes(warehouse: Warehouse, goals, memory):
+    """Every goal's routes learned ahead, by prioritised sweeping (``planners.routes``)."""
+    from planners.qlearning import goal_ids_of
+    from planners.routes import DEFAULT_MEMORY, RouteTable, parse_memory
+
+    ids = goal_ids_of(warehouse, goals)
+    memory = parse_memory(DEFAULT_MEMORY if memory is None else memory)
+    table = RouteTable(warehouse, memory=memory, goals=ids)
+    if len(ids) > table.max_slots:
+        need = len(ids) * table.row_bytes
+        raise FleetError(f"the routes to {len(ids)} goals take {need / 2**20:.0f} MiB on {warehouse.name}, more than "
+                         f"--route-memory {memory / 2**20:.0f} MiB: raise it (e.g. --route-memory "
+                         f"{need / 2**30 + 0.05:.1f}G)")
+    progress = _Progress("learning routes")
+    try:
+        table.learn(progress=progress)
+    finally:
+        progress.close()
+    return table
+
+
 def _discount(text: str) -> float | str:
     if text == "auto":
         return text
@@ -104,24 +129,40 @@ def _discount(text: str) -> float | str:
 
 
 def _add_training_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mode", choices=("auto", "tutorial", "walkers", "sweep"), default="auto",
-                   help="training loop: the tutorial's (exact), many walkers, or synchronous sweeps; auto = tutorial "
-                   f"up to {AUTO_TUTORIAL_CELLS} cells and {AUTO_TUTORIAL_PAIRS} (goal, cell) pairs, else sweep")
+    p.add_argument("--mode", choices=("auto", "tutorial", "walkers", "sweep", "prioritised"), default="auto",
+                   help="training loop: the tutorial's (exact), many walkers, synchronous sweeps, or prioritised "
+                   "sweeping (undiscounted, one pass per goal, compact); auto = tutorial up to "
+                   f"{AUTO_TUTORIAL_CELLS} cells and {AUTO_TUTORIAL_PAIRS} (goal, cell) pairs, else prioritised")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes (tutorial, walkers; default 1000, the tutorial's; a cap with --until-optimal)")
     p.add_argument("--discount", type=_discount, default="auto", help="discount factor, or auto (default)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    route_memory_arg(p)
+
+
+def route_memory_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--route-memory", metavar="SIZE",
+                   help="cap on the memory of the learned routes, e.g. 512M or 2G (default 1G); beyond it the least "
+                        "recently used goal's routes are dropped and learned again when needed")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
     from planners.bfs import distance_table, optimal_fraction
+    from planners.routes import RouteTable
 
     warehouse = _load(args)
     goals = [_cell(g, "--goal") for g in args.goal] if args.goal else args.goals
     table = _train(args, warehouse, goals, args.until_optimal)
     table.save(args.out)
-    fraction = optimal_fraction(table.steps, distance_table(warehouse, table.goal_ids))
-    st = table.stats
+    if isinstance(table, RouteTable):
+        # Every slice passed the BFS-free certificate as it was learned; BFS only on request.
+        fraction = _bfs_fraction(table) if args.bfs_check else 1.0
+        st = {"episodes": 0, "sweeps": 0, "seconds": table.stats["seconds"]}
+        mode, discount, dtype = "prioritised", 1.0, table.dtype.name
+    else:
+        fraction = optimal_fraction(table.steps, distance_table(warehouse, table.goal_ids))
+        st = table.stats
+        mode, discount, dtype = table.hyper.mode, table.hyper.discount, table.hyper.dtype
     if args.json:
         print(json.dumps({
             "goals": len(table.goal_ids),
@@ -129,21 +170,41 @@ def _cmd_train(args: argparse.Namespace) -> int:
             "sweeps": st["sweeps"],
             "seconds": round(st["seconds"], 6),
             "optimal_fraction": fraction,
-            "mode": table.hyper.mode,
-            "discount": table.hyper.discount,
-            "dtype": table.hyper.dtype,
+            "mode": mode,
+            "discount": discount,
+            "dtype": dtype,
             "out": args.out,
         }))
     else:
-        work = f"{st['sweeps']} sweeps" if table.hyper.mode == "sweep" else f"{st['episodes']} episodes"
-        print(f"trained {len(table.goal_ids)} goal(s) on {warehouse.name} ({table.hyper.mode}, {work}, "
-              f"discount {table.hyper.discount}, {table.hyper.dtype}) in {st['seconds']:.3f} s")
-        print(f"shortest routes (BFS length): {fraction:.1%} of cells; saved {args.out}")
+        work = {"sweep": f"{st['sweeps']} sweeps", "prioritised": "one prioritised sweep per goal"}.get(
+            mode, f"{st['episodes']} episodes")
+        print(f"trained {len(table.goal_ids)} goal(s) on {warehouse.name} ({mode}, {work}, "
+              f"discount {discount}, {dtype}) in {st['seconds']:.3f} s")
+        how = "certified, BFS-free" if mode == "prioritised" and not args.bfs_check else "BFS length"
+        print(f"shortest routes ({how}): {fraction:.1%} of cells; saved {args.out}")
     return 0
 
 
+def _bfs_fraction(table) -> float:
+    """Share of cells whose learned routes to every goal have the BFS length,
+    checked a chunk of goals at a time."""
+    from planners.bfs import distance_table
+
+    w = table.warehouse
+    ok = np.ones(w.n_cells, dtype=bool)
+    goals = table.goal_ids
+    for k in range(0, len(goals), 256):
+        chunk = goals[k:k + 256]
+        pool, rows = table.rows(chunk)
+        d = distance_table(w, chunk).astype(np.int64)
+        steps = pool[rows].astype(np.int64)
+        steps[steps == table.unreachable] = -1
+        ok &= ((steps == d) & (d >= 0)).all(axis=0)
+    return float(ok.mean())
+
+
 def _cmd_route(args: argparse.Namespace) -> int:
-    from planners.qlearning import QTable
+    from planners.routes import DEFAULT_MEMORY, load_table
 
     warehouse = _load(args)
     goal = _cell(args.goal, "--goal") if args.goal else None
@@ -153,7 +214,7 @@ def _cmd_route(args: argparse.Namespace) -> int:
     if goal is not None:
         warehouse.cell_id(goal, what="--goal")
     if args.table:
-        table = QTable.load(args.table, warehouse)
+        table = load_table(args.table, warehouse, args.route_memory or DEFAULT_MEMORY)
     else:
         table = _train(args, warehouse, [goal] if goal is not None else "stations", until_optimal=True)
     goal_set = set(table.goals)
@@ -180,7 +241,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     import time
 
     from envs.scenarios import check_scen, read_scen
-    from planners.qlearning import QTable, train
+    from planners.routes import DEFAULT_MEMORY, RouteTable, load_table
     from planners.scheduler import Scheduler, UnsolvableError
     from planners.validate import validate_paths
 
@@ -194,14 +255,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     starts, goals = [a.start for a in agents], [a.goal for a in agents]
     t0 = time.perf_counter()
     if args.table:
-        table = QTable.load(args.table, warehouse)
-    else:
-        goal_set = list(dict.fromkeys(goals))
-        progress = _Progress("learning routes")
-        try:
-            table = train(warehouse, goal_set, mode="sweep", until_optimal=True, progress=progress)
-        finally:
-            progress.close()
+        table = load_table(args.table, warehouse, args.route_memory or DEFAULT_MEMORY)
+    else:  # each goal's routes are learned as the scheduler first asks for them
+        table = RouteTable(warehouse, memory=args.route_memory or DEFAULT_MEMORY)
+        table.learn([warehouse.cell_id(g) for g in dict.fromkeys(goals)])
     learned = time.perf_counter() - t0
     try:
         plan = Scheduler(warehouse, table, seed=args.seed).solve(
@@ -269,7 +326,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     _check_orders(args)
-    table = goal_table(warehouse, args.tasks)
+    table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion)
     if args.record is None:  # the default: runs/<map name>.mcap
         args.record = f"runs/{warehouse.name}.mcap"
     record = None if args.record in ("", "none") else Path(args.record)
@@ -348,6 +405,7 @@ def _check_orders(args: argparse.Namespace) -> None:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from fleet.sweep import SweepSpec, main_sweep, parse_counts
+    from planners.routes import parse_memory
 
     _load(args)  # a bad map or station fails here, before any worker starts
     robots = parse_counts(args.robots, "--robots")
@@ -357,7 +415,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     _check_orders(args)
     spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
                      pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
-                     learn_congestion=args.learn_congestion)
+                     learn_congestion=args.learn_congestion,
+                     route_memory=None if args.route_memory is None else parse_memory(args.route_memory))
     progress = _Progress(f"{len(robots) * len(seeds)} runs")
     try:
         summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress)
@@ -459,6 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goal", action="append", metavar="R,C", help="a goal cell (repeatable; replaces --goals)")
     _add_training_args(p)
     p.add_argument("--until-optimal", action="store_true", help="train until every greedy route is shortest")
+    p.add_argument("--bfs-check", action="store_true",
+                   help="prioritised mode: also check every route against BFS for optimal_fraction (slow on big maps)")
     p.add_argument("--out", required=True, metavar="Q.npz", help="where to save the table")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_train)
@@ -486,6 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="improve the first plan until S seconds from the start (default 0: first plan)")
     p.add_argument("--table", metavar="Q.npz", help="a table from fleet train with every goal (default: learn now)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    route_memory_arg(p)
     p.add_argument("--json", action="store_true", help="print JSON with every path")
     p.set_defaults(func=_cmd_plan)
 
@@ -511,6 +573,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MCAP file to record to (default runs/MAP.mcap, runs/seed.mcap for the built-in map; "
                         "'none' for no recording)")
     p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
+    route_memory_arg(p)
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_simulate)
@@ -525,6 +588,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="task model (default endpoints)")
     p.add_argument("--starts", choices=("homes", "random"), default="homes", help="where robots start (default homes)")
     order_args(p)
+    route_memory_arg(p)
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")

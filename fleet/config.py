@@ -42,6 +42,7 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "order_rate": (int, float),
     "backlog": int,
     "learn_congestion": bool,
+    "route_memory": (str, int),
     "record": str,
     "heatmap": str,
 }

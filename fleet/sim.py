@@ -30,7 +30,7 @@ from envs.maps import Warehouse, load_map
 from envs.tasks import PickPackTasks
 from envs.warehouse_v0 import parallel_env
 from fleet.metrics import FleetMetrics
-from planners.qlearning import QTable, train
+from planners.qlearning import train
 from planners.scheduler import LifelongScheduler
 from planners.validate import validate_paths
 
@@ -62,9 +62,18 @@ class SimResult:
         return asdict(self)
 
 
-def goal_table(warehouse: Warehouse, tasks: str) -> QTable:
-    """The shared Q-table for a task mode: every pick endpoint as a goal, and
-    the packaging stations too where tasks visit them."""
+def goal_table(warehouse: Warehouse, tasks: str, memory: int | str | None = None, dense: bool = False):
+    """The shared route table for a task mode: a ``RouteTable`` that learns
+    each goal's routes the first time a robot is sent there, under the memory
+    cap ``memory`` (bytes, or ``"512M"``, ``"2G"``; default
+    ``planners.routes.DEFAULT_MEMORY``, 1 GiB). With ``dense`` the dense
+    ``QTable`` over every pick endpoint (and the packaging stations, where
+    tasks visit them), learned ahead by synchronous sweeps: what
+    ``--learn-congestion`` learns again from."""
+    if not dense:
+        from planners.routes import DEFAULT_MEMORY, RouteTable
+
+        return RouteTable(warehouse, memory=DEFAULT_MEMORY if memory is None else memory)
     goals = [int(g) for g in warehouse.endpoint_ids]
     if tasks in ("pickpack", "single"):
         goals += [int(s) for s in warehouse.require_stations() if int(s) not in set(goals)]
@@ -101,7 +110,8 @@ def simulate(
     drop_time: float = DROP_TIME,
     order_rate: float | None = None,
     backlog: int | None = None,
-    table: QTable | None = None,
+    table=None,
+    route_memory: int | str | None = None,
     window: int = 32,
     replan: int = 16,
     validate: bool = True,
@@ -125,6 +135,10 @@ def simulate(
     ``pickpack`` runs (see ``envs.tasks.PickPackTasks``); with neither a
     rate nor a backlog, robots always have an order.
 
+    ``table`` is the shared route table (default: ``goal_table``, which
+    learns each goal's routes when a robot is first sent there, under the
+    memory cap ``route_memory``).
+
     ``learn_congestion`` keeps the shared Q-table learning from the run:
     every 100 steps it is learned again with each cell costing more the more
     robots waited in it (``planners.congestion.CongestionLearner``), and the
@@ -136,7 +150,7 @@ def simulate(
     learned-congestion experiment's hook).
     """
     w = load_map(map)
-    table = table or goal_table(w, tasks)
+    table = table or goal_table(w, tasks, route_memory, dense=learn_congestion)
     if learn_congestion and retable is None:
         from planners.congestion import CongestionLearner
 
@@ -331,19 +345,26 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     return out
 
 
-def _free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work_steps: int = 0) -> float:
+def _free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work_steps: int = 0,
+               sources: int = 512, seed: int = 0) -> float:
     """Tasks per step if nobody ever waited: robots divided by the mean trip.
 
-    ``endpoints``: the mean BFS distance between distinct endpoints.
+    ``endpoints``: the mean BFS distance between distinct endpoints of the
+    largest part of the map (exact up to ``sources`` endpoints; beyond, the
+    mean over all endpoints seen from ``sources`` of them drawn at random with
+    ``seed``: the bound of a 10,000-endpoint map in seconds, not minutes).
     ``pickpack``: a task is a trip between a pick and its nearest station
     (either way), plus half an order's ``work_steps`` (pick and drop time).
     """
     from planners.bfs import distance_table
 
     ep = warehouse.endpoint_ids
+    ep = ep[np.isin(ep, warehouse.largest_component())]
     if tasks == "pickpack":
         d = distance_table(warehouse, warehouse.require_stations())[:, ep].astype(float)
-        return robots / (float(d.min(axis=0).mean()) + work_steps / 2.0)
-    d = distance_table(warehouse, ep)[:, ep].astype(float)
-    np.fill_diagonal(d, np.nan)
+        d[d < 0] = np.nan
+        return robots / (float(np.nanmean(np.nanmin(d, axis=0))) + work_steps / 2.0)
+    src = ep if len(ep) <= sources else np.sort(np.random.default_rng(seed).choice(ep, sources, replace=False))
+    d = distance_table(warehouse, src)[:, ep].astype(float)
+    d[src[:, None] == ep[None, :]] = np.nan
     return robots / float(np.nanmean(d))

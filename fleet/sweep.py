@@ -82,6 +82,7 @@ class SweepSpec:
     drop_time: float = DROP_TIME
     order_rate: float | None = None
     learn_congestion: bool = False
+    route_memory: int | None = None  # bytes: the cap of each worker's route table (None: the default)
 
 
 _worker: dict = {}
@@ -93,7 +94,8 @@ def _prepare(spec: SweepSpec) -> None:
     from fleet.sim import goal_table
 
     w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
-    _worker.update(spec=spec, warehouse=w, table=goal_table(w, spec.tasks))
+    _worker.update(spec=spec, warehouse=w,
+                   table=goal_table(w, spec.tasks, spec.route_memory, dense=spec.learn_congestion))
 
 
 def _run_one(spec: SweepSpec, robots: int, seed: int) -> dict:

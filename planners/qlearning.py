@@ -65,9 +65,9 @@ from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, move, reward
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse
 
-__all__ = ["Hyperparameters", "QTable", "QTableError", "RouteError", "auto_precision", "train"]
+__all__ = ["Hyperparameters", "QTable", "QTableError", "RouteError", "auto_precision", "goal_ids_of", "train"]
 
-MODES = ("tutorial", "walkers", "sweep")
+MODES = ("tutorial", "walkers", "sweep")  # the dense modes; "prioritised" is planners.routes
 _MARGIN = 1e3  # how many float ulps the smallest action gap must span
 _EXACT_BOUND_GOALS = 16  # up to this many goals, route bounds come from one flood fill each
 _TUTORIAL_CHECK_EVERY = 25  # episodes between optimality checks in tutorial mode
@@ -233,6 +233,7 @@ class QTable:
         self.hyper = hyper
         self.stats = dict(stats or {})
         self._steps: np.ndarray | None = None
+        self._cost: np.ndarray | None = None
         self._goal_index = {int(g): i for i, g in enumerate(self.goal_ids)}
 
     def __repr__(self) -> str:
@@ -269,6 +270,31 @@ class QTable:
             self._steps = _steps_of(self.warehouse, self.goal_ids, self.greedy_actions())
             self._steps.setflags(write=False)
         return self._steps
+
+    def rows(self, goal_ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cost-to-go rows for the planners: ``(pool, rows)``, ``pool`` a 2-D
+        integer array and ``pool[rows[k], c]`` the steps of the greedy route
+        from cell ``c`` to goal ``goal_ids[k]``, ``np.iinfo(pool.dtype).max``
+        where it crashes or loops (the contract ``planners.routes.RouteTable``
+        keeps too). A ``RouteError`` for a goal that is not in the table."""
+        if self._cost is None:
+            big = np.iinfo(np.int32).max
+            self._cost = np.where(self.steps < 0, big, self.steps).astype(np.int32)
+            self._cost.setflags(write=False)
+        out = np.empty(len(goal_ids), dtype=np.int32)
+        for k, g in enumerate(np.asarray(goal_ids, dtype=np.int64).tolist()):
+            i = self._goal_index.get(int(g))
+            if i is None:
+                self.goal_index(self.warehouse.cell(int(g)))  # raises, naming the goal
+            out[k] = i
+        return self._cost, out
+
+    def next_cells(self, goal_id: int) -> np.ndarray:
+        """``(n_cells,)`` the cell each greedy action leads to, on the way to
+        ``goal_id`` (``shelf`` where it would crash)."""
+        i = self.goal_index(self.warehouse.cell(int(goal_id)))
+        act = _argmax4([self.q[i, :, a] for a in range(4)])
+        return self.warehouse.neighbors[np.arange(self.warehouse.n_cells), act]
 
     def is_optimal(self) -> bool:
         """True when every greedy route is shortest (BFS-free certificate)."""
@@ -376,7 +402,9 @@ class QTable:
 
 
 # ----------------------------------------------------------------- training
-def _goal_ids(warehouse: Warehouse, goals: str | Sequence[Cell] | None) -> np.ndarray:
+def goal_ids_of(warehouse: Warehouse, goals: str | Sequence[Cell] | None) -> np.ndarray:
+    """Goal cell ids from ``None`` or ``"stations"`` (the packaging stations),
+    ``"endpoints"`` (every pick endpoint) or a list of ``(row, col)`` cells."""
     if goals is None or goals == "stations":
         ids = warehouse.require_stations()
     elif goals == "endpoints":
@@ -653,7 +681,7 @@ def train(
             raise FleetError(f"{name} must be in (0, 1], got {value}")
     if warehouse.n_cells < 2:
         raise FleetError(f"{warehouse.name}: a map needs at least two passable cells to learn routes")
-    goal_ids = _goal_ids(warehouse, goals)
+    goal_ids = goal_ids_of(warehouse, goals)
     lower, upper = _route_bounds(warehouse, goal_ids)
     auto_discount, auto_dtype = auto_precision(upper)
     if discount == "auto":

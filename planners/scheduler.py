@@ -105,48 +105,43 @@ class _Core:
         # equally short routes instead of sending everybody the same way.
         self._tie_cells = self.rng.random(self.n_cells).tolist()
 
-    def set_table(self, table: QTable) -> None:
-        """Route by ``table`` (a Q-table of this map) from now on; plans already
-        made are kept until their next replan."""
+    def set_table(self, table) -> None:
+        """Route by ``table`` (a ``QTable`` or a ``planners.routes.RouteTable``
+        of this map) from now on; plans already made are kept until their next
+        replan."""
         if table.warehouse.content_hash != self.w.content_hash:
             raise SchedulerError("the Q-table was trained on another map")
         self.table = table
-        self._goal_row = {int(g): i for i, g in enumerate(table.goal_ids)}
         self._h: dict[int, list[int]] = {}  # cost-to-go rows and greedy successors, per goal, as asked for
         self._succ: dict[int, list[int]] = {}
 
     # ---------------------------------------------------------- heuristic
     def h(self, goal: int) -> list[int]:
-        """Cost-to-go to ``goal`` from every cell, from the Q-table (cached);
-        for ``goal = -1`` (no goal: anywhere will do, but off the packaging
-        stations, which others need) 1 on a station and 0 elsewhere."""
+        """Cost-to-go to ``goal`` from every cell, from the route table
+        (cached); for ``goal = -1`` (no goal: anywhere will do, but off the
+        packaging stations, which others need) 1 on a station and 0 elsewhere.
+        A cell with no route to the goal (another part of the map) reads as
+        ``1 << 30``."""
         row = self._h.get(goal)
         if row is None and goal < 0:
             row = np.zeros(self.n_cells, dtype=np.int64)
             row[self.w.station_ids] = 1
             row = self._h[goal] = row.tolist()
         if row is None:
-            gi = self._goal_row.get(goal)
-            if gi is None:
-                raise SchedulerError(f"goal {self.w.cell(goal)} is not one of the Q-table's goals")
-            steps = self.table.steps[gi]
-            if (steps < 0).any():
-                bad = self.w.cell(int(np.flatnonzero(steps < 0)[0]))
-                raise SchedulerError(
-                    f"the Q-table's route from {bad} to goal {self.w.cell(goal)} loops or crashes; "
-                    "train it with --until-optimal"
-                )
-            row = steps.tolist()
-            self._h[goal] = row
+            try:
+                pool, rows = self.table.rows([goal])
+            except FleetError as exc:
+                raise SchedulerError(f"goal {self.w.cell(goal)}: {exc}") from None
+            steps = pool[rows[0]].astype(np.int64)
+            steps[steps == np.iinfo(pool.dtype).max] = 1 << 30
+            row = self._h[goal] = steps.tolist()
         return row
 
     def _route(self, goal: int, start: int) -> list[int]:
-        """The Q-table's greedy route (its ideal, conflict-free path)."""
-        gi = self._goal_row[goal]
-        succ = self._succ.get(gi)
+        """The route table's greedy route (its ideal, conflict-free path)."""
+        succ = self._succ.get(goal)
         if succ is None:
-            act = self.table.greedy_actions()[gi]
-            succ = self._succ[gi] = self.w.neighbors[np.arange(self.n_cells), act].tolist()
+            succ = self._succ[goal] = self.table.next_cells(goal).tolist()
         path = [start]
         while path[-1] != goal:
             path.append(succ[path[-1]])

@@ -87,9 +87,9 @@ def test_train_then_route_with_the_table(capsys, tmp_path):
 def test_train_with_stations_and_endpoint_goals(capsys, tmp_path, shared_map):
     path = shared_map("warehouse-10-20-10-2-1.map")
     code, out, _ = run(capsys, "train", "--map", str(path), "--stations", "1,1;61,159", "--until-optimal",
-                       "--out", str(tmp_path / "w.npz"), "--json")
+                       "--bfs-check", "--out", str(tmp_path / "w.npz"), "--json")
     data = json.loads(out)
-    assert code == 0 and data["goals"] == 2 and data["optimal_fraction"] == 1.0 and data["mode"] == "sweep"
+    assert code == 0 and data["goals"] == 2 and data["optimal_fraction"] == 1.0 and data["mode"] == "prioritised"
     code, out, _ = run(capsys, "train", "--map", "seed", "--goals", "endpoints", "--until-optimal",
                        "--out", str(tmp_path / "e.npz"), "--json")
     assert json.loads(out)["goals"] == 56 and json.loads(out)["optimal_fraction"] == 1.0

@@ -240,7 +240,7 @@ def test_kiva_33x46_routes_are_weighted_shortest_paths(shared_map):
     w = read_map(path)
     rng = np.random.default_rng(0)
     waits = (rng.random(w.shape) ** 8 * 300).astype(np.int64)  # a few hot cells, as in a busy run
-    learner = CongestionLearner(goal_table(w, "endpoints"), alpha=16.0, period=1000)
+    learner = CongestionLearner(goal_table(w, "endpoints", dense=True), alpha=16.0, period=1000)
     table = learner(1000, waits)
     cost = 1.0 + 16.0 * waits / 1000.0
     assert (table.steps >= 0).all() and learner.history[-1].longer > 0

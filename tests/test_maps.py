@@ -40,8 +40,8 @@ def test_letters_and_kinds():
     assert w.kinds.tolist() == [[4, 0, 0, 1], [0, 1, 0, 2], [3, 0, 0, 0]]
     assert w.stations == ((0, 0),) and w.homes == ((2, 0),) and w.endpoints == ((1, 3),)
     assert not w.endpoints_inferred
-    plain = parse_map("type octile\nheight 1\nwidth 7\nmap\n.GS@OTW\n")
-    assert plain.kinds.tolist() == [[0, 0, 0, 1, 1, 1, 1]]
+    plain = parse_map("type octile\nheight 1\nwidth 8\nmap\n.GSE@OTW\n")
+    assert plain.kinds.tolist() == [[0, 0, 2, 2, 1, 1, 1, 1]]  # S and E: LoRR's task locations
     assert plain.station_ids.size == 0
 
 
@@ -114,7 +114,7 @@ def test_large_warehouse_loads(shared_map):
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("P.x\n", r"<map>: line 1, column 3: unknown cell 'x' \(expected one of \. G S @ O T W e r P\)"),
+        ("P.x\n", r"<map>: line 1, column 3: unknown cell 'x' \(expected one of \. G S E @ O T W e r P\)"),
         ("P..\n..\n", r"<map>: line 2: row 1 has 2 cells, expected 3 like the first row"),
         ("type octile\nheight 3\nwidth 3\nmap\nP..\n...\n",
          r"<map>: line 2: header says height 3 but the map has 2 rows"),

@@ -1,0 +1,526 @@
+"""Learned routes on demand: the shared Q-table, one goal's slice at a time.
+
+One table serves the whole fleet, as in ``planners.qlearning``, but a goal's
+slice is learned the first time a robot is sent there, kept compactly, and
+evicted least-recently-used under a memory cap. This is what lets fleet run
+warehouses with tens of thousands of pick locations: the dense
+``Q[goal, cell, action]`` table grows as goals x cells (3.5 GiB of float32
+for the 10,356 endpoints of ``warehouse-20-40-10-2-1``), while a fleet only
+ever needs the goals its robots are heading for.
+
+The learning is Q-learning on the world's own transitions
+(``planners.qlearning.transitions``, from ``envs.dynamics.move``), in the
+undiscounted step-cost form that ``planners.congestion`` learns by: every
+step earns -1, the goal is terminal and worth 0, a move into a shelf is never
+worth taking. Undiscounted values stay exact integers at any route length,
+so no discount or float precision limits the map's size (the tutorial's
+discounted rewards cannot tell the best action from the second best past a
+few hundred steps; see ``planners.qlearning``).
+
+The updates are ordered by prioritised sweeping (Moore and Atkeson 1993): a
+state is backed up when the value of a state it leads to has changed, the
+largest change first. The values start pessimistic ("no route known"), so the
+first change at a state one step closer to the goal is always the largest
+one queued, and the priority queue reduces to a first-in first-out queue (a
+bucket queue with one bucket per route length). With a learning rate of 1
+every temporal-difference update
+
+    ``Q(s, a) <- r + max_b Q(s', b)``, with ``s'`` the cell action ``a`` leads to,
+
+then lands on its final value at once, and each (cell, action) transition is
+backed up once: one goal costs about one pass over the map's transitions,
+not one pass per step of the longest route as synchronous sweeps do.
+
+Compact storage. For deterministic moves ``Q(s, a) = -1 + V(s')``, so a goal's
+slice is kept as the route length ``-V`` of every cell, one ``uint16`` per
+cell (``uint32`` on maps of 65,535 cells or more), and ``Q`` is recovered from
+it exactly (``q``). The lengths kept are those of the greedy routes, checked
+by the BFS-free certificate of ``planners.qlearning``: following the greedy
+actions gives each cell's route length ``L``; if ``L(goal) = 0`` and
+``L(s) <= 1 + L(n)`` for every neighbour ``n`` of every cell ``s`` that has a
+route, and no cell with a route has a neighbour without one, then ``L`` is
+the true distance on the goal's part of the map and every other cell truly
+cannot reach the goal. Cells in another part of the map (a closed-off pocket)
+hold ``unreachable``. BFS is never used here; the tests check every learned
+route against networkx.
+
+>>> from envs.maps import load_map
+>>> routes = RouteTable(load_map("seed"))
+>>> routes.route_to((3, 9), (0, 5))
+[(3, 9), (2, 9), (1, 9), (1, 8), (1, 7), (1, 6), (1, 5), (0, 5)]
+>>> pool, rows = routes.rows([routes.warehouse.cell_id((0, 5))])
+>>> int(pool[rows[0], routes.warehouse.cell_id((3, 9))])
+7
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from envs.errors import FleetError
+from envs.maps import Cell, Warehouse
+from planners.qlearning import QTable, QTableError, RouteError, transitions
+
+__all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory"]
+
+#: Default memory cap of a route table, bytes: about 13,900 goals of the
+#: 38,586-cell LoRR ``warehouse_large``, or 23,700 of ``warehouse-20-40-10-2-1``.
+DEFAULT_MEMORY = 1 << 30
+_BATCH = 64  # goals learned per compiled call (amortises the call's overhead)
+
+
+class RouteMemoryError(FleetError):
+    """More goals needed at once than the route memory cap holds."""
+
+
+def parse_memory(text: str | int) -> int:
+    """A memory size in bytes from ``"512M"``, ``"2G"``, ``"1.5GB"``, ``"800000"``.
+
+    >>> parse_memory("512M"), parse_memory("2G"), parse_memory(4096)
+    (536870912, 2147483648, 4096)
+    """
+    if isinstance(text, (int, np.integer)) and not isinstance(text, bool):
+        value = int(text)
+    else:
+        m = re.fullmatch(r"\s*([0-9]*\.?[0-9]+)\s*([kKmMgGtT]?)(i?[bB])?\s*", str(text))
+        if m is None:
+            raise FleetError(f"--route-memory: expected a size such as 512M or 2G, got {text!r}")
+        scale = {"": 1, "k": 1 << 10, "m": 1 << 20, "g": 1 << 30, "t": 1 << 40}[m.group(2).lower()]
+        value = int(float(m.group(1)) * scale)
+    if value <= 0:
+        raise FleetError(f"--route-memory must be positive, got {text!r}")
+    return value
+
+
+# ------------------------------------------------------------- kernels
+@numba.njit(cache=True)
+def _predecessors(nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The transitions into each cell: ``(indptr, pred)``, ``pred[indptr[c]:indptr[c + 1]]``
+    the cells with an action that leads to ``c`` (moves into a shelf and moves
+    that stay put, off the map's edge, left out)."""
+    n = nxt.shape[0]
+    count = np.zeros(n + 1, dtype=np.int64)
+    for s in range(n):
+        for a in range(4):
+            v = nxt[s, a]
+            if v < n and v != s:
+                count[v + 1] += 1
+    for c in range(n):
+        count[c + 1] += count[c]
+    pred = np.empty(count[n], dtype=np.int32)
+    fill = count[:-1].copy()
+    for s in range(n):
+        for a in range(4):
+            v = nxt[s, a]
+            if v < n and v != s:
+                pred[fill[v]] = s
+                fill[v] += 1
+    return count, pred
+
+
+@numba.njit(cache=True)
+def _sweep(indptr, pred, goal, value, queue) -> None:
+    """Prioritised sweeping for one goal: ``value`` (int64, one per cell) ends
+    as ``V = max_a Q``, ``-(1 << 40)`` where no route is found. The queue
+    pops states in order of their value's change (see the module docstring)."""
+    none = -(1 << 40)
+    value[:] = none
+    value[goal] = 0  # terminal for its own slice
+    queue[0] = goal
+    head, tail = 0, 1
+    while head < tail:
+        s2 = queue[head]
+        head += 1
+        for k in range(indptr[s2], indptr[s2 + 1]):
+            s = pred[k]
+            if s == goal:
+                continue
+            q_sa = -1 + value[s2]  # TD target r + max_b Q(s', b), learning rate 1
+            if q_sa > value[s]:  # V(s) = max_a Q(s, a) rises: s's own predecessors change
+                value[s] = q_sa
+                queue[tail] = s
+                tail += 1
+
+
+@numba.njit(cache=True)
+def _certify(nxt, goal, value, length, mark) -> bool:
+    """Greedy route lengths from ``value`` into ``length`` (-1: no route), and
+    whether they pass the BFS-free certificate (module docstring)."""
+    n = nxt.shape[0]
+    none = -(1 << 40)
+    # The greedy action: the first maximum of Q(s, a) = -1 + V(s') over the moves
+    # that stay on the map (np.argmax's rule); a shelf is never greedy.
+    greedy = np.empty(n, dtype=np.int32)
+    for s in range(n):
+        best, arg = none - 1, -1
+        for a in range(4):
+            v = nxt[s, a]
+            if v < n:
+                q = -1 + value[v] if value[v] > none else none
+                if q > best:
+                    best, arg = q, v
+        greedy[s] = arg
+    length[:] = -2  # not walked yet
+    length[goal] = 0
+    mark[:] = 0
+    stack = np.empty(n, dtype=np.int32)
+    for s0 in range(n):
+        if length[s0] != -2:
+            continue
+        depth = 0
+        s = s0
+        while length[s] == -2 and mark[s] == 0:  # walk the greedy route until a known cell or a loop
+            mark[s] = 1
+            stack[depth] = s
+            depth += 1
+            s = greedy[s]
+            if s < 0 or value[s] == none:
+                s = -1
+                break
+        end = -1 if s < 0 or length[s] < 0 else length[s]
+        for k in range(depth - 1, -1, -1):  # unwind: each cell one more step than the next
+            c = stack[k]
+            length[c] = -1 if end < 0 else end + 1 + (depth - 1 - k)
+            mark[c] = 0
+    for s in range(n):
+        if length[s] < 0:
+            continue
+        for a in range(4):
+            v = nxt[s, a]
+            if v < n and v != s:
+                if length[v] < 0 or length[s] > 1 + length[v]:
+                    return False
+    return length[goal] == 0
+
+
+@numba.njit(cache=True)
+def _learn_batch(nxt, indptr, pred, goals, out, big) -> int:
+    """Learn and certify each goal's slice into ``out[k]``; returns the index of
+    the first goal whose certificate fails, or -1."""
+    n = nxt.shape[0]
+    value = np.empty(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int32)
+    length = np.empty(n, dtype=np.int64)
+    mark = np.empty(n, dtype=np.uint8)
+    for k in range(goals.shape[0]):
+        _sweep(indptr, pred, goals[k], value, queue)
+        if not _certify(nxt, goals[k], value, length, mark):
+            return k
+        row = out[k]
+        for s in range(n):
+            row[s] = big if length[s] < 0 else length[s]
+    return -1
+
+
+@numba.njit(cache=True)
+def _greedy_next(nxt, cost, big, shelf) -> np.ndarray:
+    """The cell each greedy action leads to (``shelf`` where there is no route)."""
+    n = nxt.shape[0]
+    out = np.empty(n, dtype=np.int32)
+    for s in range(n):
+        best, arg = big, shelf
+        if cost[s] != big:
+            for a in range(4):
+                v = nxt[s, a]
+                if v < n and cost[v] < best:
+                    best, arg = cost[v], v
+        out[s] = arg
+    return out
+
+
+# --------------------------------------------------------------- table
+class RouteTable:
+    """The fleet's shared route table, learned a goal at a time.
+
+    Args:
+        warehouse: the map.
+        memory: cap on the memory the learned slices take, bytes (an int or
+            ``"512M"``, ``"2G"``; default ``DEFAULT_MEMORY``, 1 GiB). When a
+            new goal does not fit, the least recently used goal is evicted
+            (and learned again if it is needed again).
+        goals: the goal cells declared for this table (``fleet train`` learns
+            them ahead; ``goals`` lists them); any passable cell can still be
+            asked for.
+
+    Attributes:
+        warehouse: the map.
+        dtype: the storage type of route lengths (``uint16``, or ``uint32`` on
+            maps of 65,535 cells or more).
+        unreachable: the length stored for a cell with no route to the goal.
+        stats: ``learned`` (slices learned), ``evicted``, ``hits`` (slices
+            asked for and already held), ``seconds`` (learning time).
+    """
+
+    def __init__(self, warehouse: Warehouse, memory: int | str = DEFAULT_MEMORY,
+                 goals: Sequence[Cell] | np.ndarray | None = None) -> None:
+        self.warehouse = w = warehouse
+        self.memory = parse_memory(memory)
+        n = w.n_cells
+        if n < 2:
+            raise FleetError(f"{w.name}: a map needs at least two passable cells to learn routes")
+        self.dtype = np.dtype(np.uint16 if n < 65535 else np.uint32)
+        self.unreachable = int(np.iinfo(self.dtype).max)
+        self.row_bytes = n * self.dtype.itemsize
+        self.max_slots = self.memory // self.row_bytes
+        if self.max_slots < 1:
+            raise RouteMemoryError(
+                f"--route-memory {self.memory} bytes cannot hold one goal's routes on {w.name} "
+                f"({self.row_bytes} bytes); raise it"
+            )
+        self._nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
+        self._indptr, self._pred = _predecessors(self._nxt)
+        self._pool = np.empty((min(self.max_slots, 16), n), dtype=self.dtype)
+        self._lru: OrderedDict[int, int] = OrderedDict()  # goal id -> slot, least recently used first
+        self._free: list[int] = list(range(self._pool.shape[0]))[::-1]
+        self._declared = None if goals is None else self._ids(goals)
+        self.stats = {"learned": 0, "evicted": 0, "hits": 0, "seconds": 0.0}
+
+    def __repr__(self) -> str:
+        return (f"RouteTable(map={self.warehouse.name!r}, held={len(self._lru)}, max_goals={self.max_slots}, "
+                f"learned={self.stats['learned']}, evicted={self.stats['evicted']})")
+
+    def _ids(self, goals) -> np.ndarray:
+        w = self.warehouse
+        if isinstance(goals, np.ndarray) and goals.ndim == 1:
+            ids = goals.astype(np.int32)
+            if ids.size and (ids.min() < 0 or ids.max() >= w.n_cells):
+                raise FleetError(f"goal id {int(ids[(ids < 0) | (ids >= w.n_cells)][0])} is not a cell of {w.name}")
+            return ids
+        return np.array([w.cell_id(tuple(g), what="goal") for g in goals], dtype=np.int32)
+
+    # ------------------------------------------------------------ learning
+    @property
+    def goal_ids(self) -> np.ndarray:
+        """The declared goals, or else the goals held now (least recent first)."""
+        if self._declared is not None:
+            return self._declared
+        return np.fromiter(self._lru, dtype=np.int32, count=len(self._lru))
+
+    @property
+    def goals(self) -> tuple[Cell, ...]:
+        return self.warehouse.cells_of(self.goal_ids)
+
+    @property
+    def held(self) -> int:
+        """Goals whose slices are held now."""
+        return len(self._lru)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the slice pool now allocated."""
+        return int(self._pool.nbytes)
+
+    def _slot(self, keep: set[int]) -> int:
+        """A free slot: a new one while the cap allows, else the least recently
+        used goal's (never one of ``keep``)."""
+        if not self._free:
+            have = self._pool.shape[0]
+            if have < self.max_slots:
+                grown = np.empty((min(self.max_slots, 2 * have), self._pool.shape[1]), dtype=self.dtype)
+                grown[:have] = self._pool
+                self._pool = grown
+                self._free = list(range(grown.shape[0]))[:have - 1:-1]
+            else:
+                for goal in self._lru:
+                    if goal not in keep:
+                        break
+                else:  # pragma: no cover - rows() checks the batch fits first
+                    raise RouteMemoryError("every held goal is in use")
+                self._free.append(self._lru.pop(goal))
+                self.stats["evicted"] += 1
+        return self._free.pop()
+
+    def _learn(self, goal_ids: Sequence[int], keep: set[int], progress: Callable[[int, int], None] | None = None,
+               total: int = 0, done: int = 0) -> None:
+        """Learn the slices of ``goal_ids`` (none of them held) into free slots."""
+        t0 = time.perf_counter()
+        big = self.unreachable
+        for start in range(0, len(goal_ids), _BATCH):
+            batch = np.asarray(goal_ids[start:start + _BATCH], dtype=np.int32)
+            out = np.empty((len(batch), self.warehouse.n_cells), dtype=self.dtype)
+            bad = _learn_batch(self._nxt, self._indptr, self._pred, batch, out, big)
+            if bad >= 0:  # pragma: no cover - exact sweeps always pass; the check is the guarantee
+                raise RouteError(f"the learned routes to {self.warehouse.cell(int(batch[bad]))} fail the "
+                                 "optimality certificate")
+            for k, g in enumerate(batch.tolist()):
+                slot = self._slot(keep)
+                self._pool[slot] = out[k]
+                self._lru[g] = slot
+            self.stats["learned"] += len(batch)
+            if progress is not None:
+                progress(done + start + len(batch), total)
+        self.stats["seconds"] += time.perf_counter() - t0
+
+    def rows(self, goal_ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Route lengths for these goal ids, learning the ones not held:
+        ``(pool, rows)``, ``pool[rows[k], c]`` the steps of the learned route
+        from cell ``c`` to ``goal_ids[k]`` (``unreachable`` where there is none).
+
+        The rows stay valid until the next call (which may evict or move
+        them); call once per planning step for the goals in use.
+
+        Raises:
+            RouteMemoryError: the distinct goals do not fit in the memory cap.
+        """
+        ids = np.asarray(goal_ids, dtype=np.int64)
+        if ids.size and (ids.min() < 0 or ids.max() >= self.warehouse.n_cells):
+            bad = int(ids[(ids < 0) | (ids >= self.warehouse.n_cells)][0])
+            raise FleetError(f"goal id {bad} is not a passable cell of {self.warehouse.name}")
+        wanted = list(dict.fromkeys(ids.tolist()))
+        if len(wanted) > self.max_slots:
+            raise RouteMemoryError(
+                f"routes to {len(wanted)} goals are needed at once, but the route memory "
+                f"({self.memory / 2**20:.0f} MiB) holds {self.max_slots} on {self.warehouse.name} "
+                f"({self.row_bytes / 1024:.0f} KiB each): raise --route-memory"
+            )
+        lru = self._lru
+        missing = []
+        for g in wanted:
+            if g in lru:
+                lru.move_to_end(g)
+                self.stats["hits"] += 1
+            else:
+                missing.append(g)
+        if missing:
+            self._learn(missing, set(wanted))
+        slots = np.fromiter((lru[g] for g in ids.tolist()), dtype=np.int32, count=ids.size)
+        return self._pool, slots
+
+    def cost(self, goal_id: int) -> np.ndarray:
+        """``(n_cells,)`` route lengths to one goal id (read-only; valid until the next call)."""
+        pool, rows = self.rows([goal_id])
+        view = pool[rows[0]]
+        view.setflags(write=False)
+        return view
+
+    def learn(self, goal_ids: Sequence[int] | np.ndarray | None = None,
+              progress: Callable[[int, int], None] | None = None) -> None:
+        """Learn these goal ids ahead of time (default: the declared goals),
+        the ones beyond the cap evicting the least recently used."""
+        ids = self.goal_ids if goal_ids is None else np.asarray(goal_ids, dtype=np.int64)
+        todo = [g for g in dict.fromkeys(ids.tolist()) if g not in self._lru]
+        self._learn(todo, set(), progress, total=len(todo))
+
+    def next_cells(self, goal_id: int) -> np.ndarray:
+        """``(n_cells,)`` the cell each greedy action leads to on the way to
+        ``goal_id`` (``warehouse.shelf`` where there is no route)."""
+        return _greedy_next(self._nxt, self.cost(goal_id), self.unreachable, self.warehouse.shelf)
+
+    def q(self, goal_id: int) -> np.ndarray:
+        """``(n_cells, 4)`` the slice's action values, recovered exactly:
+        ``Q(s, a) = -1 - L(s')`` (0 at the goal itself, ``-inf`` into a shelf
+        or towards no route)."""
+        cost = self.cost(goal_id).astype(np.float64)
+        cost[cost == self.unreachable] = np.inf
+        cost = np.append(cost, np.inf)  # the shelf sentinel
+        q = -1.0 - cost[self._nxt]
+        q[goal_id] = 0.0
+        return q
+
+    # -------------------------------------------------------- routes by cell
+    def _pair(self, cell: Cell, goal: Cell) -> tuple[int, int, np.ndarray]:
+        w = self.warehouse
+        cid, gid = w.cell_id(cell, what="start"), w.cell_id(goal, what="goal")
+        cost = self.cost(gid)
+        if int(cost[cid]) == self.unreachable:
+            raise RouteError(f"{tuple(cell)} cannot reach the goal {tuple(goal)}: they are in separate parts "
+                             f"of {w.name}")
+        return cid, gid, cost
+
+    def cost_to_go(self, cell: Cell, goal: Cell) -> int:
+        """Steps of the learned route from ``cell`` to ``goal``."""
+        cid, _, cost = self._pair(cell, goal)
+        return int(cost[cid])
+
+    def route_to(self, cell: Cell, goal: Cell | None = None) -> list[Cell]:
+        """The learned route from ``cell`` to ``goal`` (default: the nearest
+        declared goal), both ends included."""
+        if goal is None:
+            goal = self.nearest_goal(cell)
+        cid, gid, _ = self._pair(cell, goal)
+        nxt = self.next_cells(gid)
+        path = [cid]
+        while path[-1] != gid:
+            path.append(int(nxt[path[-1]]))
+        return [self.warehouse.cell(i) for i in path]
+
+    def route_from(self, goal: Cell, cell: Cell) -> list[Cell]:
+        """The trip out: the reversed route from ``cell`` to ``goal``."""
+        return self.route_to(cell, goal)[::-1]
+
+    def nearest_goal(self, cell: Cell) -> Cell:
+        """The declared (or held) goal whose route from ``cell`` is shortest."""
+        goals = self.goal_ids
+        if goals.size == 0:
+            raise RouteError("the route table has no goals yet: name one")
+        cid = self.warehouse.cell_id(cell, what="start")
+        best = None
+        for k in range(0, len(goals), max(1, self.max_slots // 2)):
+            chunk = goals[k:k + max(1, self.max_slots // 2)]
+            pool, rows = self.rows(chunk)
+            d = pool[rows, cid].astype(np.int64)
+            j = int(np.argmin(d))
+            if best is None or d[j] < best[0]:
+                best = (int(d[j]), int(chunk[j]))
+        if best[0] == self.unreachable:
+            raise RouteError(f"{tuple(cell)} cannot reach any of the table's goals")
+        return self.warehouse.cell(best[1])
+
+    # ---------------------------------------------------------------- files
+    def save(self, path: str | Path) -> None:
+        """Save the held slices (compact: route lengths) as ``.npz`` with the
+        map's content hash; ``load_table`` reads it back."""
+        w = self.warehouse
+        goals = self.goal_ids
+        pool, rows = self.rows(goals) if len(goals) <= self.max_slots else (None, None)
+        if pool is None:
+            raise RouteMemoryError(f"{len(goals)} goals do not fit in the route memory at once: raise --route-memory")
+        np.savez_compressed(
+            path, kind=np.array("routes"), lengths=pool[rows], goals=w.cells[goals], map_hash=np.array(w.content_hash),
+            map_name=np.array(w.name), stats=np.array(json.dumps(self.stats)),
+        )
+
+    @classmethod
+    def _from_file(cls, data: dict, warehouse: Warehouse, path, memory) -> RouteTable:
+        goals = [warehouse.cell_id(tuple(g), what="table goal") for g in data["goals"]]
+        lengths = data["lengths"]
+        if lengths.shape != (len(goals), warehouse.n_cells):
+            raise QTableError(f"{path}: the route lengths have shape {lengths.shape}, expected "
+                              f"({len(goals)}, {warehouse.n_cells})")
+        memory = max(parse_memory(memory), len(goals) * warehouse.n_cells * lengths.dtype.itemsize)
+        table = cls(warehouse, memory=memory, goals=np.array(goals, dtype=np.int32))
+        if lengths.dtype != table.dtype:
+            raise QTableError(f"{path}: route lengths of type {lengths.dtype}, expected {table.dtype}")
+        for k, g in enumerate(goals):
+            slot = table._slot(set())
+            table._pool[slot] = lengths[k]
+            table._lru[g] = slot
+        return table
+
+
+def load_table(path: str | Path, warehouse: Warehouse, memory: int | str = DEFAULT_MEMORY) -> QTable | RouteTable:
+    """A table saved by ``fleet train``: a dense ``QTable`` (tutorial, walkers
+    and sweep modes) or a compact ``RouteTable``; a ``QTableError`` if it
+    belongs to another map or is not a table file."""
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            kind = str(f["kind"]) if "kind" in f.files else "q"
+            if kind != "routes":
+                return QTable.load(path, warehouse)
+            data = {k: f[k] for k in f.files}
+    except FileNotFoundError:
+        raise QTableError(f"{path}: no such table file") from None
+    except (OSError, ValueError, KeyError) as exc:
+        raise QTableError(f"{path}: not a Q-table file ({exc})") from None
+    if str(data["map_hash"]) != warehouse.content_hash:
+        raise QTableError(f"{path}: the table was trained on another map ({data.get('map_name', '?')!s}), "
+                          f"not on {warehouse.name}; retrain it with fleet train")
+    return RouteTable._from_file(data, warehouse, path, memory)
