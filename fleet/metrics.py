@@ -27,7 +27,14 @@ import numpy as np
 
 from envs.maps import Cell, Warehouse
 
-__all__ = ["FleetMetrics", "save_heatmap"]
+__all__ = ["FleetMetrics", "is_waiting", "save_heatmap"]
+
+
+def is_waiting(before: Cell, after: Cell, info: Mapping) -> bool:
+    """The one definition of a waiting robot, for the metrics, the recorded
+    ``/fleet/metrics`` and the robots drawn as waiting: it has a goal, is not
+    at work where it stands (picking or dropping), and did not move this step."""
+    return before == after and info["goal"] is not None and info.get("busy", 0) == 0
 
 
 class FleetMetrics:
@@ -61,6 +68,7 @@ class FleetMetrics:
         self.task_times: list[int] = []
         self._assigned = [0] * n
         self.planner_seconds = 0.0
+        self.planner_seconds_max = 0.0
 
     def observe(
         self,
@@ -73,6 +81,7 @@ class FleetMetrics:
         """One step: the robots' cells before and after it, the env's infos and rewards."""
         self.steps += 1
         self.planner_seconds += planner_seconds
+        self.planner_seconds_max = max(self.planner_seconds_max, planner_seconds)
         index = self._station_index
         serving = [index[after[k]] for k, name in enumerate(self.names)
                    if infos[name].get("phase") == "dropping" and after[k] in index] if index else ()
@@ -83,7 +92,7 @@ class FleetMetrics:
                 self.moving[k] += 1
             elif info.get("busy", 0) > 0:
                 self.working[k] += 1
-            elif info["goal"] is not None:
+            elif is_waiting(before[k], after[k], info):
                 if serving and info.get("phase") == "to_station":
                     s = index.get(info["goal"])
                     if s is not None and s in serving:
@@ -156,6 +165,7 @@ class FleetMetrics:
             "robots": robots,
             "collisions": self.collisions,
             "ms_per_step": 1000.0 * self.planner_seconds / steps,
+            "ms_per_step_max": 1000.0 * self.planner_seconds_max,
             "congestion": self.waits.tolist(),
         }
 

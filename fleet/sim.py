@@ -18,6 +18,7 @@ order stream, stations serving one robot at a time.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -29,12 +30,12 @@ from envs.errors import EnvError
 from envs.maps import Warehouse, load_map
 from envs.tasks import PickPackTasks
 from envs.warehouse_v0 import parallel_env
-from fleet.metrics import FleetMetrics
+from fleet.metrics import FleetMetrics, is_waiting
 from planners.qlearning import train
 from planners.scheduler import LifelongScheduler
-from planners.validate import validate_paths
+from planners.validate import StepValidator
 
-__all__ = ["SimResult", "goal_table", "order_source", "simulate"]
+__all__ = ["SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
 #: Default pick and drop times of ``pickpack`` runs, seconds.
 PICK_TIME = 5.0
@@ -164,61 +165,47 @@ def simulate(
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
-    cell_rc = [(int(r), int(c)) for r, c in w.cells]
-    trajectory = [[tuple(int(v) for v in obs[a]["cell"]) for a in names]]
-    done = collisions = 0
-    planning = 0.0
+    policy = _Policy(w, scheduler, names)
     metrics = FleetMetrics(w, names, step_seconds)
+    observers: list = [_MetricsObserver(metrics)]
+    if validate:
+        observers.append(_ValidationObserver(w, names))
     recorder = None
     if record is not None:
         from logs import Recorder
 
-        meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": tasks, "starts": starts,
+        meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": _task_name(tasks),
+                "starts": starts if isinstance(starts, str) else "given",
                 **({"orders": _order_meta(source)} if tasks == "pickpack" else {}),
                 "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
                               "stuck_window": scheduler.stuck_window},
                 "learn_congestion": bool(learn_congestion)}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
-    orders = _OrderLog(source, names, w) if tasks == "pickpack" else None
+        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None))
+    if retable is not None:
+        observers.append(_RelearningObserver(retable, metrics, scheduler))
+    first = StepOutcome(0, names, [], policy.cells_of(obs), {}, infos, {}, 0.0, scheduler)
     t0 = time.perf_counter()
     try:
-        if recorder is not None:
-            recorder.step(0, _states(names, trajectory[0], infos, None), _metrics(0, 0, 0, 0, orders),
-                          _events(0, names, None, infos) + (orders.events(0) if orders else []))
-        step = 0
+        for o in observers:
+            o.start(first)
+        before, step = first.after, 0
         while env.agents:
             s = time.perf_counter()
-            actions = scheduler.act(obs, infos)
+            actions = policy(obs, infos)
             planned = time.perf_counter() - s
-            planning += planned
-            before = trajectory[-1]
             old_infos = infos
             obs, rewards, _, _, infos = env.step(actions)
             step += 1
-            finished = [a for a in names if rewards[a] > 0]
-            done += len(finished)
-            hit = [a for a in names if infos[a]["collided"]]
-            collisions += len(hit)
-            trajectory.append([tuple(int(v) for v in obs[a]["cell"]) for a in names])
-            metrics.observe(before, trajectory[-1], infos, rewards, planned)
-            if recorder is not None:
-                waiting = sum(1 for a, c0, c1 in zip(names, before, trajectory[-1], strict=True)
-                              if c0 == c1 and infos[a]["goal"] is not None)
-                routes = {names[i]: [cell_rc[c] for c in scheduler.plan_of(i)] for i in scheduler.replanned}
-                events = _events(step, names, old_infos, infos, finished, hit, scheduler)
-                if orders is not None:
-                    events += orders.events(step)
-                states = _states(names, trajectory[-1], infos, before)
-                recorder.step(step, states, _metrics(step, done, waiting, collisions, orders), events,
-                              routes or None)
-            if retable is not None:
-                new = retable(step, metrics.waits)
-                if new is not None:
-                    scheduler.set_table(new)
+            outcome = StepOutcome(step, names, before, policy.cells_of(obs), old_infos, infos, rewards, planned,
+                                  scheduler)
+            for o in observers:
+                o.step(outcome)
+            before = outcome.after
             if progress is not None:
                 progress(step, steps)
-        if recorder is not None:
-            recorder.congestion(metrics.waits)
+        for o in observers:
+            o.end()
     finally:
         if tasks == "pickpack":
             metrics.add_orders(source.orders, source.waiting)
@@ -228,47 +215,189 @@ def simulate(
     stats = dict(scheduler.stats)
     if retable is not None and hasattr(retable, "history"):
         stats["relearned"] = len(retable.history)
-    if validate:
-        validate_paths(w, [list(p) for p in zip(*trajectory, strict=True)], names=names)
-    n_steps = len(trajectory) - 1
+    summary = metrics.summary()
     return SimResult(
         robots=robots,
-        steps=n_steps,
+        steps=metrics.steps,
         seed=seed,
-        tasks_completed=done,
-        throughput=done / max(n_steps, 1),
-        ms_per_step=1000.0 * planning / max(n_steps, 1),
-        collisions=collisions,
+        tasks_completed=summary["tasks_completed"],
+        throughput=summary["throughput_per_step"],
+        ms_per_step=summary["ms_per_step"],
+        collisions=metrics.collisions,
         stalled=scheduler.stats["deadlocks"] > 0,
         deadlocks_broken=scheduler.stats["deadlocks"],
         seconds=seconds,
         stats=stats,
-        metrics=metrics.summary(),
+        metrics=summary,
     )
 
 
-def _states(names, cells, infos, before):
-    """The robots as the recorder sees them: a robot that has a goal and did
-    not move this step is drawn as waiting."""
+def _task_name(tasks) -> str:
+    return tasks if isinstance(tasks, str) else type(tasks).__name__
+
+
+# ------------------------------------------------------------------ the loop
+class _Policy:
+    """The adapter between PettingZoo and the scheduler: observations and
+    infos to cell ids, goals and work left; the scheduler's next cells to
+    actions (0 up, 1 right, 2 down, 3 left, 4 wait). Robots keep their index
+    in ``names``; a robot with no task (its info's goal is ``None``) has goal
+    -1 and waits where it is unless pushed aside."""
+
+    def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str]) -> None:
+        self.index, self.scheduler, self.names = warehouse.index, scheduler, names
+        self._nbrs = warehouse.neighbors  # action a leads from cell c to neighbors[c, a]
+
+    def cells_of(self, obs: dict) -> list[tuple[int, int]]:
+        return [(int(obs[a]["cell"][0]), int(obs[a]["cell"][1])) for a in self.names if a in obs]
+
+    def __call__(self, obs: dict, infos: dict) -> dict[str, int]:
+        names, index = [a for a in self.names if a in obs], self.index
+        rc = np.array([obs[a]["cell"] for a in names], dtype=np.int64).reshape(-1, 2)
+        grc = np.array([obs[a]["goal"] for a in names], dtype=np.int64).reshape(-1, 2)
+        cells = index[rc[:, 0], rc[:, 1]].astype(np.int64)
+        goals = index[grc[:, 0], grc[:, 1]].astype(np.int64)
+        goals[[infos[a]["goal"] is None for a in names]] = -1  # no task: the observation's goal is its own cell
+        busy = np.array([infos[a].get("busy", 0) for a in names], dtype=np.int64)
+        nxt = np.asarray(self.scheduler.step(cells.tolist(), goals.tolist(), busy.tolist()), dtype=np.int64)
+        # The action of each move: the first neighbour slot that leads there (4, wait, if none).
+        hit = self._nbrs[cells] == nxt[:, None]
+        hit &= nxt[:, None] != cells[:, None]
+        act = np.where(hit.any(axis=1), hit.argmax(axis=1), 4)
+        return dict(zip(names, act.tolist(), strict=True))
+
+
+@dataclass
+class StepOutcome:
+    """What one step did, as the loop hands it to its observers: the robots'
+    cells before and after it (``(row, col)``, in ``names`` order), the env's
+    infos before and after, its rewards, and the scheduler's planning time."""
+
+    step: int
+    names: list[str]
+    before: list[tuple[int, int]]
+    after: list[tuple[int, int]]
+    old_infos: dict
+    infos: dict
+    rewards: dict
+    planner_seconds: float
+    scheduler: LifelongScheduler
+
+    @functools.cached_property
+    def waiting(self) -> list[bool]:
+        """Which robots waited this step (``fleet.metrics.is_waiting``, the one definition)."""
+        return [is_waiting(b, a, self.infos[n]) for n, b, a in zip(self.names, self.before, self.after, strict=True)]
+
+    @functools.cached_property
+    def finished(self) -> list[str]:
+        return [a for a in self.names if self.rewards.get(a, 0.0) > 0]
+
+    @functools.cached_property
+    def collided(self) -> list[str]:
+        return [a for a in self.names if self.infos[a]["collided"]]
+
+
+class _Observer:
+    """Something that watches the loop: ``start`` with the first
+    observations (step 0), ``step`` after every step, ``end`` when the run is
+    done (not called when it stops on an error)."""
+
+    def start(self, first: StepOutcome) -> None:
+        pass
+
+    def step(self, outcome: StepOutcome) -> None:
+        pass
+
+    def end(self) -> None:
+        pass
+
+
+class _MetricsObserver(_Observer):
+    def __init__(self, metrics: FleetMetrics) -> None:
+        self.metrics = metrics
+
+    def step(self, o: StepOutcome) -> None:
+        self.metrics.observe(o.before, o.after, o.infos, o.rewards, o.planner_seconds)
+
+
+class _ValidationObserver(_Observer):
+    """The plan validator (``planners.validate``, no code shared with the
+    scheduler) on every step as it happens."""
+
+    def __init__(self, warehouse: Warehouse, names: list[str]) -> None:
+        self.check = StepValidator(warehouse, names).check
+
+    def start(self, first: StepOutcome) -> None:
+        self.check(0, first.after)
+
+    def step(self, o: StepOutcome) -> None:
+        self.check(o.step, o.after)
+
+
+class _RelearningObserver(_Observer):
+    """``retable(step, waits)`` after every step; a table it returns routes the
+    scheduler from the next step on."""
+
+    def __init__(self, retable, metrics: FleetMetrics, scheduler: LifelongScheduler) -> None:
+        self.retable, self.metrics, self.scheduler = retable, metrics, scheduler
+
+    def step(self, o: StepOutcome) -> None:
+        new = self.retable(o.step, self.metrics.waits)
+        if new is not None:
+            self.scheduler.set_table(new)
+
+
+class _RecordingObserver(_Observer):
+    """The recorder's view of each step: robots, metrics, events, routes."""
+
+    def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None) -> None:
+        self.recorder, self.names = recorder, names
+        self.cell_rc = [(int(r), int(c)) for r, c in warehouse.cells]
+        self.orders = _OrderLog(orders, names, warehouse) if orders is not None else None
+        self.done = self.collisions = 0
+        self.waits = np.zeros(warehouse.shape, dtype=np.int64)
+
+    def start(self, first: StepOutcome) -> None:
+        events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
+        self.recorder.step(0, _states(self.names, first.after, first.infos), self._metrics(0, 0), events)
+
+    def step(self, o: StepOutcome) -> None:
+        self.done += len(o.finished)
+        self.collisions += len(o.collided)
+        for (r, c), w in zip(o.after, o.waiting, strict=True):
+            if w:
+                self.waits[r, c] += 1
+        sched = o.scheduler
+        routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
+        events = _events(o.step, self.names, o.old_infos, o.infos, o.finished, o.collided, sched)
+        if self.orders is not None:
+            events += self.orders.events(o.step)
+        states = _states(self.names, o.after, o.infos, o.waiting)
+        self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None)
+
+    def end(self) -> None:
+        self.recorder.congestion(self.waits)
+
+    def _metrics(self, step: int, waiting: int) -> dict:
+        out = {"tasks_completed": self.done, "throughput": self.done / step if step else 0.0, "waiting": waiting,
+               "collisions": self.collisions}
+        if self.orders is not None:
+            out["orders_delivered"] = self.orders.delivered
+            out["orders_waiting"] = self.orders.source.waiting
+        return out
+
+
+def _states(names, cells, infos, waiting=None):
+    """The robots as the recorder sees them, a waiting robot (``StepOutcome.waiting``)
+    drawn as ``waiting``."""
     from logs import RobotState
 
     out = []
     for k, a in enumerate(names):
         r, c = cells[k]
         info = infos[a]
-        phase = info["phase"]
-        if before is not None and phase in ("to_pick", "to_station") and before[k] == cells[k]:
-            phase = "waiting"
-        out.append(RobotState(a, r, c, phase, info["goal"]))
-    return out
-
-
-def _metrics(step: int, done: int, waiting: int, collisions: int, orders=None) -> dict:
-    out = {"tasks_completed": done, "throughput": done / step if step else 0.0, "waiting": waiting,
-           "collisions": collisions}
-    if orders is not None:
-        out["orders_delivered"] = orders.delivered
-        out["orders_waiting"] = orders.source.waiting
+        out.append(RobotState(a, r, c, "waiting" if waiting is not None and waiting[k] else info["phase"],
+                              info["goal"]))
     return out
 
 

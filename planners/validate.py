@@ -25,11 +25,52 @@ from collections.abc import Sequence
 from envs.errors import FleetError
 from envs.maps import Cell, Kind, Warehouse
 
-__all__ = ["PlanError", "validate_paths"]
+__all__ = ["PlanError", "StepValidator", "validate_paths"]
 
 
 class PlanError(FleetError):
     """A plan that breaks a rule: names the robot(s), the time step and the cells."""
+
+
+class _Rules:
+    """The rules, worded once: a robot's own (on the map, not on a shelf, one
+    step at a time) and between robots (one cell each, no swaps)."""
+
+    def __init__(self, warehouse: Warehouse, names: Sequence[str] | None) -> None:
+        self.height, self.width = warehouse.shape
+        self.kinds = warehouse.kinds
+        self.names = names
+
+    def who(self, *idx: int) -> str:
+        if self.names is not None:
+            return " and ".join(self.names[i] for i in idx)
+        return ("robots " if len(idx) > 1 else "robot ") + " and ".join(str(i) for i in idx)
+
+    def own(self, i: int, t: int, cell: Cell, prev: Cell | None) -> Cell:
+        r, c = int(cell[0]), int(cell[1])
+        if not (0 <= r < self.height and 0 <= c < self.width):
+            raise PlanError(f"{self.who(i)} is off the map at t={t}: {(r, c)}")
+        if self.kinds[r, c] == Kind.SHELF:
+            raise PlanError(f"{self.who(i)} is on a shelf at t={t}: {(r, c)}")
+        if prev is not None and abs(r - prev[0]) + abs(c - prev[1]) > 1:
+            raise PlanError(f"{self.who(i)} jumps from {prev} to {(r, c)} between t={t - 1} and t={t}")
+        return (r, c)
+
+    def between(self, t: int, before: Sequence[Cell] | None, now: Sequence[Cell]) -> None:
+        seen: dict[Cell, int] = {}
+        for i, cell in enumerate(now):
+            j = seen.setdefault(cell, i)
+            if j != i:
+                raise PlanError(f"{self.who(j, i)} are both at {cell} at t={t}")
+        if before is None:
+            return
+        was = {cell: i for i, cell in enumerate(before)}
+        for i, (a, b) in enumerate(zip(before, now, strict=True)):
+            j = was.get(b)
+            if a != b and j is not None and j != i and now[j] == a:
+                first, second = sorted((i, j))
+                x, y = (a, b) if first == i else (b, a)
+                raise PlanError(f"{self.who(first, second)} swap cells {x} and {y} between t={t - 1} and t={t}")
 
 
 def validate_paths(warehouse: Warehouse, paths: Sequence[Sequence[Cell]], names: Sequence[str] | None = None) -> int:
@@ -47,50 +88,47 @@ def validate_paths(warehouse: Warehouse, paths: Sequence[Sequence[Cell]], names:
     """
     if len(paths) == 0:
         raise PlanError("the plan has no paths")
-    height, width = warehouse.shape
-    kinds = warehouse.kinds
-
-    def who(*idx: int) -> str:
-        if names is not None:
-            return " and ".join(names[i] for i in idx)
-        return ("robots " if len(idx) > 1 else "robot ") + " and ".join(str(i) for i in idx)
-
+    rules = _Rules(warehouse, names)
     clean: list[list[Cell]] = []
     for i, path in enumerate(paths):
         if len(path) == 0:
-            raise PlanError(f"{who(i)} has an empty path")
-        cells = []
+            raise PlanError(f"{rules.who(i)} has an empty path")
+        cells: list[Cell] = []
         for t, cell in enumerate(path):
-            r, c = int(cell[0]), int(cell[1])
-            if not (0 <= r < height and 0 <= c < width):
-                raise PlanError(f"{who(i)} is off the map at t={t}: {(r, c)}")
-            if kinds[r, c] == Kind.SHELF:
-                raise PlanError(f"{who(i)} is on a shelf at t={t}: {(r, c)}")
-            if t and abs(r - cells[-1][0]) + abs(c - cells[-1][1]) > 1:
-                raise PlanError(f"{who(i)} jumps from {cells[-1]} to {(r, c)} between t={t - 1} and t={t}")
-            cells.append((r, c))
+            cells.append(rules.own(i, t, cell, cells[-1] if t else None))
         clean.append(cells)
     makespan = max(len(p) for p in clean) - 1
-
-    def at(i: int, t: int) -> Cell:
-        p = clean[i]
-        return p[t] if t < len(p) else p[-1]
-
+    before = None
     for t in range(makespan + 1):
-        seen: dict[Cell, int] = {}
-        for i in range(len(clean)):
-            cell = at(i, t)
-            if cell in seen:
-                raise PlanError(f"{who(seen[cell], i)} are both at {cell} at t={t}")
-            seen[cell] = i
-        if t == 0:
-            continue
-        before: dict[Cell, int] = {at(i, t - 1): i for i in range(len(clean))}
-        for i in range(len(clean)):
-            a, b = at(i, t - 1), at(i, t)
-            j = before.get(b)
-            if a != b and j is not None and j != i and at(j, t) == a:
-                first, second = sorted((i, j))
-                x, y = (a, b) if first == i else (b, a)
-                raise PlanError(f"{who(first, second)} swap cells {x} and {y} between t={t - 1} and t={t}")
+        now = [p[t] if t < len(p) else p[-1] for p in clean]
+        rules.between(t, before, now)
+        before = now
     return makespan
+
+
+class StepValidator:
+    """The same rules, checked one step at a time as a run goes on (a
+    lifelong run of thousands of robots need not keep its trajectory).
+
+    ``StepValidator(warehouse, names)`` then ``check(t, cells)`` with every
+    robot's ``(row, col)`` at step ``t = 0, 1, 2, ...``; a ``PlanError`` on
+    the first broken rule, worded as ``validate_paths`` words it.
+
+    >>> from envs.maps import parse_map
+    >>> v = StepValidator(parse_map("...."), ["a", "b"])
+    >>> v.check(0, [(0, 0), (0, 2)])
+    >>> v.check(1, [(0, 1), (0, 1)])
+    Traceback (most recent call last):
+    ...
+    planners.validate.PlanError: a and b are both at (0, 1) at t=1
+    """
+
+    def __init__(self, warehouse: Warehouse, names: Sequence[str] | None = None) -> None:
+        self._rules = _Rules(warehouse, names)
+        self._before: list[Cell] | None = None
+
+    def check(self, t: int, cells: Sequence[Cell]) -> None:
+        before, own = self._before, self._rules.own
+        now = [own(i, t, cell, before[i] if before is not None else None) for i, cell in enumerate(cells)]
+        self._rules.between(t, before, now)
+        self._before = now

@@ -250,7 +250,8 @@ def test_same_seed_same_order_run():
     a = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9, order_rate=600.0).metrics
     b = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9, order_rate=600.0).metrics
     c = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=10, order_rate=600.0).metrics
-    a.pop("ms_per_step"), b.pop("ms_per_step"), c.pop("ms_per_step")
+    for key in ("ms_per_step", "ms_per_step_max"):
+        a.pop(key), b.pop(key), c.pop(key)
     assert a == b and a != c
 
 

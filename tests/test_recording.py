@@ -668,3 +668,22 @@ def test_congestion_map_is_written_at_the_last_step(tmp_path):
     waits = raw[..., 4:].copy().view(np.float32)[..., 0]
     assert np.array_equal(waits, np.array(r.metrics["congestion"], dtype=np.float32))
     assert ((raw[..., 3] > 0) == (waits > 0)).all()  # transparent exactly where nobody waited
+
+
+def test_recorded_waiting_count_agrees_with_the_robots_drawn_waiting(tmp_path):
+    """One definition of waiting: /fleet/metrics' count equals the robots drawn as waiting in
+    /fleet/robots at every step of a pickpack run (robots at work on a pick or a drop are not
+    waiting), and both equal the run's own waiting share."""
+    from fleet.sim import simulate
+    from logs import iter_steps
+
+    path = tmp_path / "run.mcap"
+    r = simulate("seed", robots=6, steps=150, tasks="pickpack", starts="random", seed=4, record=path)
+    steps = list(iter_steps(path))
+    drawn = [sum(rb.phase == "waiting" for rb in s.robots) for s in steps]
+    counted = [s.metrics["waiting"] for s in steps]
+    assert drawn == counted
+    working = [sum(rb.phase in ("picking", "dropping") for rb in s.robots) for s in steps]
+    assert sum(working) > 0 and sum(counted) > 0  # the run had both, so the two could have disagreed
+    share = r.metrics["robot_shares"]["waiting"]
+    assert abs(sum(counted[1:]) / (150 * 6) - share) < 1e-12
