@@ -1,7 +1,9 @@
-"""The world: warehouse maps, grid dynamics, scenarios, tasks and orders, and
+"""The world: warehouse maps, grid dynamics, scenarios, tasks and orders, League
+of Robot Runners problems, and
 the PettingZoo environment (``envs.warehouse_v0``, imported on its own)."""
 
 from envs.errors import EnvError, FleetError, MapError, ScenarioError
+from envs.lorr import LoRRTasks, Problem, read_problem
 from envs.maps import ACTIONS, BUILTIN_MAPS, OFFSETS, Cell, Kind, Warehouse, load_map, parse_cells, parse_map, read_map
 from envs.tasks import EndpointTasks, Order, PickPackTasks, SingleTrip, TaskSource
 
@@ -13,10 +15,12 @@ __all__ = [
     "EnvError",
     "FleetError",
     "Kind",
+    "LoRRTasks",
     "MapError",
     "OFFSETS",
     "Order",
     "PickPackTasks",
+    "Problem",
     "ScenarioError",
     "SingleTrip",
     "TaskSource",
@@ -25,4 +29,5 @@ __all__ = [
     "parse_cells",
     "parse_map",
     "read_map",
+    "read_problem",
 ]

@@ -312,12 +312,29 @@ def _apply_config(args: argparse.Namespace, parser_defaults: dict) -> None:
             setattr(args, key, value)
 
 
+def _given(args: argparse.Namespace, *options: str) -> list[str]:
+    """Which of these options the command line names (``--robots`` or ``--robots=4``)."""
+    argv = getattr(args, "argv", [])
+    return [o for o in options if any(tok == o or tok.startswith(o + "=") for tok in argv)]
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from fleet.sim import goal_table, simulate
 
     if args.config:
         _apply_config(args, _SIM_DEFAULTS)
-    warehouse = _load(args)
+    problem = None
+    if args.problem:
+        from envs.lorr import LoRRTasks, read_problem
+
+        clash = _given(args, "--map", "--stations", "--robots", "--tasks", "--starts")
+        if clash:
+            raise FleetError(f"{', '.join(clash)}: the map, robots, starts and tasks come from --problem "
+                             f"{args.problem}; leave {'it' if len(clash) == 1 else 'them'} out")
+        problem = read_problem(args.problem)
+        warehouse, args.robots, args.tasks = problem.warehouse, problem.team_size, "problem"
+    else:
+        warehouse = _load(args)
     if args.robots < 1:
         raise FleetError(f"--robots must be at least 1, got {args.robots}")
     if args.steps < 1:
@@ -327,8 +344,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     _check_orders(args)
     table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion)
-    if args.record is None:  # the default: runs/<map name>.mcap
-        args.record = f"runs/{warehouse.name}.mcap"
+    if args.record is None:  # the default: runs/<map or problem name>.mcap
+        args.record = f"runs/{problem.name if problem else warehouse.name}.mcap"
     record = None if args.record in ("", "none") else Path(args.record)
     if record is not None and record.parent and not record.parent.exists():
         record.parent.mkdir(parents=True, exist_ok=True)
@@ -336,7 +353,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
                   "backlog": args.backlog} if args.tasks == "pickpack" else {}
-        result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=args.tasks, starts=args.starts,
+        tasks, starts = (LoRRTasks(problem), problem.start_cells) if problem else (args.tasks, args.starts)
+        result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress,
                           learn_congestion=args.learn_congestion, **orders)
     finally:
@@ -352,7 +370,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out["record"] = str(record) if record else None
         print(json.dumps(out))
     else:
-        print(f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks, {result.steps} steps, seed {args.seed}")
+        what = (f"{problem.name} (LoRR 2023, {problem.strategy} tasks)" if problem
+                else f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks")
+        if problem:
+            what = f"{what}: {args.robots} robots on {warehouse.name}"
+        print(f"{what}, {result.steps} steps, seed {args.seed}")
         m = result.metrics
         shares = m["robot_shares"]
         print(f"  tasks completed  {result.tasks_completed}  ({result.throughput:.3f} per step, "
@@ -372,7 +394,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
               f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
         print(f"  collisions       {result.collisions}")
-        print(f"  planner          {result.ms_per_step:.2f} ms per step")
+        print(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms)")
         if args.learn_congestion:
             k = result.stats.get("relearned", 0)
             print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
@@ -567,6 +589,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where robots start (default random)")
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
     order_args(p)
+    p.add_argument("--problem", metavar="FILE.json",
+                   help="a League of Robot Runners 2023 problem: its map, robots, starts and tasks (grid moves)")
     p.add_argument("--backlog", type=int, metavar="N",
                    help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
     p.add_argument("--record", metavar="RUN.mcap",
@@ -624,7 +648,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return args.func(args)
     except FleetError as exc:

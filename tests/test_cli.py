@@ -241,3 +241,28 @@ def test_simulate_learns_congestion_on_request(capsys, tmp_path):
     assert code == 0 and data["stats"]["relearned"] == 2 and data["collisions"] == 0
     code, out, _ = run(capsys, "simulate", "--steps", "120", "--record", "none", "--learn-congestion")
     assert code == 0 and "learned again 1 time from where robots waited" in out
+
+
+def _tiny_problem(tmp_path, strategy="roundrobin"):
+    (tmp_path / "t.map").write_text("type octile\nheight 3\nwidth 5\nmap\n.E...\n.@.@S\n.....\n")
+    (tmp_path / "t.agents").write_text("2\n0\n14\n")  # (0, 0) and (2, 4)
+    (tmp_path / "t.tasks").write_text("4\n1\n9\n10\n4\n")
+    (tmp_path / "t.json").write_text(json.dumps({"mapFile": "t.map", "agentFile": "t.agents", "taskFile": "t.tasks",
+                                                 "teamSize": 2, "taskAssignmentStrategy": strategy}))
+    return tmp_path / "t.json"
+
+
+def test_simulate_a_lorr_problem(capsys, tmp_path):
+    problem = _tiny_problem(tmp_path)
+    code, out, err = run(capsys, "simulate", "--problem", str(problem), "--steps", "60", "--record",
+                         str(tmp_path / "p.mcap"), "--json")
+    data = json.loads(out)
+    assert code == 0 and data["robots"] == 2 and data["collisions"] == 0 and data["tasks_completed"] > 4
+    code, out, _ = run(capsys, "simulate", "--problem", str(problem), "--steps", "10", "--record", "none")
+    assert code == 0 and out.startswith("t (LoRR 2023, roundrobin tasks): 2 robots on t, 10 steps")
+    # The problem fixes the map, robots, starts and tasks; naming one of them too is a mistake.
+    code, _, err = run(capsys, "simulate", "--problem", str(problem), "--robots=3")
+    assert code == 2 and "--robots: the map, robots, starts and tasks come from --problem" in err
+    (tmp_path / "t.tasks").write_text("4\n1\n9\n6\n4\n")  # 6 = (1, 1), a shelf
+    code, _, err = run(capsys, "simulate", "--problem", str(problem), "--record", "none")
+    assert code == 2 and "t.tasks: line 4" in err and "Traceback" not in err

@@ -1,0 +1,482 @@
+"""League of Robot Runners (LoRR) 2023 problems: the reader and their task source.
+
+A LoRR problem is a JSON file naming a MovingAI map, an agents file and a
+tasks file (paths relative to the JSON file), with ``teamSize``,
+``numTasksReveal`` and ``taskAssignmentStrategy``. The agents file is a count
+line ``n`` and then ``n`` lines of one linear cell index ``row * width + col``
+each (a robot's start); the tasks file is a count line ``m`` and ``m`` such
+lines (a task's location). Lines starting with ``#`` are skipped, as the
+Start-Kit's reader skips them. ``read_problem`` turns linear indices into the
+project's cell ids at this edge; nothing past it sees a linear index.
+
+The rules followed, from the 2023 ``Input_Output_Format.md`` and, where it is
+silent, the Start-Kit's code (tag ``2023-archive``):
+
+- ``numTasksReveal`` defaults to 1 and ``taskAssignmentStrategy`` to
+  ``roundrobin`` (the format doc's ``Int (=1)`` and ``String (=roundrobin)``);
+  the other keys are required.
+- ``teamSize`` robots take the first ``teamSize`` starts of the agents file;
+  an agents file with fewer is an error (the Start-Kit's ``read_int_vec``:
+  "no enough agents in agent file").
+- ``roundrobin``: robot ``i``'s ``k``-th task is the file's task
+  ``(i + k * teamSize) mod m`` (the doc's "the i-th robot will get the
+  i + n_i*(team size) task", the file read again from its first line for
+  "infinite" tasks; the Start-Kit's ``tasks[i % tasks_size]``).
+  ``roundrobin-fixed`` (the Start-Kit's spelling ``roundrobin_fixed`` is read
+  too): the same without the wrap; a robot past the end of the file is done.
+  ``greedy``: "the next unassigned task from task file line by line".
+- Each robot holds ``numTasksReveal`` revealed tasks and works on the first;
+  a task is finished when the robot stands on its location at the end of a
+  step, one task per robot per step (the Start-Kit's ``BaseSystem::move``),
+  so a task on the robot's own cell is finished by its next step there.
+- Task ids are the Start-Kit's: ``greedy``, the task's position in the file;
+  ``roundrobin``, a counter in the order tasks are revealed (robots in index
+  order); ``roundrobin-fixed``, robot 0's tasks first, then robot 1's, ...
+
+The 2026 edition (tasks of several errands, a task pool, turning and moving
+actions that take several ticks, execution delays) is recognised and refused
+with an ``EnvError``, not misread. Note that the 2023 Start-Kit's robots turn
+too (its ``MAPF_T`` model: forward, turn either way, wait), while fleet's move
+in four directions: fleet runs a 2023 problem's maps, starts and tasks, not its
+action model.
+
+>>> import tempfile
+>>> folder = Path(tempfile.mkdtemp())
+>>> _ = (folder / "tiny.map").write_text("type octile\\nheight 2\\nwidth 3\\nmap\\n.@E\\n...\\n")
+>>> _ = (folder / "tiny.agents").write_text("2\\n0\\n5\\n")
+>>> _ = (folder / "tiny.tasks").write_text("3\\n2\\n3\\n4\\n")
+>>> _ = (folder / "tiny.json").write_text(json.dumps({"mapFile": "tiny.map", "agentFile": "tiny.agents",
+...     "taskFile": "tiny.tasks", "teamSize": 2, "numTasksReveal": 1, "taskAssignmentStrategy": "roundrobin"}))
+>>> problem = read_problem(folder / "tiny.json")
+>>> problem.start_cells, problem.warehouse.cells_of(problem.tasks)
+(((0, 0), (1, 2)), ((0, 2), (1, 0), (1, 1)))
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from envs.errors import EnvError, FleetError
+from envs.maps import Cell, Warehouse, read_map
+from envs.tasks import TO_PICK
+
+__all__ = ["STRATEGIES", "LoRRTasks", "Problem", "read_problem"]
+
+#: The task assignment strategies of LoRR 2023, as ``Problem.strategy`` spells them.
+STRATEGIES = ("greedy", "roundrobin", "roundrobin-fixed")
+_SPELLINGS = {"greedy": "greedy", "roundrobin": "roundrobin", "roundrobin-fixed": "roundrobin-fixed",
+              "roundrobin_fixed": "roundrobin-fixed"}
+#: Keys that only a 2026-edition problem has.
+_KEYS_2026 = ("agentCounter", "agentSize", "delayConfig")
+_NOT_YET = ("the LoRR 2026 edition (tasks of several errands, multi-tick turning and moving, execution delays) "
+            "is not supported yet; fleet reads LoRR 2023 problems")
+
+# Byte classes of an agents or tasks file, looked up for the whole file at once.
+_DIGIT, _MINUS, _BLANK, _NEWLINE, _OTHER = range(5)
+_CLASS = np.full(256, _OTHER, dtype=np.uint8)
+_CLASS[np.frombuffer(b"0123456789", dtype=np.uint8)] = _DIGIT
+_CLASS[ord("-")] = _MINUS
+_CLASS[np.frombuffer(b" \t\r", dtype=np.uint8)] = _BLANK
+_CLASS[ord("\n")] = _NEWLINE
+_MAX_DIGITS = 18  # int64 holds every 18-digit number; longer ones are off any map anyway
+
+
+@dataclass(frozen=True, eq=False, repr=False)
+class Problem:
+    """A LoRR 2023 problem, with every cell as a project cell id.
+
+    Attributes:
+        warehouse: the map.
+        starts: ``(team_size,)`` read-only int32 array, the start cell id of each robot.
+        tasks: ``(m,)`` read-only int32 array, the cell id of each task, in file order.
+        strategy: ``greedy``, ``roundrobin`` or ``roundrobin-fixed``.
+        team_size: the number of robots.
+        tasks_reveal: how many tasks each robot knows at a time (``numTasksReveal``).
+        source: the problem's JSON file.
+
+    >>> from envs.maps import parse_map
+    >>> Problem(parse_map("..."), np.array([0]), np.array([2, 1]), "greedy", 1, 1, Path("p.json"))
+    Problem(source='p.json', map=Warehouse(name='map', shape=(1, 3), cells=3, stations=0), team_size=1, tasks=2, \
+strategy='greedy', tasks_reveal=1)
+    """
+
+    warehouse: Warehouse
+    starts: np.ndarray
+    tasks: np.ndarray
+    strategy: str
+    team_size: int
+    tasks_reveal: int
+    source: Path
+
+    def __post_init__(self) -> None:
+        for name in ("starts", "tasks"):
+            arr = np.array(getattr(self, name), dtype=np.int32)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if self.strategy not in STRATEGIES:
+            raise EnvError(f"strategy must be one of {', '.join(STRATEGIES)}, got {self.strategy!r}")
+        if len(self.starts) != self.team_size:
+            raise EnvError(f"{len(self.starts)} starts for team_size {self.team_size}")
+        for name in ("starts", "tasks"):
+            ids = getattr(self, name)
+            if ids.size and (ids.min() < 0 or ids.max() >= self.warehouse.n_cells):
+                raise EnvError(f"{name} must be cell ids of the map (0 to {self.warehouse.n_cells - 1})")
+        object.__setattr__(self, "source", Path(self.source))
+
+    @property
+    def name(self) -> str:
+        """The problem's name: its JSON file's stem."""
+        return self.source.stem
+
+    @property
+    def start_cells(self) -> tuple[Cell, ...]:
+        """The robots' starts as ``(row, col)``, for the environment's ``starts``."""
+        return self.warehouse.cells_of(self.starts)
+
+    def __repr__(self) -> str:
+        return (f"Problem(source={str(self.source)!r}, map={self.warehouse!r}, team_size={self.team_size}, "
+                f"tasks={len(self.tasks)}, strategy={self.strategy!r}, tasks_reveal={self.tasks_reveal})")
+
+
+# ------------------------------------------------------------------ reading
+def read_problem(path: str | Path) -> Problem:
+    """Read a LoRR 2023 problem JSON file and the map, agents and tasks files it names.
+
+    Args:
+        path: the problem's JSON file.
+
+    Returns:
+        The ``Problem``, starts and tasks as cell ids.
+
+    Raises:
+        EnvError: naming the file and line (and the value) for a missing file,
+            bad JSON, a missing or wrongly typed key, an unknown strategy, a
+            ``teamSize`` larger than the agents file's count, a count line that
+            disagrees with the lines after it, a line that is not one integer,
+            an index off the map or on an obstacle, two robots on one start, a
+            bad map (its ``MapError``'s message), and a 2026-edition problem.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise EnvError(f"{path}: no such problem file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise EnvError(f"{path}: cannot read the problem ({exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise EnvError(f"{path}: line {exc.lineno}, column {exc.colno}: bad JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise EnvError(f"{path}: expected a JSON object of problem keys, got a {type(data).__name__}")
+
+    def at(key: str) -> str:
+        return f"{path}: line {_key_line(text, key)}"
+
+    new = [k for k in _KEYS_2026 if k in data]
+    if not new and isinstance(data.get("version"), str) and "2026" in data["version"]:
+        new = ["version"]
+    if new:
+        keys = ", ".join(repr(k) for k in new)
+        raise EnvError(f"{at(new[0])}: {keys}: a LoRR 2026 problem; {_NOT_YET}")
+
+    files = {}
+    for key, what in (("mapFile", "map"), ("agentFile", "agents file"), ("taskFile", "tasks file")):
+        name = _required(data, key, str, "a path", path, text)
+        if not name.strip():
+            raise EnvError(f"{at(key)}: {key} is empty (expected the path of the {what})")
+        file = path.parent / name
+        if not file.is_file():
+            raise EnvError(f"{at(key)}: {key} {name!r}: no such {what} ({file})")
+        files[key] = file
+    team_size = _required(data, "teamSize", int, "an integer", path, text)
+    if team_size < 1:
+        raise EnvError(f"{at('teamSize')}: teamSize must be at least 1, got {team_size}")
+    reveal = data.get("numTasksReveal", 1)
+    if isinstance(reveal, float) and not reveal.is_integer():
+        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal {reveal!r} is fractional, the 2026 edition's "
+                       f"task-pool multiplier; {_NOT_YET}")
+    if isinstance(reveal, bool) or not isinstance(reveal, int) or reveal < 1:
+        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal must be an integer of at least 1, got {reveal!r}")
+    spelled = data.get("taskAssignmentStrategy", "roundrobin")
+    if not isinstance(spelled, str) or spelled not in _SPELLINGS:
+        raise EnvError(f"{at('taskAssignmentStrategy')}: unknown taskAssignmentStrategy {spelled!r} "
+                       f"(expected one of {', '.join(STRATEGIES)})")
+
+    try:
+        warehouse = read_map(files["mapFile"])
+    except FleetError as exc:
+        raise EnvError(f"{exc} (the mapFile of {path})") from None
+
+    agents, agent_lines, n, n_line = _read_indices(files["agentFile"], "robots", "start")
+    if n < team_size:
+        raise EnvError(f"{files['agentFile']}: line {n_line}: {n} robots, fewer than teamSize {team_size} "
+                       f"({at('teamSize')})")
+    starts = _cell_ids(warehouse, agents, agent_lines, files["agentFile"], "start")[:team_size]
+    _distinct(warehouse, starts, agent_lines, files["agentFile"])
+    tasks, task_lines, m, m_line = _read_indices(files["taskFile"], "tasks", "task")
+    if m == 0:
+        raise EnvError(f"{files['taskFile']}: line {m_line}: no tasks (the count is 0)")
+    task_ids = _cell_ids(warehouse, tasks, task_lines, files["taskFile"], "task")
+    return Problem(warehouse, starts, task_ids, _SPELLINGS[spelled], team_size, reveal, path)
+
+
+def _key_line(text: str, key: str) -> int:
+    """The line (1-based) where ``"key"`` is first written in the JSON text (1 if nowhere)."""
+    at = text.find(f'"{key}"')
+    return text.count("\n", 0, at) + 1 if at >= 0 else 1
+
+
+def _required(data: dict, key: str, kind: type, expected: str, path: Path, text: str):
+    """``data[key]``, an ``EnvError`` if it is missing or not of ``kind`` (a bool is no int)."""
+    if key not in data:
+        raise EnvError(f"{path}: missing key {key!r} (expected {expected})")
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, kind):
+        raise EnvError(f"{path}: line {_key_line(text, key)}: {key} must be {expected}, got {value!r}")
+    return value
+
+
+def _read_indices(path: Path, items: str, item: str) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """The values of a count-then-values file and their lines.
+
+    Returns ``(values, lines, count, count_line)``: int64 values and their
+    1-based lines, the count line's value and line. The whole file is checked
+    at once, byte by byte with numpy, and the first bad line is named.
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise EnvError(f"{path}: cannot read the file ({exc})") from None
+    b = np.frombuffer(data, dtype=np.uint8)
+    newlines = np.flatnonzero(b == ord("\n"))
+    starts = np.concatenate(([0], newlines + 1))
+    if starts[-1] == len(b):  # the file ends with a newline: no line after it
+        starts = starts[:-1]
+    ends = np.concatenate((newlines, [len(b)]))[: len(starts)]
+
+    def line_text(i: int) -> str:
+        return data[starts[i]:ends[i]].decode("utf-8", errors="replace").rstrip("\r")
+
+    cls = _CLASS[b]
+    comment = np.zeros(len(starts), dtype=bool)
+    if b"#" in data:  # the Start-Kit skips lines that start with '#': blank them out
+        comment = (b[np.minimum(starts, max(len(b) - 1, 0))] == ord("#")) & (starts < ends)
+        b = b.copy()
+        for i in np.flatnonzero(comment):
+            if "2026" in line_text(i):
+                raise EnvError(f"{path}: line {i + 1}: {line_text(i)!r}: {_NOT_YET}")
+            b[starts[i]:ends[i]] = ord(" ")
+        cls = _CLASS[b]
+
+    number = cls < _BLANK  # digits and minus signs; the first is on the count line
+    count_at = int(np.searchsorted(starts, np.argmax(number), side="right")) - 1 if number.any() else len(starts)
+
+    def expected(i: int) -> str:  # what line i should hold: the count, or then one value
+        return f"the number of {items}" if i <= count_at else f"one {item} (a linear cell index row * width + col)"
+
+    bad = np.flatnonzero(cls == _OTHER)
+    if bad.size:
+        pos = int(bad[0])
+        i = int(np.searchsorted(starts, pos, side="right")) - 1
+        if data[pos:pos + 1] == b"," and item == "task":
+            raise EnvError(f"{path}: line {i + 1}: {line_text(i)!r} is a task of several errands; {_NOT_YET}")
+        raise EnvError(f"{path}: line {i + 1}, column {pos - starts[i] + 1}: expected {expected(i)}, "
+                       f"got {line_text(i)!r}")
+
+    word = cls <= _MINUS
+    first = word.copy()
+    first[1:] &= ~word[:-1]
+    last = word.copy()
+    last[:-1] &= ~word[1:]
+    at, until = np.flatnonzero(first), np.flatnonzero(last)
+    line = np.searchsorted(starts, at, side="right") - 1
+    per_line = np.bincount(line, minlength=len(starts))
+    if at.size == 0:
+        raise EnvError(f"{path}: no numbers in the file (expected the number of {items} on its first line)")
+    wrong = np.flatnonzero((per_line[: line[-1] + 1] != 1) & ~comment[: line[-1] + 1])
+    if wrong.size:  # a blank line, or two numbers on one line, before the last number
+        i = int(wrong[0])
+        got = "a blank line" if per_line[i] == 0 else repr(line_text(i))
+        raise EnvError(f"{path}: line {i + 1}: expected {expected(i)}, got {got}")
+    minus = np.flatnonzero(cls == _MINUS)
+    if minus.size:
+        nxt = cls[np.minimum(minus + 1, len(cls) - 1)]
+        lone = ~first[minus] | (minus + 1 >= len(cls)) | (nxt != _DIGIT)
+        if lone.any():
+            pos = int(minus[np.argmax(lone)])
+            i = int(np.searchsorted(starts, pos, side="right")) - 1
+            raise EnvError(f"{path}: line {i + 1}, column {pos - starts[i] + 1}: expected {expected(i)}, "
+                           f"got {line_text(i)!r}")
+    long = np.flatnonzero(until - at + 1 > _MAX_DIGITS)
+    if long.size:
+        i = int(line[long[0]])
+        raise EnvError(f"{path}: line {i + 1}: {line_text(i)!r} is too large for a cell index")
+
+    values = np.fromstring(b.tobytes().decode("ascii"), dtype=np.int64, sep=" ")
+    assert len(values) == len(at), (path, len(values), len(at))
+    count, count_line = int(values[0]), count_at + 1
+    if count < 0:
+        raise EnvError(f"{path}: line {count_line}: the number of {items} must be at least 0, got {count}")
+    lines = line[1:] + 1
+    if count != len(lines):
+        follow = f"{len(lines)} follow" + (f" (lines {lines[0]} to {lines[-1]})" if len(lines) else "")
+        raise EnvError(f"{path}: line {count_line}: says {count} {items}, but {follow}")
+    return values[1:], lines, count, count_line
+
+
+def _cell_ids(warehouse: Warehouse, values: np.ndarray, lines: np.ndarray, path: Path, item: str) -> np.ndarray:
+    """Linear indices ``row * width + col`` to cell ids; the first one off the map
+    or on an obstacle is an ``EnvError`` naming its line, index and (row, col)."""
+    h, w = warehouse.shape
+    off = (values < 0) | (values >= h * w)
+    if off.any():
+        k = int(np.argmax(off))
+        v = int(values[k])
+        raise EnvError(f"{path}: line {lines[k]}: {item} {v} is off the map: (row, col) = {divmod(v, w)} "
+                       f"on a {h} x {w} map (indices 0 to {h * w - 1})")
+    ids = warehouse.index.ravel()[values]
+    blocked = ids < 0
+    if blocked.any():
+        k = int(np.argmax(blocked))
+        v = int(values[k])
+        r, c = divmod(v, w)
+        raise EnvError(f"{path}: line {lines[k]}: {item} {v} is (row, col) = ({r}, {c}), an obstacle "
+                       f"({warehouse.where((r, c))})")
+    return ids.astype(np.int32)
+
+
+def _distinct(warehouse: Warehouse, starts: np.ndarray, lines: np.ndarray, path: Path) -> None:
+    """Two robots on one start cell is an ``EnvError`` naming both lines."""
+    order = np.argsort(starts, kind="stable")
+    same = np.flatnonzero(starts[order][1:] == starts[order][:-1])
+    if same.size:
+        pairs = np.stack([order[same], order[same + 1]], axis=1)  # (earlier robot, later robot) with one start
+        a, b = (int(x) for x in pairs[np.argmin(pairs[:, 1])])
+        cell = warehouse.cell(int(starts[b]))
+        raise EnvError(f"{path}: line {lines[b]}: robot {b} starts on {cell[0] * warehouse.width + cell[1]} "
+                       f"(row, col) = {cell}, "
+                       f"where robot {a} (line {lines[a]}) starts too")
+
+
+# ------------------------------------------------------------- task source
+class LoRRTasks:
+    """The tasks of a LoRR problem, handed out as its ``taskAssignmentStrategy`` says.
+
+    A ``TaskSource`` (``envs.tasks``): every goal is a ``to_pick`` goal. Each
+    robot holds ``problem.tasks_reveal`` revealed tasks and works on the first;
+    when it reaches it the next one becomes its goal and one more is revealed.
+    ``roundrobin`` is lifelong (the file wraps round); under ``greedy`` and
+    ``roundrobin-fixed`` a robot is done once no task is left for it. The
+    rules and task ids are listed in the module's docstring. Assignment is
+    deterministic: the generator the environment passes is not used.
+
+    >>> from envs.maps import parse_map
+    >>> problem = Problem(parse_map("....."), np.array([0, 1]), np.array([4, 3, 2, 1, 0]), "roundrobin-fixed",
+    ...                   2, 1, Path("p.json"))
+    >>> src, rng = LoRRTasks(problem), np.random.default_rng(0)
+    >>> src.reset(problem.warehouse, 2, rng)
+    >>> src.assign(0, 0, rng), src.assign(1, 1, rng), src.task_ids().tolist()
+    ((4, 0), (3, 0), [0, 3])
+    >>> src.assign(0, 4, rng), src.assign(0, 2, rng), src.assign(0, 0, rng), src.task_ids().tolist()
+    ((2, 0), (0, 0), None, [-1, 3])
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        if not isinstance(problem, Problem):
+            raise EnvError(f"LoRRTasks needs a Problem (from read_problem), got {problem!r}")
+        self.problem = problem
+        #: True under ``roundrobin``: robots get tasks for ever
+        self.lifelong = problem.strategy == "roundrobin"
+        self._cells = problem.tasks.tolist()
+        self._take = {"greedy": self._greedy, "roundrobin": self._roundrobin,
+                      "roundrobin-fixed": self._fixed}[problem.strategy]
+
+    def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
+        """Start again: reveal every robot's first tasks, robot 0 first (as the
+        Start-Kit does before step 0). The map and number of robots must be
+        the problem's."""
+        p = self.problem
+        if n_robots != p.team_size:
+            raise EnvError(f"{p.source}: the problem has teamSize {p.team_size} but the environment has "
+                           f"n_robots={n_robots}")
+        if warehouse is not p.warehouse and not (warehouse.shape == p.warehouse.shape
+                                                 and np.array_equal(warehouse.index, p.warehouse.index)):
+            raise EnvError(f"{p.source}: the environment's map {warehouse!r} is not the problem's "
+                           f"{p.warehouse!r} (cell ids would disagree)")
+        m, n = len(self._cells), n_robots
+        self._counter = [0] * n  # tasks revealed to each robot so far (the doc's n_i)
+        self._next_id = 0  # roundrobin: ids in order of revealing
+        self._next_line = 0  # greedy: the next unassigned task of the file
+        # roundrobin-fixed: robot i's tasks are the file's i, i + n, ...; its ids follow robot i - 1's
+        per_robot = np.maximum(0, (m - np.arange(n) + n - 1) // n)
+        self._first_id = (np.cumsum(per_robot) - per_robot).tolist()
+        self._queue: list[deque[tuple[int, int]]] = [deque() for _ in range(n)]
+        self._started = [False] * n
+        self._current = np.full(n, -1, dtype=np.int64)
+        for robot in range(n):
+            self._reveal(robot)
+            if self._queue[robot]:
+                self._current[robot] = self._queue[robot][0][0]
+
+    def _roundrobin(self, robot: int) -> tuple[int, int] | None:
+        k = self._counter[robot]
+        self._counter[robot] = k + 1
+        task_id, self._next_id = self._next_id, self._next_id + 1
+        return task_id, (robot + k * self.problem.team_size) % len(self._cells)
+
+    def _fixed(self, robot: int) -> tuple[int, int] | None:
+        k = self._counter[robot]
+        line = robot + k * self.problem.team_size
+        if line >= len(self._cells):
+            return None
+        self._counter[robot] = k + 1
+        return self._first_id[robot] + k, line
+
+    def _greedy(self, robot: int) -> tuple[int, int] | None:
+        line = self._next_line
+        if line >= len(self._cells):
+            return None
+        self._next_line = line + 1
+        return line, line
+
+    def _reveal(self, robot: int) -> None:
+        queue = self._queue[robot]
+        while len(queue) < self.problem.tasks_reveal:
+            task = self._take(robot)
+            if task is None:
+                return
+            queue.append(task)
+
+    def assign(self, robot: int, cell: int, rng: np.random.Generator) -> tuple[int, int] | None:
+        """The robot's current task, ``(cell id, TO_PICK)``: at reset its first
+        task; after that, called when it has reached its goal, its next one
+        (``None`` when it has none left). A task on the cell the robot stands
+        on is returned too: the robot finishes it by its next step there."""
+        queue = self._queue[robot]
+        if self._started[robot]:
+            if queue:
+                queue.popleft()  # reached: finished
+            self._reveal(robot)
+        self._started[robot] = True
+        if not queue:
+            self._current[robot] = -1
+            return None
+        task_id, line = queue[0]
+        self._current[robot] = task_id
+        return self._cells[line], TO_PICK
+
+    def task_ids(self) -> np.ndarray:
+        """``(n_robots,)`` int64: the id of the task each robot is working on
+        (the Start-Kit's task id, see the module's docstring), ``-1`` for none."""
+        return self._current.copy()
+
+    def revealed(self, robot: int) -> list[tuple[int, int]]:
+        """The robot's revealed tasks as ``(task id, cell id)``, the current one
+        first (``numTasksReveal`` of them while the file lasts)."""
+        return [(task_id, self._cells[line]) for task_id, line in self._queue[robot]]
