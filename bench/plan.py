@@ -9,9 +9,9 @@ Protocol, per instance:
   the first N agents for N = 50, 100, 200, 400; and ``random-32-32-10.map``
   with ``random-32-32-10-random-1.scen``, the first 200 agents (robots move in
   4 directions or wait; MovingAI's octile lengths in the scenario are ignored);
-- the shared Q-table is trained on the agents' goals
-  (``planners.qlearning.train(w, goals, mode="sweep", until_optimal=True)``),
-  timed on its own and reported as "training s";
+- the shared route table learns the agents' goals ahead
+  (``planners.routes.RouteTable(w).learn(goal ids)``, prioritised sweeping, as
+  ``fleet plan`` does), timed on its own and reported as "training s";
 - the first plan: ``Scheduler(w, table).solve(starts, goals, time_limit=30.0)``
   with the default ``improve=0.0``; "planning s" is the wall time around
   ``Scheduler(...)`` and ``solve``, training excluded;
@@ -64,7 +64,7 @@ from _report import finish, print_columns, print_verdicts  # bench/ is on sys.pa
 
 from envs.maps import Cell, Warehouse, read_map
 from envs.scenarios import read_scen
-from planners.qlearning import train
+from planners.routes import RouteTable
 from planners.scheduler import Plan, Scheduler
 from planners.validate import PlanError, validate_paths
 
@@ -190,7 +190,8 @@ def run_instance(inst: Instance, cache: dict[str, Any]) -> dict[str, Any]:
 
     log(f"{inst.name}: training the Q-table on {len(set(goals))} goals ...")
     t0 = time.perf_counter()
-    table = train(w, goals, mode="sweep", until_optimal=True)
+    table = RouteTable(w)
+    table.learn([w.cell_id(g) for g in dict.fromkeys(goals)])
     training = time.perf_counter() - t0
 
     log(f"{inst.name}: first plan ...")

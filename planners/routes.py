@@ -256,7 +256,9 @@ class RouteTable:
             maps of 65,535 cells or more).
         unreachable: the length stored for a cell with no route to the goal.
         stats: ``learned`` (slices learned), ``evicted``, ``hits`` (slices
-            asked for and already held), ``seconds`` (learning time).
+            asked for and already held), ``seconds`` (learning time),
+            ``optimal`` (always True: a slice that fails the certificate is
+            never kept, it raises ``RouteError``).
     """
 
     def __init__(self, warehouse: Warehouse, memory: int | str = DEFAULT_MEMORY,
@@ -281,7 +283,8 @@ class RouteTable:
         self._lru: OrderedDict[int, int] = OrderedDict()  # goal id -> slot, least recently used first
         self._free: list[int] = list(range(self._pool.shape[0]))[::-1]
         self._declared = None if goals is None else self._ids(goals)
-        self.stats = {"learned": 0, "evicted": 0, "hits": 0, "seconds": 0.0}
+        # "optimal": every slice held passed the certificate (one that fails raises instead).
+        self.stats = {"learned": 0, "evicted": 0, "hits": 0, "seconds": 0.0, "optimal": True}
 
     def __repr__(self) -> str:
         return (f"RouteTable(map={self.warehouse.name!r}, held={len(self._lru)}, max_goals={self.max_slots}, "
