@@ -37,6 +37,12 @@ from planners.validate import StepValidator
 
 __all__ = ["SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
+#: The largest dense table (goals x cells) ``--learn-congestion`` takes on; its
+#: working arrays hold several numbers per (goal, cell, action). For scale:
+#: kiva-33x46's 480 endpoints are 0.6 million pairs, warehouse-10-20-10-2-1's 2,776
+#: are 16 million, warehouse-20-40-10-2-1's 10,356 are 234 million.
+DENSE_PAIRS = 50_000_000
+
 #: Default pick and drop times of ``pickpack`` runs, seconds.
 PICK_TIME = 5.0
 DROP_TIME = 5.0
@@ -78,6 +84,10 @@ def goal_table(warehouse: Warehouse, tasks: str, memory: int | str | None = None
     goals = [int(g) for g in warehouse.endpoint_ids]
     if tasks in ("pickpack", "single"):
         goals += [int(s) for s in warehouse.require_stations() if int(s) not in set(goals)]
+    if len(goals) * warehouse.n_cells > DENSE_PAIRS:
+        raise EnvError(f"--learn-congestion re-learns a dense table of every goal, and {len(goals)} goals x "
+                       f"{warehouse.n_cells} cells of {warehouse.name} is more than it takes ({DENSE_PAIRS:,} "
+                       "goal-cell pairs); run without it on this map")
     return train(warehouse, warehouse.cells_of(goals), mode="sweep", until_optimal=True)
 
 

@@ -266,3 +266,11 @@ def test_simulate_a_lorr_problem(capsys, tmp_path):
     (tmp_path / "t.tasks").write_text("4\n1\n9\n6\n4\n")  # 6 = (1, 1), a shelf
     code, _, err = run(capsys, "simulate", "--problem", str(problem), "--record", "none")
     assert code == 2 and "t.tasks: line 4" in err and "Traceback" not in err
+
+
+def test_learn_congestion_refuses_a_map_too_large_for_its_dense_table(capsys, monkeypatch):
+    import fleet.sim
+
+    monkeypatch.setattr(fleet.sim, "DENSE_PAIRS", 1000)  # the seed map: 56 endpoints and 1 station x 57 cells
+    code, _, err = run(capsys, "simulate", "--learn-congestion", "--record", "none", "--steps", "5")
+    assert code == 2 and "57 goals x 57 cells of seed is more than it takes (1,000" in err
