@@ -2,171 +2,972 @@
 
 The scheduler's fallback for one-shot instances that prioritised planning
 cannot solve (two robots meeting head-on in a corridor whose only siding lies
-between them: whichever robot plans first takes the straight line, and the
-other cannot get out of its way in time). PIBT proposes the next joint
-configuration; a low-level search adds constraints ("robot i goes to cell v")
-one robot at a time, so that every successor configuration is eventually
-tried, and the high-level depth-first search over configurations never
-revisits one. It finds a solution whenever one exists (given time), though
-not a short one.
+between them, a maze of one-cell corridors). The high level is a depth-first
+search over joint configurations that never creates one twice; PIBT proposes
+each successor. Under every high-level node a low-level breadth-first tree of
+constraints ("robot i goes to cell v", one robot deeper per level) makes PIBT
+propose a different successor each time the node is visited again, so that in
+the end every successor configuration is tried: the search finds a plan
+whenever one exists (given time) and raises ``NoSolution`` once every
+configuration reachable from the start has been explored.
+
+What makes the first solution come early and reasonably cheap, after lacam3
+(Okumura, AAMAS 2024) run with ``--no-star``:
+
+* PIBT with the swap technique (LaCAM*, Okumura, IJCAI 2023): two robots that
+  must pass each other in a corridor first back up to the nearest branching
+  cell and swap there, instead of pushing each other back and forth;
+* dynamic priorities, as in PIBT: a robot away from its goal gains one per
+  step, one at its goal drops back to its initial share;
+* parent rewriting (LaCAM*): when a successor is a known configuration, the
+  explored graph gets the edge and every node's parent becomes the cheapest
+  known predecessor (cost: robots not resting at their goals), so that the
+  plan read back from the goal skips the search's detours.
+
+After the first solution the search goes on as LaCAM* for a small, fixed
+amount of work (``refine``): on small instances that is enough to reach the
+optimum in LaCAM*'s cost, on large ones it costs tens of milliseconds.
+
+Everything runs in numba over flat arrays: configurations are rows of one
+int32 array, explored ones are found through an open-addressing hash table,
+the low-level trees live in shared arrays, PIBT's recursion is an explicit
+stack. Distances come as a pool of rows shared by robots with one goal (the
+contract of the route tables, ``QTable.rows``).
 
 >>> from envs.maps import parse_map
->>> w = parse_map(".........\\n@@@@.@@@@\\n")
->>> nbrs = [[int(v) for v in set(w.neighbors[c].tolist()) if v not in (w.shelf, c)] for c in range(w.n_cells)]
->>> def dist(goal):
-...     d = w.reach([goal]); return d.tolist()
+>>> from planners.bfs import distance_table
+>>> w = parse_map(".........\\n@@@@.@@@@\\n")  # a corridor with one siding
 >>> a, b = w.cell_id((0, 0)), w.cell_id((0, 8))
->>> configs = lacam(nbrs, [a, b], [b, a], [dist(b), dist(a)], deadline=None)
->>> configs[0] == (a, b) and configs[-1] == (b, a)
-True
+>>> configs = lacam(w.neighbors, [a, b], [b, a], distance_table(w, [b, a]), [0, 1])
+>>> configs[0].tolist() == [a, b], configs[-1].tolist() == [b, a]
+(True, True)
+>>> sorted({w.cell(int(c)) for c in configs.ravel()} - {(0, col) for col in range(9)})  # off the corridor
+[(1, 4)]
+
+One robot ducks into the siding to let the other pass. Without a siding there
+is no plan:
+
+>>> line = parse_map("....")
+>>> lacam(line.neighbors, [0, 3], [3, 0], distance_table(line, [3, 0]), [0, 1])
+Traceback (most recent call last):
+...
+planners.lacam.NoSolution: no plan exists: all 6 reachable configurations explored
 """
 
 from __future__ import annotations
 
 import time
-from collections import deque
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
-__all__ = ["NoSolution", "lacam"]
+from envs.errors import FleetError
+
+__all__ = ["LaCAMError", "NoSolution", "lacam"]
 
 
-class NoSolution(Exception):
+class LaCAMError(FleetError, ValueError):
+    """Bad input to ``lacam`` (names the value and the robot)."""
+
+
+class NoSolution(FleetError):
     """LaCAM explored every reachable configuration: no plan exists."""
 
 
-class _Constraint:
-    """A low-level node: the chain of (robot, cell) assignments leading to it."""
-
-    __slots__ = ("parent", "who", "where", "depth")
-
-    def __init__(self, parent: _Constraint | None = None, who: int = -1, where: int = -1) -> None:
-        self.parent, self.who, self.where = parent, who, where
-        self.depth = 0 if parent is None else parent.depth + 1
-
-    def pairs(self) -> list[tuple[int, int]]:
-        out = []
-        node = self
-        while node.parent is not None:
-            out.append((node.who, node.where))
-            node = node.parent
-        return out[::-1]
-
-
-class _Node:
-    """A high-level node: one joint configuration and its pending constraints."""
-
-    __slots__ = ("config", "parent", "order", "tree", "priority")
-
-    def __init__(self, config: tuple[int, ...], parent: _Node | None, priority: list[float], goals) -> None:
-        self.config, self.parent, self.priority = config, parent, priority
-        # Robots away from their goals first, then by priority.
-        self.order = sorted(range(len(config)), key=lambda i: (config[i] == goals[i], -priority[i]))
-        self.tree: deque[_Constraint] = deque([_Constraint()])
+_SOLVED, _EXHAUSTED, _TIMEOUT = 0, 1, 2
+_CHECK_WORK = 1 << 16  # robot-steps of work between two looks at the clock
+_H_CAP = 1 << 31  # "no route" counts this much in LaCAM*'s heuristic (keeps int64 sums exact)
 
 
 def lacam(
-    nbrs: Sequence[Sequence[int]],
-    starts: Sequence[int],
-    goals: Sequence[int],
-    dist: Sequence[Sequence[int]],
-    deadline: float | None,
+    neighbors: np.ndarray,
+    starts: Sequence[int] | np.ndarray,
+    goals: Sequence[int] | np.ndarray,
+    dist_pool: np.ndarray,
+    dist_rows: Sequence[int] | np.ndarray,
+    deadline: float | None = None,
     seed: int = 0,
-) -> list[tuple[int, ...]] | None:
-    """Joint configurations from ``starts`` to ``goals`` (one tuple of cell ids
-    per time step), or ``None`` if the deadline (``time.perf_counter()``
-    value) passes first; ``NoSolution`` if the search space is exhausted.
+    refine: int = 1 << 16,
+) -> np.ndarray | None:
+    """Joint configurations from ``starts`` to ``goals``, one row per time step.
 
     Args:
-        nbrs: passable neighbours of every cell id (moves only, no wait).
-        starts, goals: one cell id per robot.
-        dist: ``dist[i][c]``: robot i's distance to its goal from cell c.
+        neighbors: ``(n_cells, 4)`` int cell ids reached by each move, as
+            ``Warehouse.neighbors``: ``n_cells`` for a shelf, the cell itself
+            off the map's edge (both mean "no move that way").
+        starts, goals: one cell id per robot, all distinct.
+        dist_pool: 2-D integer array (any integer dtype), ``dist_pool[r, c]``
+            a cost-to-go from cell ``c`` (0 at the goal), the dtype's maximum
+            where there is none. It guides PIBT and bounds LaCAM*: any values
+            keep the search complete; refined plans are optimal only if they
+            are true distances (or lower bounds).
+        dist_rows: robot ``i``'s row of ``dist_pool``.
+        deadline: a ``time.perf_counter()`` value after which to give up;
+            ``None``: search until solved or exhausted. The clock is read
+            every 65,536 robot-steps (milliseconds), so a plan found within
+            that much work comes back even past the deadline.
+        seed: seeds the low-level candidate order and PIBT's tie-breaking;
+            one seed gives one plan.
+        refine: work to spend after the first solution, in robot-steps (one
+            robot's turn in PIBT, 0.5 to 2 microseconds), continuing as
+            LaCAM* (Okumura, IJCAI 2023) towards a cheaper plan; it stops
+            early when the plan is proven optimal in LaCAM*'s cost (the sum
+            over steps of the robots not resting at their goals) and at the
+            deadline. 0 returns the first solution, as lacam3 --no-star does.
+
+    Returns:
+        ``(T + 1, n_robots)`` int32 array of cell ids, row 0 ``starts`` and
+        row T ``goals``, with no two robots in one cell and no two exchanging
+        cells between rows; ``None`` if ``deadline`` passed first.
+
+    Raises:
+        NoSolution: every configuration reachable from ``starts`` explored (or
+            a goal in another part of the map than its robot's start).
+        LaCAMError: malformed input (shapes, ids, repeated starts or goals, a
+            goal whose cost-to-go is not 0).
     """
-    rng = np.random.default_rng(seed)
-    goals = tuple(goals)
-    n = len(starts)
-    start = tuple(starts)
-    root = _Node(start, None, [dist[i][start[i]] / 1e6 for i in range(n)], goals)
-    explored = {start: root}
-    stack = [root]
-    steps = 0
-    while stack:
-        steps += 1
-        if deadline is not None and steps % 64 == 0 and time.perf_counter() > deadline:
-            return None
-        node = stack[-1]
-        if node.config == goals:
-            out = []
-            while node is not None:
-                out.append(node.config)
-                node = node.parent
-            return out[::-1]
-        if not node.tree:
-            stack.pop()
-            continue
-        c = node.tree.popleft()
-        if c.depth < n:
-            i = node.order[c.depth]
-            here = node.config[i]
-            cand = list(nbrs[here]) + [here]
-            rng.shuffle(cand)
-            for v in cand:
-                node.tree.append(_Constraint(c, i, v))
-        nxt = _pibt(nbrs, node, c.pairs(), goals, dist)
-        if nxt is None:
-            continue
-        known = explored.get(nxt)
-        if known is not None:
-            stack.append(known)
-            continue
-        prio = [node.priority[i] + 1 if nxt[i] != goals[i] else node.priority[i] - int(node.priority[i])
-                for i in range(n)]
-        new = _Node(nxt, node, prio, goals)
-        explored[nxt] = new
-        stack.append(new)
-    raise NoSolution(f"no plan exists: all {len(explored)} reachable configurations explored")
+    nbrs, s, g, pool, rows = _checked(neighbors, starts, goals, dist_pool, dist_rows)
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
+        raise LaCAMError(f"refine must be a non-negative integer (robot-steps), got {refine!r}")
+    nb, deg = _compact(nbrs)
+    labels = _components(nb, deg)
+    apart = np.flatnonzero(labels[s] != labels[g])
+    if apart.size:
+        i = int(apart[0])
+        raise NoSolution(f"no plan exists: robot {i}'s goal {int(g[i])} is cut off from its start {int(s[i])}")
+    status, configs, explored = _search(
+        nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1), refine
+    )
+    if status == _SOLVED:
+        return configs
+    if status == _EXHAUSTED:
+        raise NoSolution(f"no plan exists: all {explored} reachable configurations explored")
+    return None
 
 
-def _pibt(nbrs, node: _Node, pairs, goals, dist) -> tuple[int, ...] | None:
-    """PIBT's next configuration under the constraints, or None if they clash."""
-    q_from = node.config
-    n = len(q_from)
-    now = {c: i for i, c in enumerate(q_from)}
-    q_to = [-1] * n
-    taken: dict[int, int] = {}
-    for i, v in pairs:
-        if v in taken:
-            return None
-        j = now.get(v)
-        if j is not None and j != i and q_to[j] == q_from[i]:
-            return None
-        q_to[i] = v
-        taken[v] = i
+def _checked(neighbors, starts, goals, dist_pool, dist_rows):
+    """The inputs as contiguous arrays of the kernel's types; ``LaCAMError`` otherwise."""
+    nbrs = np.asarray(neighbors)
+    if nbrs.ndim != 2 or nbrs.shape[1] != 4 or nbrs.shape[0] == 0 or not np.issubdtype(nbrs.dtype, np.integer):
+        raise LaCAMError(f"neighbors must be an (n_cells, 4) integer array, got shape {nbrs.shape} {nbrs.dtype}")
+    n_cells = nbrs.shape[0]
+    if nbrs.min() < 0 or nbrs.max() > n_cells:
+        raise LaCAMError(f"neighbors holds ids outside 0..{n_cells} (n_cells is the shelf sentinel)")
+    nbrs = np.ascontiguousarray(nbrs, dtype=np.int32)
+    ids = {}
+    for what, given in (("starts", starts), ("goals", goals)):
+        arr = np.asarray(given)
+        if arr.ndim != 1 or arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+            raise LaCAMError(f"{what} must be a non-empty 1-D sequence of cell ids, got {given!r}")
+        bad = np.flatnonzero((arr < 0) | (arr >= n_cells))
+        if bad.size:
+            raise LaCAMError(f"{what}[{int(bad[0])}] = {int(arr[bad[0]])} is not a cell id (0..{n_cells - 1})")
+        order = np.argsort(arr, kind="stable")
+        dup = np.flatnonzero(arr[order][1:] == arr[order][:-1])
+        if dup.size:
+            i, j = sorted((int(order[dup[0]]), int(order[dup[0] + 1])))
+            raise LaCAMError(f"robots {i} and {j} have the same {what[:-1]} {int(arr[i])}")
+        ids[what] = arr.astype(np.int32)
+    s, g = ids["starts"], ids["goals"]
+    if s.size != g.size:
+        raise LaCAMError(f"{s.size} starts but {g.size} goals")
+    pool = np.asarray(dist_pool)
+    if pool.ndim != 2 or pool.shape[1] < n_cells or not np.issubdtype(pool.dtype, np.integer):
+        raise LaCAMError(
+            f"dist_pool must be a 2-D integer array with >= {n_cells} columns, got {pool.shape} {pool.dtype}"
+        )
+    pool = np.ascontiguousarray(pool).view()
+    pool.flags.writeable = False  # one compiled kernel for read-only tables and writable ones
+    rows = np.asarray(dist_rows)
+    if rows.shape != s.shape or not np.issubdtype(rows.dtype, np.integer):
+        raise LaCAMError(f"dist_rows must hold one integer row per robot ({s.size}), got shape {rows.shape}")
+    bad = np.flatnonzero((rows < 0) | (rows >= pool.shape[0]))
+    if bad.size:
+        i = int(bad[0])
+        raise LaCAMError(f"dist_rows[{i}] = {int(rows[i])} is not a row of dist_pool (0..{pool.shape[0] - 1})")
+    rows = rows.astype(np.int32)
+    at_goal = pool[rows, g]
+    bad = np.flatnonzero(at_goal != 0)
+    if bad.size:
+        i = int(bad[0])
+        raise LaCAMError(f"robot {i}: dist_pool[{int(rows[i])}, goal {int(g[i])}] is {at_goal[i]}, expected 0")
+    return nbrs, s, g, pool, rows
 
-    def push(i: int) -> bool:
-        here = q_from[i]
-        d = dist[i]
-        cand = sorted(list(nbrs[here]) + [here], key=lambda u: d[u])
-        for v in cand:
-            if v in taken:
+
+# ------------------------------------------------------------------ graph
+@numba.njit(cache=True)
+def _compact(nbrs):
+    """Each cell's distinct real neighbours, first ``deg[c]`` entries of ``nb[c]``."""
+    n_cells = nbrs.shape[0]
+    nb = np.full((n_cells, 4), -1, np.int32)
+    deg = np.zeros(n_cells, np.int32)
+    for c in range(n_cells):
+        for a in range(4):
+            u = nbrs[c, a]
+            if u == n_cells or u == c:
                 continue
-            j = now.get(v)
-            if j is not None and j != i and q_to[j] == here:
-                continue
-            q_to[i] = v
-            taken[v] = i
-            if j is not None and j != i and q_to[j] == -1 and not push(j):
-                continue
+            seen = False
+            for k in range(deg[c]):
+                seen |= nb[c, k] == u
+            if not seen:
+                nb[c, deg[c]] = u
+                deg[c] += 1
+    return nb, deg
+
+
+@numba.njit(cache=True)
+def _components(nb, deg):
+    """Connected-component label of every cell (moves are symmetric on grids)."""
+    n_cells = nb.shape[0]
+    label = np.full(n_cells, -1, np.int32)
+    queue = np.empty(n_cells, np.int32)
+    k = 0
+    for c0 in range(n_cells):
+        if label[c0] >= 0:
+            continue
+        label[c0] = k
+        head, tail = 0, 1
+        queue[0] = c0
+        while head < tail:
+            c = queue[head]
+            head += 1
+            for a in range(deg[c]):
+                u = nb[c, a]
+                if label[u] < 0:
+                    label[u] = k
+                    queue[tail] = u
+                    tail += 1
+        k += 1
+    return label
+
+
+# -------------------------------------------------------------- utilities
+@numba.njit(cache=True)
+def _rand(state):
+    """xorshift64 (Marsaglia 2003): explicit state, so one seed gives one plan."""
+    x = state[0]
+    x ^= x << np.uint64(13)
+    x ^= x >> np.uint64(7)
+    x ^= x << np.uint64(17)
+    state[0] = x
+    return x
+
+
+@numba.njit(cache=True)
+def _uniform(state):
+    return float(_rand(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@numba.njit(cache=True)
+def _hash(q):
+    """64-bit hash of a configuration (FNV-1a over the ids, then splitmix64's
+    finaliser so that the low bits, which index the table, are mixed too)."""
+    h = np.uint64(14695981039346656037)
+    for v in q:
+        h = (h ^ np.uint64(v)) * np.uint64(1099511628211)
+    h ^= h >> np.uint64(30)
+    h *= np.uint64(0xBF58476D1CE4E5B9)
+    h ^= h >> np.uint64(27)
+    h *= np.uint64(0x94D049BB133111EB)
+    h ^= h >> np.uint64(31)
+    return h
+
+
+@numba.njit(cache=True)
+def _insert(table, hashes, x):
+    """Put node ``x`` into the open-addressing ``table`` (linear probing)."""
+    mask = table.size - 1
+    slot = np.int64(hashes[x] & np.uint64(mask))
+    while table[slot] >= 0:
+        slot = (slot + 1) & mask
+    table[slot] = x
+
+
+@numba.njit(cache=True)
+def _find(table, hashes, conf, q):
+    """The node holding configuration ``q``, or -1."""
+    n = q.size
+    hq = _hash(q)
+    mask = table.size - 1
+    slot = np.int64(hq & np.uint64(mask))
+    while table[slot] >= 0:
+        x = table[slot]
+        if hashes[x] == hq:
+            same = True
+            for i in range(n):
+                if conf[x * n + i] != q[i]:
+                    same = False
+                    break
+            if same:
+                return x
+        slot = (slot + 1) & mask
+    return -1
+
+
+@numba.njit(cache=True)
+def _order_by(prio, out, tmp):
+    """Robots by decreasing priority, ties by index: a bottom-up merge sort
+    (numba's own argsort takes seconds longer to compile)."""
+    n = prio.size
+    for i in range(n):
+        out[i] = i
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            a, b, k = lo, mid, lo
+            while a < mid and b < hi:
+                if prio[out[b]] > prio[out[a]]:
+                    tmp[k] = out[b]
+                    b += 1
+                else:
+                    tmp[k] = out[a]
+                    a += 1
+                k += 1
+            while a < mid:
+                tmp[k] = out[a]
+                a += 1
+                k += 1
+            while b < hi:
+                tmp[k] = out[b]
+                b += 1
+                k += 1
+        out[:] = tmp
+        width *= 2
+
+
+@numba.njit(cache=True)
+def _grown(a, need):
+    """``a`` or a copy at least ``need`` long (doubling, so appends stay amortised O(1))."""
+    if need <= a.size:
+        return a
+    size = a.size
+    while size < need:
+        size *= 2
+    out = np.empty(size, a.dtype)
+    out[: a.size] = a
+    return out
+
+
+# ------------------------------------------------------------------- PIBT
+@numba.njit(cache=True)
+def _free_ways(v, prev, nb, deg, occ_now, goals):
+    """Neighbours of ``v`` a robot arriving from ``prev`` could step to: not
+    ``prev``, and not a dead end where a robot rests at its goal. Returns the
+    count and one of them (the way on, when the count is 1)."""
+    n = 0
+    way = -1
+    for k in range(deg[v]):
+        u = nb[v, k]
+        m = occ_now[u]
+        if u == prev or (deg[u] == 1 and m >= 0 and goals[m] == u):
+            continue
+        n += 1
+        way = u
+    return n, way
+
+
+@numba.njit(cache=True)
+def _swap_required(pusher, puller, v_pusher, v_puller, nb, deg, occ_now, goals, pool, rows):
+    """Must ``pusher`` (at ``v_pusher``, heading for ``v_puller``) and
+    ``puller`` exchange places? Walk the corridor ahead while it brings the
+    pusher closer to its goal: a branching cell means the puller can step
+    aside there (no swap needed); a dead end or the corridor's end means
+    they must swap if each wants the other's side."""
+    rp, rq = rows[pusher], rows[puller]
+    while pool[rp, v_puller] < pool[rp, v_pusher]:
+        n, way = _free_ways(v_puller, v_pusher, nb, deg, occ_now, goals)
+        if n >= 2:
+            return False
+        if n <= 0:
+            break
+        v_pusher, v_puller = v_puller, way
+    return pool[rq, v_pusher] < pool[rq, v_puller] and (
+        pool[rp, v_pusher] == 0 or pool[rp, v_puller] < pool[rp, v_pusher]
+    )
+
+
+@numba.njit(cache=True)
+def _swap_possible(v_pusher, v_puller, nb, deg, occ_now, goals):
+    """Is there a branching cell down the corridor from ``v_puller`` (away from
+    ``v_pusher``) where the two robots could swap? Stops at a dead end, and
+    after one lap of a ring corridor."""
+    origin = v_pusher
+    for _ in range(nb.shape[0] + 1):
+        if v_puller == origin:
+            return False
+        n, way = _free_ways(v_puller, v_pusher, nb, deg, occ_now, goals)
+        if n >= 2:
             return True
-        q_to[i] = here
-        taken[here] = i
-        return False
+        if n <= 0:
+            return False
+        v_pusher, v_puller = v_puller, way
+    return False
 
-    for i in node.order:
-        if q_to[i] == -1 and not push(i):
-            return None
-    # A robot that stayed put may clash with a constraint placed on its cell.
-    if len(taken) != n or len(set(q_to)) != n:
-        return None
-    return tuple(q_to)
+
+@numba.njit(cache=True)
+def _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows):
+    """The robot ``i`` should swap with (-1: none), after lacam3's PIBT: the
+    robot in the cell ``i`` wants, or a neighbour that ``i``, once moved,
+    would have to let through ("clear" in push-and-swap's sense)."""
+    # ids as int64 throughout, so that numba compiles one version of each helper
+    i = np.int64(i)
+    v = np.int64(q_from[i])
+    best = np.int64(cand[i, 0])
+    j = np.int64(occ_now[best])
+    if (
+        j >= 0
+        and j != i
+        and q_to[j] < 0
+        and _swap_required(i, j, v, np.int64(q_from[j]), nb, deg, occ_now, goals, pool, rows)
+        and _swap_possible(np.int64(q_from[j]), v, nb, deg, occ_now, goals)
+    ):
+        return j
+    if best != v:
+        for k in range(deg[v]):
+            m = np.int64(occ_now[nb[v, k]])
+            if (
+                m >= 0
+                and best != q_from[m]
+                and _swap_required(m, i, v, best, nb, deg, occ_now, goals, pool, rows)
+                and _swap_possible(best, v, nb, deg, occ_now, goals)
+            ):
+                return m
+    return -1
+
+
+@numba.njit(cache=True)
+def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key):
+    """Robot ``i``'s cells to try, best first: its neighbours and its own cell
+    by cost-to-go, ties broken at random; reversed when it must make way for a
+    swap (it backs off first, then pulls its partner along)."""
+    v = q_from[i]
+    r = rows[i]
+    k_n = deg[v] + 1
+    for k in range(k_n):
+        u = nb[v, k] if k < deg[v] else v
+        cand[i, k] = u
+        key[k] = float(pool[r, u]) + _uniform(rng)
+    for a in range(1, k_n):  # insertion sort of at most five
+        u, x = cand[i, a], key[a]
+        b = a - 1
+        while b >= 0 and key[b] > x:
+            cand[i, b + 1], key[b + 1] = cand[i, b], key[b]
+            b -= 1
+        cand[i, b + 1], key[b + 1] = u, x
+    ncand[i] = k_n
+    partner[i] = _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows)
+    if partner[i] >= 0:
+        for a in range(k_n // 2):
+            cand[i, a], cand[i, k_n - 1 - a] = cand[i, k_n - 1 - a], cand[i, a]
+
+
+@numba.njit(cache=True)
+def _pibt(i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack, nb, deg, goals, pool, rows, rng, key):
+    """PIBT for robot ``i0`` (Okumura et al., AIJ 2022): take the best free
+    cell; a robot in it inherits the priority and must move first, or the
+    next cell is tried. The recursion is an explicit stack of robots, each
+    resuming at its ``kpos``. True if ``i0`` got a cell other than by being
+    forced to stay."""
+    sp = 0
+    stack[0] = i0
+    _candidates(i0, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key)
+    kpos[i0] = 0
+    result = False
+    resuming = False
+    while True:
+        i = stack[sp]
+        if resuming:
+            resuming = False
+            if result:
+                _settle(i, q_from, q_to, occ_next, kpos, partner)
+                if sp == 0:
+                    return True
+                sp -= 1
+                resuming = True
+                continue
+            kpos[i] += 1  # the robot in the way could not move: try the next cell
+        called = False
+        done = False
+        while kpos[i] < ncand[i]:
+            u = cand[i, kpos[i]]
+            if occ_next[u] >= 0:
+                kpos[i] += 1
+                continue
+            j = occ_now[u]
+            if j >= 0 and q_to[j] == q_from[i]:  # would swap with j
+                kpos[i] += 1
+                continue
+            occ_next[u] = i
+            q_to[i] = u
+            if j >= 0 and j != i and q_to[j] < 0:  # priority inheritance
+                sp += 1
+                stack[sp] = j
+                _candidates(j, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key)
+                kpos[j] = 0
+                called = True
+                break
+            done = True
+            break
+        if called:
+            continue
+        if done:
+            _settle(i, q_from, q_to, occ_next, kpos, partner)
+            result = True
+        else:
+            occ_next[q_from[i]] = i  # nowhere to go: stay (the caller tries elsewhere)
+            q_to[i] = q_from[i]
+            result = False
+        if sp == 0:
+            return result
+        sp -= 1
+        resuming = True
+
+
+@numba.njit(cache=True)
+def _settle(i, q_from, q_to, occ_next, kpos, partner):
+    """``i`` got its first choice: if it was making way for a swap, pull the
+    partner into the cell it leaves."""
+    s = partner[i]
+    if kpos[i] == 0 and s >= 0 and q_to[s] < 0 and occ_next[q_from[i]] < 0:
+        occ_next[q_from[i]] = s
+        q_to[s] = q_from[i]
+
+
+# ------------------------------------------------------------ the search
+@numba.njit(cache=True)
+def _edge_cost(q1, q2, goals):
+    """Robots not resting at their goals over one step (LaCAM*'s edge cost)."""
+    c = 0
+    for i in range(goals.size):
+        if q1[i] != goals[i] or q2[i] != goals[i]:
+            c += 1
+    return c
+
+
+@numba.njit(cache=True)
+def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine):
+    """LaCAM's high-level depth-first search (then LaCAM* for ``refine``
+    robot-steps): ``(status, configurations, nodes explored)``."""
+    n = starts.size
+    n_cells = nb.shape[0]
+    rng = np.empty(1, np.uint64)
+    rng[0] = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(0x2545F4914F6CDD1D)
+    if rng[0] == 0:
+        rng[0] = np.uint64(1)
+
+    # High-level nodes: configuration, priorities and agent order are rows of
+    # flat arrays; parent, cost so far and the low-level queue per node.
+    cap = 256
+    conf = np.empty(cap * n, np.int32)
+    prio = np.empty(cap * n, np.float64)
+    order = np.empty(cap * n, np.int32)
+    parent = np.empty(cap, np.int32)
+    cost = np.empty(cap, np.int64)
+    hashes = np.empty(cap, np.uint64)
+    h_cost = np.empty(cap, np.int64)  # sum of the robots' cost-to-go, LaCAM*'s heuristic
+    goal = -1  # the goal node, once found
+    budget = 0  # robot-steps of refinement left
+    l_head = np.empty(cap, np.int32)  # next low-level node to try, -1: none left
+    l_tail = np.empty(cap, np.int32)
+    e_head = np.empty(cap, np.int32)  # first edge of the node's adjacency list
+    n_nodes = 0
+    # Low-level nodes: one constraint each, chained to its parent's.
+    l_parent = np.empty(1024, np.int32)
+    l_who = np.empty(1024, np.int32)
+    l_where = np.empty(1024, np.int32)
+    l_depth = np.empty(1024, np.int32)
+    l_next = np.empty(1024, np.int32)
+    n_low = 0
+    # Edges of the explored graph, for rewriting parents.
+    e_to = np.empty(1024, np.int32)
+    e_cost = np.empty(1024, np.int32)
+    e_next = np.empty(1024, np.int32)
+    n_edges = 0
+    # Open-addressing hash table of node ids (-1 empty), kept under half full.
+    table = np.full(1024, -1, np.int32)
+    # The depth-first stack; a node may be on it several times.
+    open_ = np.empty(1024, np.int32)
+    n_open = 0
+    queue = np.empty(1024, np.int32)
+
+    # PIBT's work space.
+    occ_now = np.full(n_cells, -1, np.int32)
+    occ_next = np.full(n_cells, -1, np.int32)
+    q_to = np.full(n, -1, np.int32)
+    cand = np.empty((n, 5), np.int32)
+    ncand = np.zeros(n, np.int32)
+    kpos = np.zeros(n, np.int32)
+    partner = np.full(n, -1, np.int32)
+    stack = np.empty(n + 1, np.int32)
+    key = np.empty(5, np.float64)
+    merge = np.empty(n, np.int32)
+    shuffled = np.empty(5, np.int32)
+
+    q = starts.copy()
+    parent_id = -1
+    work = 0
+    while True:
+        # ---- a new node from q (the start first), unless q is known
+        if n_nodes == cap:
+            cap *= 2
+            conf = _grown(conf, cap * n)
+            prio = _grown(prio, cap * n)
+            order = _grown(order, cap * n)
+            parent = _grown(parent, cap)
+            cost = _grown(cost, cap)
+            hashes = _grown(hashes, cap)
+            h_cost = _grown(h_cost, cap)
+            l_head = _grown(l_head, cap)
+            l_tail = _grown(l_tail, cap)
+            e_head = _grown(e_head, cap)
+        h = n_nodes
+        n_nodes += 1
+        conf[h * n : (h + 1) * n] = q
+        parent[h] = parent_id
+        hashes[h] = _hash(q)
+        e_head[h] = -1
+        at_goal = True
+        h_sum = 0
+        for i in range(n):
+            h_sum += np.int64(min(pool[rows[i], q[i]], _H_CAP))
+            at_goal &= q[i] == goals[i]
+            far = pool[rows[i], q[i]] != 0
+            if parent_id < 0:
+                d = pool[rows[i], q[i]]
+                prio[h * n + i] = float(d) / 10000.0  # farther robots first, at the start
+            elif far:
+                prio[h * n + i] = prio[parent_id * n + i] + 1.0
+            else:
+                p = prio[parent_id * n + i]
+                prio[h * n + i] = p - np.floor(p)
+        _order_by(prio[h * n : (h + 1) * n], order[h * n : (h + 1) * n], merge)
+        if parent_id < 0:
+            cost[h] = 0
+        else:
+            c = _edge_cost(conf[parent_id * n : (parent_id + 1) * n], q, goals)
+            cost[h] = cost[parent_id] + c
+            # the explored graph is undirected here, as in lacam3
+            need = n_edges + 2
+            if need > e_to.size:
+                e_to = _grown(e_to, need)
+                e_cost = _grown(e_cost, need)
+                e_next = _grown(e_next, need)
+            e_to[n_edges], e_cost[n_edges], e_next[n_edges] = h, c, e_head[parent_id]
+            e_head[parent_id] = n_edges
+            e_to[n_edges + 1], e_cost[n_edges + 1], e_next[n_edges + 1] = parent_id, c, e_head[h]
+            e_head[h] = n_edges + 1
+            n_edges += 2
+        # the root of its low-level tree: no constraint
+        if n_low == l_parent.size:
+            l_parent = _grown(l_parent, n_low + 1)
+            l_who = _grown(l_who, n_low + 1)
+            l_where = _grown(l_where, n_low + 1)
+            l_depth = _grown(l_depth, n_low + 1)
+            l_next = _grown(l_next, n_low + 1)
+        l_parent[n_low], l_who[n_low], l_where[n_low], l_depth[n_low], l_next[n_low] = -1, -1, -1, 0, -1
+        l_head[h] = n_low
+        l_tail[h] = n_low
+        n_low += 1
+        # into the hash table, doubling it past half full
+        if 2 * n_nodes > table.size:
+            table = np.full(table.size * 2, -1, np.int32)
+            for x in range(n_nodes):
+                _insert(table, hashes, x)
+        else:
+            _insert(table, hashes, h)
+        h_cost[h] = h_sum
+        if at_goal:
+            if refine <= 0:
+                return _SOLVED, _backtrack(h, parent, conf, n), n_nodes
+            goal = h  # LaCAM* from here on; the goal node is never expanded
+            budget = refine
+        else:
+            if n_open == open_.size:
+                open_ = _grown(open_, n_open + 1)
+            open_[n_open] = h
+            n_open += 1
+
+        # ---- depth-first: expand the top node until a new configuration comes up
+        while True:
+            if n_open == 0:
+                if goal >= 0:  # refined to the optimum (in LaCAM*'s cost)
+                    return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+                return _EXHAUSTED, np.empty((0, n), np.int32), n_nodes
+            work += n + 16
+            if goal >= 0:
+                budget -= n + 16
+                if budget <= 0:
+                    return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+            if work >= _CHECK_WORK and deadline >= 0.0:
+                work = 0
+                with numba.objmode(now="float64"):
+                    now = time.perf_counter()
+                if now > deadline:
+                    if goal >= 0:
+                        return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+                    return _TIMEOUT, np.empty((0, n), np.int32), n_nodes
+            top = open_[n_open - 1]
+            picked = False
+            if goal >= 0:
+                # LaCAM*: now and then resume from a random open node (lacam3's
+                # 1 %), and drop nodes that cannot lead to a cheaper plan
+                if _uniform(rng) < 0.01:
+                    top = open_[np.int64(_rand(rng) % np.uint64(n_open))]
+                    picked = True
+                if cost[top] + h_cost[top] >= cost[goal]:
+                    if not picked:
+                        n_open -= 1
+                    continue
+            low = l_head[top]
+            if low < 0:
+                if not picked:
+                    n_open -= 1  # every successor of top tried
+                continue
+            l_head[top] = l_next[low]
+            depth = l_depth[low]
+            base = top * n
+            if depth < n:
+                # the children constrain one more robot, in the node's order,
+                # to each of its cells (its own included), in random order
+                i = order[base + depth]
+                v = conf[base + i]
+                k_n = deg[v] + 1
+                for k in range(k_n):
+                    shuffled[k] = nb[v, k] if k < deg[v] else v
+                for k in range(k_n - 1, 0, -1):
+                    r = int(_rand(rng) % np.uint64(k + 1))
+                    shuffled[k], shuffled[r] = shuffled[r], shuffled[k]
+                if n_low + k_n > l_parent.size:
+                    l_parent = _grown(l_parent, n_low + k_n)
+                    l_who = _grown(l_who, n_low + k_n)
+                    l_where = _grown(l_where, n_low + k_n)
+                    l_depth = _grown(l_depth, n_low + k_n)
+                    l_next = _grown(l_next, n_low + k_n)
+                for k in range(k_n):
+                    x = n_low
+                    n_low += 1
+                    l_parent[x], l_who[x], l_where[x], l_depth[x], l_next[x] = low, i, shuffled[k], depth + 1, -1
+                    if l_head[top] < 0:
+                        l_head[top] = x
+                    else:
+                        l_next[l_tail[top]] = x
+                    l_tail[top] = x
+            ok = _successor(
+                top,
+                low,
+                conf,
+                order,
+                n,
+                q_to,
+                occ_now,
+                occ_next,
+                cand,
+                ncand,
+                kpos,
+                partner,
+                stack,
+                nb,
+                deg,
+                goals,
+                pool,
+                rows,
+                rng,
+                key,
+                l_parent,
+                l_who,
+                l_where,
+            )
+            if not ok:
+                continue
+            # known configuration?
+            known = _find(table, hashes, conf, q_to)
+            if known < 0:
+                q = q_to.copy()
+                parent_id = top
+                break
+            # known: link it and rewrite parents along cheaper routes (LaCAM*), then
+            # continue from it
+            e_to, e_cost, e_next, n_edges, queue, open_, n_open = _rewrite(
+                top,
+                known,
+                conf,
+                n,
+                goals,
+                parent,
+                cost,
+                e_head,
+                e_to,
+                e_cost,
+                e_next,
+                n_edges,
+                queue,
+                open_,
+                n_open,
+                goal,
+                h_cost,
+            )
+            if n_open == open_.size:
+                open_ = _grown(open_, n_open + 1)
+            open_[n_open] = known
+            n_open += 1
+
+
+@numba.njit(cache=True)
+def _successor(
+    top,
+    low,
+    conf,
+    order,
+    n,
+    q_to,
+    occ_now,
+    occ_next,
+    cand,
+    ncand,
+    kpos,
+    partner,
+    stack,
+    nb,
+    deg,
+    goals,
+    pool,
+    rows,
+    rng,
+    key,
+    l_parent,
+    l_who,
+    l_where,
+):
+    """PIBT's successor of node ``top`` under low-level node ``low``'s
+    constraints, into ``q_to``; False if they clash or PIBT fails."""
+    base = top * n
+    for i in range(n):
+        occ_now[conf[base + i]] = i
+        q_to[i] = -1
+    ok = True
+    x = low
+    while x >= 0 and l_who[x] >= 0:
+        i, v = l_who[x], l_where[x]
+        if occ_next[v] >= 0:
+            ok = False
+            break
+        j = occ_now[v]
+        if j >= 0 and j != i and q_to[j] == conf[base + i]:
+            ok = False
+            break
+        occ_next[v] = i
+        q_to[i] = v
+        x = l_parent[x]
+    q_from = conf[base : base + n]
+    if ok:
+        for k in range(n):
+            i = order[base + k]
+            if q_to[i] < 0 and not _pibt(
+                i,
+                q_from,
+                q_to,
+                occ_now,
+                occ_next,
+                cand,
+                ncand,
+                kpos,
+                partner,
+                stack,
+                nb,
+                deg,
+                goals,
+                pool,
+                rows,
+                rng,
+                key,
+            ):
+                ok = False
+                break
+    if ok:
+        # PIBT cannot produce a conflict; checked anyway, for O(n), so that a
+        # configuration with one is never returned. Every cell taken has one
+        # owner in occ_next, so two robots with one cell show as a mismatch.
+        for i in range(n):
+            v = q_to[i]
+            if v < 0 or occ_next[v] != i:
+                ok = False
+                break
+            j = occ_now[v]
+            if j >= 0 and j != i and q_to[j] == q_from[i]:
+                ok = False
+                break
+    for i in range(n):
+        occ_now[q_from[i]] = -1
+        if q_to[i] >= 0:
+            occ_next[q_to[i]] = -1
+    return ok
+
+
+@numba.njit(cache=True)
+def _rewrite(
+    a, b, conf, n, goals, parent, cost, e_head, e_to, e_cost, e_next, n_edges, queue, open_, n_open, goal, h_cost
+):
+    """Add the edge ``a -> b`` to the explored graph and relax costs from ``a``
+    (a first-in first-out label-correcting pass, as lacam3 does): every node
+    whose cost drops gets the cheaper parent. Once a plan is known (``goal``),
+    a node that has become promising again goes back on the open stack."""
+    x = e_head[a]
+    while x >= 0 and e_to[x] != b:
+        x = e_next[x]
+    if x < 0:
+        if n_edges == e_to.size:
+            e_to = _grown(e_to, n_edges + 1)
+            e_cost = _grown(e_cost, n_edges + 1)
+            e_next = _grown(e_next, n_edges + 1)
+        e_to[n_edges] = b
+        e_cost[n_edges] = _edge_cost(conf[a * n : (a + 1) * n], conf[b * n : (b + 1) * n], goals)
+        e_next[n_edges] = e_head[a]
+        e_head[a] = n_edges
+        n_edges += 1
+    head, tail = 0, 1
+    queue[0] = a
+    while head < tail:
+        u = queue[head]
+        head += 1
+        x = e_head[u]
+        while x >= 0:
+            v = e_to[x]
+            c = cost[u] + e_cost[x]
+            if c < cost[v]:
+                cost[v] = c
+                parent[v] = u
+                if tail == queue.size:
+                    if head > 0:  # reuse the consumed front
+                        queue[: tail - head] = queue[head:tail]
+                        tail -= head
+                        head = 0
+                    if tail == queue.size:
+                        queue = _grown(queue, tail + 1)
+                queue[tail] = v
+                tail += 1
+                if goal >= 0 and c + h_cost[v] < cost[goal]:
+                    if n_open == open_.size:
+                        open_ = _grown(open_, n_open + 1)
+                    open_[n_open] = v
+                    n_open += 1
+            x = e_next[x]
+    return e_to, e_cost, e_next, n_edges, queue, open_, n_open
+
+
+@numba.njit(cache=True)
+def _backtrack(h, parent, conf, n):
+    """The configurations from the root to node ``h``."""
+    length = 0
+    x = h
+    while x >= 0:
+        length += 1
+        x = parent[x]
+    out = np.empty((length, n), np.int32)
+    x = h
+    for t in range(length - 1, -1, -1):
+        out[t] = conf[x * n : (x + 1) * n]
+        x = parent[x]
+    return out

@@ -520,17 +520,17 @@ class Scheduler(_Core):
     def _complete(self, s_ids, g_ids, t_start, time_limit, lb, attempts) -> Plan:
         """Fallback when prioritised planning keeps failing: LaCAM, a complete
         search over joint configurations (``planners.lacam``)."""
-        dist = [self.h(g) for g in g_ids]
+        pool, rows = self.table.rows(g_ids)
         seed = int(self.rng.integers(1 << 31))
         stats = {"attempts": attempts, "method": "lacam"}
         try:
-            configs = lacam(self._nbrs, s_ids, g_ids, dist, deadline=t_start + time_limit, seed=seed)
+            configs = lacam(self.w.neighbors, s_ids, g_ids, pool, rows, deadline=t_start + time_limit, seed=seed)
         except NoSolution as exc:
             return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, str(exc))
         if configs is None:
             paths = [[s] for s in s_ids]
             return self._plan(paths, g_ids, False, t_start, lb, stats, f"no plan found within {time_limit:g} s")
-        paths = [[q[i] for q in configs] for i in range(len(s_ids))]
+        paths = configs.T.tolist()  # (steps, robots) -> one path per robot
         return self._plan(paths, g_ids, True, t_start, lb, stats)
 
     def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
