@@ -30,8 +30,8 @@ __all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_
 #: ``fleet simulate``'s settings and their types.
 SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "map": str,
-    "problem": str,
     "stations": str,
+    "problem": str,
     "robots": int,
     "steps": int,
     "seed": int,

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
 from envs.errors import FleetError
 from envs.maps import Cell, Kind, Warehouse
 
@@ -76,6 +78,10 @@ class _Rules:
 def validate_paths(warehouse: Warehouse, paths: Sequence[Sequence[Cell]], names: Sequence[str] | None = None) -> int:
     """Check a plan; returns its makespan (the longest path's last time step).
 
+    The rules are checked with numpy over the whole plan (10,000 robots over
+    hundreds of steps in well under a second); the step where one breaks is
+    then worded by the same plain-tuple rules as ``StepValidator``.
+
     Args:
         warehouse: the map.
         paths: one list of ``(row, col)`` cells per robot, index = time step.
@@ -89,20 +95,47 @@ def validate_paths(warehouse: Warehouse, paths: Sequence[Sequence[Cell]], names:
     if len(paths) == 0:
         raise PlanError("the plan has no paths")
     rules = _Rules(warehouse, names)
-    clean: list[list[Cell]] = []
+    height, width = warehouse.shape
+    shelf = warehouse.kinds == Kind.SHELF
+    arrays = []
     for i, path in enumerate(paths):
         if len(path) == 0:
             raise PlanError(f"{rules.who(i)} has an empty path")
-        cells: list[Cell] = []
-        for t, cell in enumerate(path):
-            cells.append(rules.own(i, t, cell, cells[-1] if t else None))
-        clean.append(cells)
-    makespan = max(len(p) for p in clean) - 1
-    before = None
-    for t in range(makespan + 1):
-        now = [p[t] if t < len(p) else p[-1] for p in clean]
-        rules.between(t, before, now)
-        before = now
+        a = np.asarray(path, dtype=np.int64).reshape(len(path), 2)
+        bad = (a[:, 0] < 0) | (a[:, 0] >= height) | (a[:, 1] < 0) | (a[:, 1] >= width)
+        bad[~bad] = shelf[a[~bad, 0], a[~bad, 1]]
+        bad[1:] |= np.abs(np.diff(a, axis=0)).sum(axis=1) > 1
+        if bad.any():  # word it: the robot's own rules up to the first bad step
+            prev = None
+            for t, cell in enumerate(path[: int(np.argmax(bad)) + 1]):
+                prev = rules.own(i, t, cell, prev)
+        arrays.append(a[:, 0] * width + a[:, 1])
+    makespan = max(len(p) for p in arrays) - 1
+    codes = np.empty((len(arrays), makespan + 1), dtype=np.int64)  # robot x time, parked at its last cell
+    for i, a in enumerate(arrays):
+        codes[i, : len(a)] = a
+        codes[i, len(a):] = a[-1]
+    first = makespan + 1
+    ordered = np.sort(codes, axis=0)
+    vertex = np.flatnonzero((ordered[1:] == ordered[:-1]).any(axis=0))
+    if vertex.size:
+        first = int(vertex[0])
+    if makespan:
+        cells = height * width
+        a, b = codes[:, :-1], codes[:, 1:]
+        moved = a != b
+        t = np.broadcast_to(np.arange(1, makespan + 1), a.shape)[moved]
+        # Two moves over one edge at one step: a swap (or, the same way, two robots in one cell).
+        edge = np.sort((t * cells + np.minimum(a[moved], b[moved])) * cells + np.maximum(a[moved], b[moved]))
+        twice = np.flatnonzero(edge[1:] == edge[:-1])
+        if twice.size:
+            first = min(first, int(edge[twice[0]] // (cells * cells)))
+    if first <= makespan:  # word it: the rules between robots at that step
+        def at(t: int) -> list[Cell]:
+            return [(int(c) // width, int(c) % width) for c in codes[:, t]]
+
+        rules.between(first, at(first - 1) if first else None, at(first))
+        raise AssertionError(f"a conflict was found at t={first} but not worded")  # pragma: no cover
     return makespan
 
 

@@ -132,3 +132,60 @@ def test_cells_may_be_lists_or_numpy_values():
     assert validate_paths(MAP, paths) == 2
     with pytest.raises(PlanError, match=r"^robot 0 is on a shelf at t=1: \(0, 1\)$"):
         validate_paths(MAP, [[np.array([1, 1]), np.array([0, 1])]])
+
+
+# ------------------------------------------- the vectorised checks, step by step
+def _first_error(paths):
+    """The rules applied one robot, then one step, at a time, in plain Python: the
+    message validate_paths must give (None for a valid plan)."""
+    rows = ["....", "....", "...."]  # MAP's text, (0, 1) the shelf
+    rows[0] = ".@.."
+    for i, p in enumerate(paths):
+        for t, (r, c) in enumerate(p):
+            if not (0 <= r < 3 and 0 <= c < 4):
+                return f"robot {i} is off the map at t={t}: {(r, c)}"
+            if rows[r][c] == "@":
+                return f"robot {i} is on a shelf at t={t}: {(r, c)}"
+            if t and abs(r - p[t - 1][0]) + abs(c - p[t - 1][1]) > 1:
+                return f"robot {i} jumps from {p[t - 1]} to {(r, c)} between t={t - 1} and t={t}"
+    horizon = max(len(p) for p in paths)
+    for t in range(horizon):
+        now = [p[min(t, len(p) - 1)] for p in paths]
+        for i in range(len(now)):
+            for j in range(i):
+                if now[i] == now[j]:
+                    return f"robots {j} and {i} are both at {now[i]} at t={t}"
+        if t:
+            was = [p[min(t - 1, len(p) - 1)] for p in paths]
+            for i in range(len(now)):
+                for j in range(i + 1, len(now)):
+                    if was[i] != now[i] and was[i] == now[j] and was[j] == now[i]:
+                        return f"robots {i} and {j} swap cells {was[i]} and {now[i]} between t={t - 1} and t={t}"
+    return None
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_random_plans_agree_with_the_plain_rules(seed):
+    rng = np.random.default_rng(seed)
+    paths = []
+    for _ in range(int(rng.integers(1, 5))):
+        r, c = int(rng.integers(0, 3)), int(rng.integers(0, 4))
+        path = [(r, c)]
+        for _ in range(int(rng.integers(0, 8))):
+            moves = [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
+            if rng.random() < 0.9:  # mostly moves that stay on the map and off the shelf
+                moves = [(dr, dc) for dr, dc in moves
+                         if 0 <= r + dr < 3 and 0 <= c + dc < 4 and (r + dr, c + dc) != (0, 1)]
+            elif seed % 7 == 0:
+                moves.append((0, 2))  # a jump
+            dr, dc = moves[int(rng.integers(0, len(moves)))]
+            r, c = r + dr, c + dc
+            path.append((r, c))
+        paths.append(path)
+    want = _first_error(paths)
+    if want is None:
+        assert validate_paths(MAP, paths) == max(len(p) for p in paths) - 1
+    else:
+        with pytest.raises(PlanError) as err:
+            validate_paths(MAP, paths)
+        assert str(err.value) == want
