@@ -35,7 +35,7 @@ from planners.qlearning import train
 from planners.scheduler import LifelongScheduler
 from planners.validate import StepValidator
 
-__all__ = ["SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
+__all__ = ["SchedulerPolicy", "SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
 #: The largest dense table (goals x cells) ``--learn-congestion`` takes on; its
 #: working arrays hold several numbers per (goal, cell, action). For scale:
@@ -175,7 +175,7 @@ def simulate(
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
-    policy = _Policy(w, scheduler, names)
+    policy = SchedulerPolicy(w, scheduler, names)
     metrics = FleetMetrics(w, names, step_seconds)
     observers: list = [_MetricsObserver(metrics)]
     if validate:
@@ -247,7 +247,7 @@ def _task_name(tasks) -> str:
 
 
 # ------------------------------------------------------------------ the loop
-class _Policy:
+class SchedulerPolicy:
     """The adapter between PettingZoo and the scheduler: observations and
     infos to cell ids, goals and work left; the scheduler's next cells to
     actions (0 up, 1 right, 2 down, 3 left, 4 wait). Robots keep their index
@@ -269,7 +269,7 @@ class _Policy:
         goals = index[grc[:, 0], grc[:, 1]].astype(np.int64)
         goals[[infos[a]["goal"] is None for a in names]] = -1  # no task: the observation's goal is its own cell
         busy = np.array([infos[a].get("busy", 0) for a in names], dtype=np.int64)
-        nxt = np.asarray(self.scheduler.step(cells.tolist(), goals.tolist(), busy.tolist()), dtype=np.int64)
+        nxt = np.asarray(self.scheduler.step(cells, goals, busy), dtype=np.int64)
         # The action of each move: the first neighbour slot that leads there (4, wait, if none).
         hit = self._nbrs[cells] == nxt[:, None]
         hit &= nxt[:, None] != cells[:, None]

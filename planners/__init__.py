@@ -1,24 +1,26 @@
 """Decisions: BFS distances, Q-learning (dense tables and the on-demand route
-table), congestion-aware re-learning, the reservation table, the scheduler
-(one-shot and lifelong) and the plan validator."""
+table), congestion-aware re-learning, the reservation tables, the schedulers
+(one-shot and lifelong, with PIBT and LaCAM) and the plan validator."""
 
 from planners.bfs import distance_table, optimal_fraction
 from planners.congestion import CongestionLearner
+from planners.flat_reservations import FlatReservations
+from planners.intervals import IntervalTable
 from planners.qlearning import Hyperparameters, QTable, QTableError, RouteError, auto_precision, train
-from planners.reservations import ReservationTable
 from planners.routes import RouteMemoryError, RouteTable, load_table
 from planners.scheduler import LifelongScheduler, Plan, Scheduler, SchedulerError, UnsolvableError
 from planners.validate import PlanError, validate_paths
 
 __all__ = [
     "CongestionLearner",
+    "FlatReservations",
     "Hyperparameters",
+    "IntervalTable",
     "LifelongScheduler",
     "Plan",
     "PlanError",
     "QTable",
     "QTableError",
-    "ReservationTable",
     "RouteError",
     "RouteMemoryError",
     "RouteTable",

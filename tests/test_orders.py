@@ -20,7 +20,7 @@ from envs.errors import EnvError
 from envs.maps import load_map, parse_map
 from envs.tasks import TO_PICK, PickPackTasks
 from envs.warehouse_v0 import parallel_env
-from fleet.sim import goal_table, order_source, simulate
+from fleet.sim import SchedulerPolicy, goal_table, order_source, simulate
 from logs import iter_steps
 from planners.scheduler import LifelongScheduler
 from tests.oracle import grid_graph
@@ -113,9 +113,10 @@ def test_orders_are_taken_oldest_first():
     r = PickPackTasks(order_rate=2400.0, pick_steps=2, drop_steps=3)
     e = parallel_env(n_robots=5, tasks=r, max_cycles=400)
     s = LifelongScheduler(e.warehouse, goal_table(e.warehouse, "pickpack"), seed=3)
+    policy = SchedulerPolicy(e.warehouse, s, list(e.possible_agents))
     obs, infos = e.reset(seed=3)
     while e.agents:
-        obs, _, _, _, infos = e.step(s.act(obs, infos))
+        obs, _, _, _, infos = e.step(policy(obs, infos))
     taken = [o for o in r.orders if o.assigned >= 0]
     assert len(taken) > 20 and [o.id for o in taken] == list(range(len(taken)))  # a prefix, in order
     assert all(o.arrived <= o.assigned <= o.picked <= o.delivered for o in taken if o.delivered >= 0)

@@ -28,7 +28,7 @@ from envs.errors import MapError
 from envs.generate import kiva_layout, kiva_text
 from envs.maps import Warehouse, load_map, parse_map
 from envs.warehouse_v0 import parallel_env
-from fleet.sim import goal_table, simulate
+from fleet.sim import SchedulerPolicy, goal_table, simulate
 from planners.qlearning import QTable, train
 from planners.scheduler import LifelongScheduler, Plan, Scheduler, UnsolvableError
 from planners.validate import validate_paths
@@ -506,8 +506,9 @@ def run_lifelong(w: Warehouse, robots: int, steps: int, seed: int, starts: str):
     trajectory = [[tuple(int(v) for v in obs[a]["cell"]) for a in names]]
     finished: dict[str, list[int]] = {a: [] for a in names}
     collided = 0
+    policy = SchedulerPolicy(w, scheduler, names)
     while env.agents:
-        obs, rewards, _, _, infos = env.step(scheduler.act(obs, infos))
+        obs, rewards, _, _, infos = env.step(policy(obs, infos))
         t = len(trajectory)
         for a in names:
             if rewards[a] > 0:

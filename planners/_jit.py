@@ -1,0 +1,45 @@
+"""numba's on-disk cache, kept honest across modules.
+
+numba keys a cached kernel on its own source file and bytecode only. A kernel
+that calls the compiled functions of another module carries their machine
+code in its own cache entry, so after that other module changes it would load
+the stale copy (numba issue 6845). ``refresh`` flushes a module's kernel
+caches when the sources it depends on differ from those its cache was built
+from; the modules with such kernels call it once, at import, before any
+kernel runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from types import ModuleType
+
+__all__ = ["refresh"]
+
+
+def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:
+    """Flush the caches of ``module``'s kernels (the numba dispatchers in
+    ``namespace`` defined there) if the sources of ``deps`` changed since
+    they were cached; True if it did."""
+    kernels = [v for v in namespace.values()
+               if getattr(v, "_cache", None) is not None and getattr(v, "__module__", None) == module]
+    if not kernels:
+        return False
+    digest = hashlib.sha256()
+    for dep in sorted(deps, key=lambda m: m.__name__):
+        digest.update(dep.__name__.encode())
+        digest.update(Path(dep.__file__).read_bytes())
+    stamp = Path(kernels[0]._cache.cache_path) / f"{module}.deps"
+    try:
+        if stamp.read_text() == digest.hexdigest():
+            return False
+    except OSError:
+        pass
+    for k in kernels:
+        k._cache.flush()
+    try:
+        stamp.write_text(digest.hexdigest())
+    except OSError:  # a read-only cache: flushed again at the next import, which is safe
+        pass
+    return True

@@ -1,0 +1,208 @@
+"""Windowed space-time A* against a reservation table (WHCA*, Silver 2005).
+
+One robot's path from ``start`` at ``t0`` for up to ``window`` steps, against
+the reservations of the others, compiled with numba. The search knows the
+table only through ``planners.flat_reservations``' accessors (``move_free``,
+``cell_free``), the map only through its neighbour table, and the goal only
+through a cost-to-go row (the shared route table's steps to the goal).
+
+* A state is ``(t, cell)``; a step moves to a 4-neighbour or waits, and costs
+  one time step plus ``weight`` for every planned move of another robot still
+  to come over the same edge the other way (``flow``): robots keep to lanes
+  that flow their way, as traffic flow optimisation does (Chen et al. 2024).
+* The search ends at the goal, if the robot can be there for the step after
+  (a lifelong robot only touches its goal and gets its next task), provided
+  the goal is within ``window`` steps of the route table; else at the
+  window's end, wherever ``g + cost-to-go`` is least.
+* Ties between equal ``f`` go to the later state (deeper first), then to a
+  random number drawn once per cell (``tie``), which spreads traffic over
+  equally short routes instead of sending everybody the same way.
+
+The frontier is a binary heap over an append-only list of entries (each
+entry's sort key in one row), and the visited states live in dense
+``n_cells x (window + 1)`` arrays stamped with a search number, so nothing is
+cleared between searches (``SearchSpace``).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from planners import _jit, flat_reservations
+from planners.flat_reservations import cell_free, move_free
+
+__all__ = ["NO_ROUTE", "SearchSpace", "windowed_astar"]
+
+#: Cost-to-go of a cell with no route to the goal, as the search reads it.
+NO_ROUTE = 1 << 30
+
+
+class SearchSpace:
+    """Scratch arrays of the search for one map and window, reused by every
+    search (``work`` is what the kernel takes).
+
+    Args:
+        n_cells: cells of the map.
+        window: the longest search, steps.
+        max_expansions: states expanded before a search gives up.
+    """
+
+    def __init__(self, n_cells: int, window: int, max_expansions: int) -> None:
+        states = (window + 1) * n_cells
+        entries = 5 * max_expansions + 6  # every expansion pushes at most 5 states
+        self.window, self.max_expansions = window, max_expansions
+        self.work = (
+            np.zeros((states, 2), dtype=np.int32),  # per state: the search that saw it last, its parent state
+            np.zeros(states, dtype=np.float64),  # per state: best g
+            np.zeros((entries, 4), dtype=np.float64),  # per entry: f, -t, tie, g (the order of the heap)
+            np.zeros(entries, dtype=np.int32),  # per entry: cell
+            np.zeros(entries, dtype=np.int32),  # heap of entries
+            np.zeros(3, dtype=np.int64),  # the last search number, states expanded, of them in failed searches
+        )
+
+    @property
+    def expanded(self) -> int:
+        """States expanded by the searches so far."""
+        return int(self.work[-1][1])
+
+    @property
+    def expanded_in_failures(self) -> int:
+        """Of them, by searches that found no path."""
+        return int(self.work[-1][2])
+
+
+@numba.njit(cache=True)
+def _before(a, b, entry, ecell):
+    """Entry ``a`` pops before ``b``: least f, then latest t, then tie, g, cell
+    (the order of the tuples ``(f, -t, tie, g, cell)``)."""
+    for c in range(4):
+        x, y = entry[a, c], entry[b, c]
+        if x != y:
+            return x < y
+    return ecell[a] < ecell[b]
+
+
+@numba.njit(cache=True)
+def _heap_push(heap, size, e, entry, ecell):
+    i = size
+    heap[i] = e
+    while i > 0:
+        p = (i - 1) >> 1
+        if not _before(heap[i], heap[p], entry, ecell):
+            break
+        heap[i], heap[p] = heap[p], heap[i]
+        i = p
+    return size + 1
+
+
+@numba.njit(cache=True)
+def _heap_pop(heap, size, entry, ecell):
+    """Remove the first entry; returns it (the heap then has ``size - 1``)."""
+    top = heap[0]
+    size -= 1
+    heap[0] = heap[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and _before(heap[c + 1], heap[c], entry, ecell):
+            c += 1
+        if not _before(heap[c], heap[i], entry, ecell):
+            break
+        heap[i], heap[c] = heap[c], heap[i]
+        i = c
+    return top
+
+
+@numba.njit(cache=True)
+def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, weight, tie, max_expansions,
+                   work, out):
+    """The path of ``robot`` from ``start`` at ``t0``, written to ``out[0:L]``
+    (``out[k]`` its cell at ``t0 + k``); returns ``L``, or -1 when no path fits
+    the reservations within ``max_expansions`` expanded states.
+
+    Args:
+        view: the reservation table (``FlatReservations.view``).
+        nbr: ``(n_cells, 4)`` the cell each action leads to (``n_cells`` into
+            a shelf, the cell itself off the map's edge).
+        cost: ``(n_cells,)`` cost-to-go to ``goal``; ``big`` where there is no route.
+        flow: ``(n_cells * 4,)`` planned moves still to come, by (cell, action).
+        weight: cost per planned move the other way over an edge.
+        tie: ``(n_cells,)`` random tie-breaking numbers in [0, 1).
+        work: ``SearchSpace.work`` for this map, with at least this window.
+    """
+    seen, best, entry, ecell, heap, counter = work
+    n = nbr.shape[0]
+    counter[0] += 1
+    if counter[0] >= 1 << 30:  # stamps about to wrap: start afresh
+        seen[:, 0] = 0
+        counter[0] = 1
+    sid = counter[0]
+    h0 = np.int64(cost[start])
+    # The goal counts only if the route table says it is within the window.
+    goal_free_after = -1 if h0 <= window else 1 << 60
+    end = t0 + window
+    span = window + 1  # a cell's states lie side by side: cell * span + (t - t0)
+    k0 = start * span
+    seen[k0, 0] = sid
+    seen[k0, 1] = -1
+    best[k0] = 0.0
+    entry[0, 0], entry[0, 1], entry[0, 2], entry[0, 3] = float(h0 if h0 < big else NO_ROUTE), -t0, tie[start], 0.0
+    ecell[0] = start
+    size = _heap_push(heap, 0, 0, entry, ecell)
+    used = 1
+    expansions = 0
+    while size > 0:
+        e = _heap_pop(heap, size, entry, ecell)
+        size -= 1
+        t, cell, g_here = -np.int64(entry[e, 1]), ecell[e], entry[e, 3]
+        key = cell * span + (t - t0)
+        if g_here > best[key]:
+            continue  # a stale entry: the state was reached more cheaply since
+        if (cell == goal and t > goal_free_after and cell_free(view, goal, t + 1, robot)) or t == end:
+            counter[1] += expansions
+            length = t - t0 + 1
+            k = key
+            for i in range(length - 1, -1, -1):
+                out[i] = k // span
+                k = seen[k, 1]
+            return length
+        expansions += 1
+        if expansions > max_expansions:
+            counter[1] += expansions
+            counter[2] += expansions
+            return -1
+        nt = t + 1
+        for a in range(5):
+            if a < 4:
+                v = nbr[cell, a]
+                if v == n or v == cell:
+                    continue
+                g = g_here + 1.0 + weight * flow[v * 4 + (a + 2) % 4]
+            else:
+                v = cell
+                g = g_here + 1.0
+            nkey = v * span + (nt - t0)
+            if seen[nkey, 0] == sid and g >= best[nkey]:
+                continue
+            if not move_free(view, cell, v, t, robot):
+                continue
+            seen[nkey, 0] = sid
+            seen[nkey, 1] = key
+            best[nkey] = g
+            hv = np.int64(cost[v])
+            entry[used, 0] = g + float(hv if hv < big else NO_ROUTE)
+            entry[used, 1] = -nt
+            entry[used, 2] = tie[v]
+            entry[used, 3] = g
+            ecell[used] = v
+            size = _heap_push(heap, size, used, entry, ecell)
+            used += 1
+    counter[1] += expansions
+    counter[2] += expansions
+    return -1
+
+
+_jit.refresh(__name__, globals(), [flat_reservations])

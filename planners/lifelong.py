@@ -1,0 +1,605 @@
+"""Lifelong planning: goals keep coming, and every step every robot moves.
+
+Robots are planned ``window`` steps ahead, one after another in priority
+order, each by space-time A* (``planners.astar``) against the reservations of
+the robots before it (``planners.flat_reservations``): windowed cooperative
+A* (WHCA*, Silver 2005) in the rolling-horizon form of RHCR (Li et al.
+2021). The plans are executed through PIBT (``planners.pibt``, Okumura et al.
+2022), which follows them where they agree and pushes robots aside with
+priority inheritance where they do not, so the fleet never collides and never
+waits for a plan.
+
+Only robots that need it are planned at a step: a new goal, a plan that broke
+(PIBT moved the robot elsewhere) or ran out, and, oldest first, up to
+``ceil(n / replan)`` robots whose plan is ``replan`` steps old: the full
+replans of RHCR, spread over the steps, so that a step costs about the same
+however many robots there are. A robot plans through the reservations of
+robots after it in priority order; those whose reservations its new path
+overrides are planned again at once, after it. That keeps the order of
+prioritised planning without planning everybody: on kiva-33x46 it is what
+made spread replanning as good as replanning everybody at once
+(``bench/lifelong.py``). A step plans at most half the fleet; past that,
+robots that need a plan wait for the next step (PIBT still moves them), so
+planning a whole fleet from scratch takes two steps.
+
+Priorities are dynamic: the longer a robot has been on its current task, the
+earlier it plans and chooses. A robot without progress for a whole
+``stuck_window`` draws a random priority above everybody unjammed (a jam); a
+fleet with more than half its robots so (RHCR's rule) is stuck: priorities
+are shuffled and everybody is planned from scratch (a deadlock break).
+
+Robots at work (``busy``) are held where they stand, reserved to the end of
+their work, and plan first; a robot standing on a packaging station it is not
+bound for comes right after them, so a queue at the station cannot shut it
+in; an idle robot (goal -1) plans last, stays put and is pushed aside by PIBT
+when others need its cell.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numba
+import numpy as np
+
+from envs.errors import FleetError
+from envs.maps import Warehouse
+from planners import _jit, astar, flat_reservations
+from planners.astar import SearchSpace, windowed_astar
+from planners.errors import SchedulerError
+from planners.flat_reservations import (
+    EMPTY,
+    FlatReservations,
+    has_priorities,
+    hold,
+    priority,
+    release,
+    reserve,
+    step_holder,
+    unhold,
+)
+from planners.pibt import _pibt
+
+__all__ = ["LifelongScheduler"]
+
+# What a robot's plan is (``_kind``).
+_NONE, _PATH, _REST, _WORK = 0, 1, 2, 3
+_FAR = 1 << 30  # "no best distance yet"
+#: States a search may expand per step of its window before it gives up (as
+#: before; 20 lost much of the throughput on kiva-33x46 at 200 robots).
+_EXPANSIONS = 100
+#: Searches a step may make, as a share of the fleet: a fleet planned from
+#: scratch is planned over two steps (a quarter cost throughput at 3,000 robots
+#: on warehouse-20-40-10-2-1, where more than that many searches a step are common).
+_BUDGET = 0.5
+
+
+# ------------------------------------------------------------------ kernels
+@numba.njit(cache=True)
+def _count_flow(flow, nbr, path, start, length, sign):
+    """Add (``sign`` 1) or remove (-1) the moves of ``path[start:length]`` to
+    the counts of planned moves by (cell, action)."""
+    for k in range(start, length - 1):
+        u, v = path[k], path[k + 1]
+        if u != v:
+            for a in range(4):
+                if nbr[u, a] == v:
+                    flow[u * 4 + a] += sign
+                    break
+
+
+@numba.njit(cache=True)
+def _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, reserved):
+    """Drop robot ``i``'s reservations (if ``reserved``: they are still in the
+    table), and its moves still to come from the flow."""
+    p = path[i]
+    if reserved:
+        if kind[i] == _WORK:
+            unhold(view, p[0], i)
+        elif length[i] > 0:
+            for k in range(length[i]):
+                release(view, p[k], t0[i] + k, i)
+            last = t0[i] + length[i] - 1
+            for e in range(1, hold_steps[i] + 1):
+                release(view, p[length[i] - 1], last + e, i)
+    if kind[i] == _PATH:
+        _count_flow(flow, nbr, p, max(0, t - t0[i]), length[i], -1)
+    kind[i] = _NONE
+    length[i] = 0
+    hold_steps[i] = 0
+
+
+@numba.njit(cache=True)
+def _stand(i, cell, t, kind_now, view, path, t0, length, kind):
+    """Robot ``i`` holds its cell at ``t`` only (idle, or no path found)."""
+    reserve(view, cell, t, i)
+    path[i, 0] = cell
+    t0[i] = t
+    length[i] = 1
+    kind[i] = kind_now
+
+
+@numba.njit(cache=True)
+def _push_rank(heap, size, r):
+    """Push ``r`` on a min-heap of ranks; returns the new size."""
+    i = size
+    heap[i] = r
+    while i > 0 and heap[(i - 1) >> 1] > heap[i]:
+        p = (i - 1) >> 1
+        heap[i], heap[p] = heap[p], heap[i]
+        i = p
+    return size + 1
+
+
+@numba.njit(cache=True)
+def _pop_rank(heap, size):
+    """The least rank of the heap (which then has ``size - 1`` entries)."""
+    top = heap[0]
+    size -= 1
+    heap[0] = heap[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and heap[c + 1] < heap[c]:
+            c += 1
+        if heap[c] >= heap[i]:
+            break
+        heap[i], heap[c] = heap[c], heap[i]
+        i = c
+    return top
+
+
+@numba.njit(cache=True)
+def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
+    """Robot ``j``'s reservation is in the way of robot ``i``'s new path: if
+    ``j`` comes after ``i``, drop ``j``'s plan and queue it to be planned
+    again; returns the heap's size."""
+    if j == EMPTY or j == i or priority(view, j) <= priority(view, i):
+        return size
+    path, t0, length, kind, hold_steps, _ = plans
+    _release(j, t, view, nbr, flow, path, t0, length, kind, hold_steps, True)
+    if not pending[j]:
+        pending[j] = True
+        size = _push_rank(heap, size, priority(view, j))
+        counts[2] += 1
+    return size
+
+
+@numba.njit(cache=True)
+def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool, big, view, nbr, flow, weight, t,
+                 window, hold_for, max_expansions, tie, plans, work, replanned, counts):
+    """Plan the robots of ``todo`` in priority order; returns how many got a
+    plan (their ids in ``replanned``). ``counts`` += [searches, no path, bumped].
+
+    ``order`` lists every robot by rank (``order[r]`` is the robot of rank
+    ``r``). With ranks set on the table, a robot plans through the
+    reservations of robots after it, and those whose reservations its path
+    overrides are planned again after it (in this call, in rank order):
+    prioritised planning over the robots that need it, not over everybody.
+
+    At most ``budget`` searches: past it, a robot whose plan is still good
+    (not in ``must``, not overridden) keeps it, and the others hold their cell
+    at ``t`` for now (PIBT moves them; they are planned at a later step).
+
+    ``keep``: a robot at work already held to the end of its work stays as it
+    is. Without it (planning from scratch, the table emptied but for every
+    robot's cell at ``t``) only the old plans' moves still to come are dropped
+    as each robot is planned: until then they still steer the contraflow cost.
+    """
+    path, t0, length, kind, hold_steps, work_until = plans
+    soft = has_priorities(view)
+    n = cells.shape[0]
+    out = np.empty(window + 1, dtype=np.int32)
+    pending = np.zeros(n, dtype=np.bool_)
+    heap = np.empty(n, dtype=np.int64)
+    size = 0
+    for i in todo:
+        if not pending[i]:
+            pending[i] = True
+            size = _push_rank(heap, size, priority(view, i))
+    queue = todo.copy()  # without ranks: ``todo`` is taken as it is
+    head = 0
+    m = 0
+    searches = 0
+    while (size > 0) if soft else (head < queue.shape[0]):
+        if soft:
+            i = order[_pop_rank(heap, size)]
+            size -= 1
+        else:
+            i = queue[head]
+            head += 1
+        pending[i] = False
+        cell = cells[i]
+        if not keep:
+            release(view, cell, t, i)
+        if busy[i] > 0:
+            if keep and kind[i] == _WORK and work_until[i] >= t + busy[i] and path[i, 0] == cell:
+                continue  # already held to the end of its work
+            _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, keep)
+            # At work: held where it stands to the end of it (and ``hold`` steps past).
+            hold(view, cell, t, t + busy[i] + hold_for, i)
+            path[i, 0] = cell
+            t0[i] = t
+            work_until[i] = t + busy[i]
+            kind[i] = _WORK
+            replanned[m] = i
+            m += 1
+            continue
+        if goals[i] >= 0 and searches >= budget and kind[i] == _PATH and not must[i]:
+            continue  # over budget: a plan still good is kept
+        _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, keep)
+        if goals[i] < 0:  # nothing to do: here for now, and PIBT may push it on
+            _stand(i, cell, t, _REST, view, path, t0, length, kind)
+            continue
+        if searches >= budget:  # over budget: planned at a later step
+            _stand(i, cell, t, _NONE, view, path, t0, length, kind)
+            continue
+        searches += 1
+        counts[0] += 1
+        n_out = windowed_astar(view, nbr, pool[rows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
+                               max_expansions, work, out)
+        if n_out < 0:
+            counts[1] += 1
+            _stand(i, cell, t, _NONE, view, path, t0, length, kind)
+            continue
+        # The last cell is held ``hold_for`` steps past the path's end: at a goal
+        # the robot has its next task by then, and a window's end comes after
+        # its next planning (replan <= window). Holding window ends for longer
+        # walls off lanes that others then detour.
+        last = out[n_out - 1]
+        if soft:  # robots after this one whose reservations are in the way: planned again
+            for k in range(n_out):
+                size = _bump(step_holder(view, out[k], t + k), i, view, pending, heap, size, t, nbr, flow, plans,
+                             counts)
+                if k + 1 < n_out and out[k + 1] != out[k]:
+                    j = step_holder(view, out[k + 1], t + k)  # coming the other way
+                    if j != EMPTY and step_holder(view, out[k], t + k + 1) == j:
+                        size = _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts)
+            for e in range(1, hold_for + 1):
+                size = _bump(step_holder(view, last, t + n_out - 1 + e), i, view, pending, heap, size, t, nbr, flow,
+                             plans, counts)
+        for k in range(n_out):
+            path[i, k] = out[k]
+            reserve(view, out[k], t + k, i)
+        for e in range(1, hold_for + 1):
+            reserve(view, last, t + n_out - 1 + e, i)
+        t0[i] = t
+        length[i] = n_out
+        kind[i] = _PATH
+        hold_steps[i] = hold_for
+        _count_flow(flow, nbr, path[i], 0, n_out, 1)
+        replanned[m] = i
+        m += 1
+    return m
+
+
+@numba.njit(cache=True)
+def _hold_cells(view, cells, t):
+    """Every robot holds its cell at ``t``."""
+    for i in range(cells.shape[0]):
+        reserve(view, cells[i], t, i)
+
+
+@numba.njit(cache=True)
+def _advance_flow(flow, nbr, path, t0, length, kind, t):
+    """This step's planned moves are done: no longer to come."""
+    for i in range(path.shape[0]):
+        if kind[i] == _PATH:
+            k = t - t0[i]
+            if 0 <= k < length[i] - 1:
+                _count_flow(flow, nbr, path[i], k, k + 2, -1)
+
+
+# ---------------------------------------------------------------- scheduler
+class LifelongScheduler:
+    """Lifelong planning: a policy from the robots' cells and goals to moves.
+
+    Args:
+        warehouse: the map.
+        table: the shared route table (``planners.routes.RouteTable`` or a
+            ``QTable``): ``table.warehouse`` and ``table.rows(goal_ids) ->
+            (pool, rows)``, ``pool[rows[k], c]`` the steps of the route from
+            cell ``c`` to ``goal_ids[k]`` (the heuristic of A* and PIBT).
+        window: steps planned ahead (``w``, default 32).
+        replan: a plan this many steps old is made afresh (``h``, default 16).
+        stuck_window: steps over which a fleet with more than half its robots
+            making no progress counts as stuck.
+        contraflow: cost added per planned move of another robot, still to
+            come, over the same edge the other way (0.2 per move).
+        hold: steps a plan's last cell stays reserved past its end.
+        seed: seed of the tie-breaking generator.
+
+    Attributes:
+        replanned: robots (indices) whose plan was made at the last step.
+        stats: ``full_replans`` (everybody planned from scratch: the first
+            step and deadlock breaks), ``robot_replans`` (searches),
+            ``no_path`` (searches that found none), ``deadlocks``, ``jams``,
+            ``bumped`` (plans overridden by a robot before them, and made
+            again), ``expansions`` (states the searches expanded).
+        events: ``(step, kind, text)`` of every jam and deadlock broken.
+        seconds: wall-clock seconds spent so far in ``routes`` (the route
+            table's rows, learning included), ``planning`` (the searches),
+            ``pibt`` and ``bookkeeping`` (the rest of ``step``); not in
+            ``stats``, which a seed fixes.
+
+    Raises:
+        SchedulerError: a window or replan period out of range, a table of
+            another map.
+
+    >>> from envs.maps import load_map
+    >>> from planners.qlearning import train
+    >>> w = load_map("seed")
+    >>> table = train(w, "endpoints", mode="sweep", until_optimal=True)
+    >>> s = LifelongScheduler(w, table, seed=0)
+    >>> cells = [w.cell_id((5, 0)), w.cell_id((5, 10))]
+    >>> goals = [w.cell_id((5, 9)), w.cell_id((5, 1))]
+    >>> [w.cell(c) for c in s.step(cells, goals)]
+    [(5, 1), (5, 9)]
+    """
+
+    def __init__(
+        self,
+        warehouse: Warehouse,
+        table,
+        *,
+        window: int = 32,
+        replan: int = 16,
+        stuck_window: int = 20,
+        contraflow: float = 0.2,
+        hold: int = 1,
+        seed: int = 0,
+    ) -> None:
+        if window < 1 or replan < 1 or replan > window:
+            raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
+        if stuck_window < 1 or hold < 0:
+            raise SchedulerError(f"need stuck_window >= 1 and hold >= 0, got {stuck_window} and {hold}")
+        self.w = warehouse
+        self.n_cells = warehouse.n_cells
+        self._nbr = np.ascontiguousarray(warehouse.neighbors, dtype=np.int32)
+        self._on_station = np.zeros(self.n_cells, dtype=np.bool_)
+        self._on_station[warehouse.station_ids] = True
+        #: cost-to-go of a robot with no goal: anywhere will do, but off the stations, which others need
+        self._free_cost = self._on_station.astype(np.int64)
+        self.set_table(table)
+        self.rng = np.random.default_rng(seed)
+        # Random tie-breaking between equally good cells spreads traffic over
+        # equally short routes instead of sending everybody the same way.
+        self._tie_cells = self.rng.random(self.n_cells)
+        self.contraflow = float(contraflow)
+        self.hold = int(hold)
+        self.window, self.replan, self.stuck_window = int(window), int(replan), int(stuck_window)
+        self._space = SearchSpace(self.n_cells, self.window, _EXPANSIONS * self.window)
+        self.reset(0)
+
+    def set_table(self, table) -> None:
+        """Route by ``table`` (of this map) from now on; plans already made are
+        kept until their next replan."""
+        if table.warehouse.content_hash != self.w.content_hash:
+            raise SchedulerError("the route table was trained on another map")
+        self.table = table
+
+    def reset(self, n_robots: int) -> None:
+        """Forget every plan: a fleet of ``n_robots`` from step 0."""
+        n, w = int(n_robots), self.window
+        self._n = n
+        self._t = 0
+        self._res = FlatReservations(self.n_cells, depth=w + self.hold + 2)
+        self._flow = np.zeros(4 * self.n_cells, dtype=np.int32)
+        self._path = np.zeros((n, w + 1), dtype=np.int32)
+        self._t0 = np.zeros(n, dtype=np.int64)
+        self._len = np.zeros(n, dtype=np.int64)
+        self._kind = np.zeros(n, dtype=np.int8)
+        self._hold_steps = np.zeros(n, dtype=np.int64)
+        self._work_until = np.full(n, -1, dtype=np.int64)
+        self._goals = np.full(n, -1, dtype=np.int64)
+        self._since = np.zeros(n, dtype=np.int64)
+        self._best = np.full(n, _FAR, dtype=np.int64)
+        self._progress = np.zeros(n, dtype=np.int64)
+        self._boost = np.zeros(n, dtype=np.float64)
+        self._tie = self.rng.random(n)
+        self._from_scratch = True
+        self._counts = np.zeros(3, dtype=np.int64)
+        self._replanned = np.zeros(n, dtype=np.int64)
+        self.events: list[tuple[int, str, str]] = []
+        self.replanned: list[int] = []
+        self.seconds = {"routes": 0.0, "planning": 0.0, "pibt": 0.0, "bookkeeping": 0.0}
+        self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0, "bumped": 0,
+                      "expansions": 0}
+
+    # ------------------------------------------------------------ reading
+    def plan_of(self, i: int) -> list[int]:
+        """Robot ``i``'s current plan: cell ids from the current step on."""
+        kind, t = int(self._kind[i]), self._t
+        if kind == _WORK:
+            return [int(self._path[i, 0])] * max(0, int(self._work_until[i]) - t + 1)
+        if kind == _NONE:
+            return []
+        k = max(0, t - int(self._t0[i]))
+        return self._path[i, k:int(self._len[i])].tolist()
+
+    def _on_plan(self, cells: np.ndarray, t: int) -> np.ndarray:
+        """Which robots stand where their plan has them at ``t``."""
+        k = t - self._t0
+        inside = (k >= 0) & (k < self._len)
+        at = self._path[np.arange(self._n), np.clip(k, 0, self.window)]
+        ok = inside & (at == cells) & (self._kind != _NONE)
+        work = self._kind == _WORK
+        ok[work] = (t <= self._work_until[work]) & (cells[work] == self._path[work, 0])
+        return ok
+
+    # --------------------------------------------------------------- step
+    def _inputs(self, cells, goals, busy) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+        goals = np.asarray(goals, dtype=np.int64).reshape(-1)
+        busy = np.zeros(len(cells), dtype=np.int64) if busy is None else np.asarray(busy, dtype=np.int64).reshape(-1)
+        n = len(cells)
+        if len(goals) != n or len(busy) != n:
+            raise SchedulerError(f"{n} cells but {len(goals)} goals and {len(busy)} busy counts")
+        for what, arr, low in (("cell", cells, 0), ("goal", goals, -1)):
+            bad = np.flatnonzero((arr < low) | (arr >= self.n_cells))
+            if bad.size:
+                i = int(bad[0])
+                raise SchedulerError(f"robot {i}'s {what} id {int(arr[i])} is not a cell of {self.w.name} "
+                                     f"(ids 0..{self.n_cells - 1}{', or -1 for none' if low < 0 else ''})")
+        if n:
+            first = np.full(self.n_cells, -1, dtype=np.int64)
+            first[cells[::-1]] = np.arange(n - 1, -1, -1)
+            dup = np.flatnonzero(first[cells] != np.arange(n))
+            if dup.size:
+                j = int(dup[0])
+                raise SchedulerError(f"robots {int(first[cells[j]])} and {j} are both on {self.w.cell(int(cells[j]))}")
+        return cells, goals, busy
+
+    def _rows(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """The route table's rows for the goals in use: ``(pool, row of each
+        robot (-1 without a goal), the pool's "no route" value)``."""
+        rows = np.full(len(goals), -1, dtype=np.int64)
+        has = goals >= 0
+        wanted, inverse = np.unique(goals[has], return_inverse=True)
+        try:
+            pool, got = self.table.rows(wanted)
+        except FleetError as exc:
+            raise SchedulerError(f"the route table has no routes for a goal: {exc}") from None
+        rows[has] = np.asarray(got, dtype=np.int64)[inverse]
+        big = int(np.iinfo(pool.dtype).max) if np.issubdtype(pool.dtype, np.integer) else 1 << 62
+        return pool, rows, big
+
+    def step(self, cells: Sequence[int] | np.ndarray, goals: Sequence[int] | np.ndarray,
+             busy: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+        """Next cell of every robot (ids, an int64 array), given their cells
+        and goals (ids, -1 for a robot with nothing to do) and, in ``busy``,
+        the steps each still has to stay where it is (at work on a pick or a drop).
+
+        Raises:
+            SchedulerError: lengths that differ, an id off the map, two robots
+                on one cell, a goal the route table cannot route to.
+        """
+        t_in = time.perf_counter()
+        cells, goals, busy = self._inputs(cells, goals, busy)
+        n = len(cells)
+        if n != self._n:
+            self.reset(n)
+        t = self._t
+        self._res.advance(t)
+        t_rows = time.perf_counter()
+        pool, rows, big = self._rows(goals)
+        t_book = time.perf_counter()
+        working = busy > 0
+        at_rest = working | (goals < 0)
+        active = ~at_rest
+        group = np.full(n, 2, dtype=np.int64)
+        group[working] = 0
+        group[~working & (goals < 0)] = 3
+        group[active & self._on_station[cells] & (goals != cells)] = 1
+        # at work or at rest: not stuck
+        self._goals[at_rest] = goals[at_rest]
+        self._progress[at_rest] = t
+        self._best[at_rest] = _FAR
+        new_goal = active & (goals != self._goals)
+        self._goals[new_goal] = goals[new_goal]
+        self._since[new_goal] = 0
+        self._best[new_goal] = _FAR
+        self._boost[new_goal] = 0.0
+        same = active & ~new_goal
+        self._since[same] += 1
+        redo = at_rest | new_goal | (same & ~self._on_plan(cells, t))
+        d = np.full(n, _FAR, dtype=np.int64)
+        d[active] = pool[rows[active], cells[active]]
+        d[d >= big] = _FAR
+        closer = active & (d < self._best)
+        self._best[closer] = d[closer]
+        self._progress[closer] = t
+        waited = t - self._progress
+        jammed = np.flatnonzero(active & ~closer & (waited > 0) & (waited % self.stuck_window == 0))
+        for i in jammed.tolist():
+            # A robot jammed for a whole stuck window (say, in a dead end whose
+            # only way out is held by a robot that wants its cell) draws a new
+            # random priority above everybody unjammed, and keeps it for the
+            # rest of its task: sooner or later the jammed pair changes order.
+            self._boost[i] = 1.0 + float(self.rng.random())
+            self.stats["jams"] += 1
+            self.events.append((t, "jam", f"robot {i} made no progress for {int(waited[i])} steps"))
+        # Dynamic priorities: the longest on its current task plans first.
+        # (Ordering by distance to go, either way, or by slack did no better.)
+        order = np.lexsort((self._tie, -(self._boost * 1e9 + self._since), group))
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        # At most ``budget`` searches a step; plans ``replan`` steps old are made
+        # afresh, the oldest first, up to ``ceil(n / replan)`` a step and only
+        # while the budget lasts after the robots that need a plan.
+        budget = max(1, int(np.ceil(n * _BUDGET)))
+        if self._from_scratch:
+            todo, must = order, np.ones(n, dtype=np.bool_)
+            self._start_afresh(cells, t)
+        else:
+            due = np.flatnonzero(active & ~redo & (self._kind == _PATH) & (t - self._t0 >= self.replan))
+            quota = min(-(-n // self.replan), max(0, budget - int(np.count_nonzero(redo & active))))
+            if len(due) > quota:  # the oldest plans first
+                due = due[np.lexsort((rank[due], self._t0[due]))[:quota]]
+            todo, must = np.concatenate([np.flatnonzero(redo), due]), redo
+            todo = todo[np.argsort(rank[todo], kind="stable")]
+        t_plan = time.perf_counter()
+        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t)
+        self._from_scratch = False
+        t_planned = time.perf_counter()
+        # PIBT executes the plans: each robot's first choice is its plan's next cell.
+        k = t - self._t0 + 1
+        length = self._len
+        has = (self._kind == _PATH) & (k > 0)
+        inside = has & (k < length)
+        idx = np.arange(n)
+        preferred = np.full(n, -1, dtype=np.int64)
+        preferred[inside] = self._path[idx[inside], k[inside]]
+        past = has & ~inside  # beyond its plan: stays at its last cell
+        preferred[past] = self._path[idx[past], length[past] - 1]
+        idle = ~working & (goals < 0)  # idle: stays put, unless it is on a station
+        preferred[idle] = np.where(self._on_station[cells[idle]], -1, cells[idle])
+        tie = self.rng.random(self.n_cells + 1)
+        t_pibt = time.perf_counter()
+        nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie)
+        t_moved = time.perf_counter()
+        _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
+        # (busy and idle robots count as making progress: they are not in a jam)
+        stuck = int(np.count_nonzero(t - self._progress >= self.stuck_window))
+        if stuck * 2 > n:
+            self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
+            self.stats["deadlocks"] += 1
+            self._tie = self.rng.random(n)
+            self._since = self.rng.permutation(n).astype(np.int64)
+            self._progress[:] = t
+            self._from_scratch = True  # plan from scratch next step
+        self._t += 1
+        sec, parts = self.seconds, (t_book - t_rows, t_planned - t_plan, t_moved - t_pibt)
+        sec["routes"] += parts[0]
+        sec["planning"] += parts[1]
+        sec["pibt"] += parts[2]
+        sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
+        return nxt
+
+    def _start_afresh(self, cells: np.ndarray, t: int) -> None:
+        """Empty the table but for every robot's cell at ``t`` (each robot is
+        planned from scratch next, in priority order)."""
+        self._res.clear()
+        _hold_cells(self._res.view, cells, t)
+        self.stats["full_replans"] += 1
+
+    def _plan(self, todo, must, budget, keep, order, rank, cells, goals, busy, rows, pool, big, t) -> None:
+        plans = (self._path, self._t0, self._len, self._kind, self._hold_steps, self._work_until)
+        before = self._counts.copy()
+        expanded = self._space.expanded
+        self._res.set_priorities(rank)
+        m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
+                         rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
+                         self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
+                         self._replanned, self._counts)
+        self.replanned = self._replanned[:m].tolist()
+        self.stats["robot_replans"] += int(self._counts[0] - before[0])
+        self.stats["no_path"] += int(self._counts[1] - before[1])
+        self.stats["bumped"] += int(self._counts[2] - before[2])
+        self.stats["expansions"] += self._space.expanded - expanded
+
+
+_jit.refresh(__name__, globals(), [astar, flat_reservations])

@@ -1,0 +1,437 @@
+"""One-shot planning at scale: every robot from its start to its own goal, then parked there.
+
+Prioritised planning (Erdmann and Lozano-Perez 1987; cooperative A*, Silver
+2005): robots plan one after another, each by safe interval path planning
+(``planners.sipp``, Phillips and Likhachev 2011) against the occupied
+intervals of those before it (``planners.intervals``), the heuristic being
+the shared route table's cost-to-go. A robot's last cell is held for ever,
+so it can always stay there; cells are held over runs of time and a move is
+refused when it would swap with a robot coming the other way.
+
+* **Order**: shorter trips first. A robot parked early at its goal costs the
+  others a short detour, while a goal that a later robot still has to cross
+  keeps its owner waiting.
+* **Failure**: a robot with no path is repaired locally: the robots in its
+  way are lifted, it plans, and they plan again after it; a robot left
+  without a path queues up again at the end. If that fails, it goes first
+  next time (priority boosting) and planning starts over, until a
+  quarter of the time limit has passed (a round may run to 40 %); then LaCAM
+  (``planners.lacam``), a complete search over joint configurations, finds a
+  plan or proves there is none.
+* **Improvement** (``improve``): large-neighbourhood search on the sum of
+  costs (MAPF-LNS, Li et al. 2021), from whichever plan came first: take a
+  delayed robot and the robots in the way of its learned route, or a random
+  group, replan them in a random order, keep the result if it is cheaper.
+
+The sum of costs counts each robot's last arrival at its goal.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from envs.errors import FleetError
+from envs.maps import Cell, Warehouse
+from planners.errors import SchedulerError
+from planners.intervals import FOREVER, IntervalTable, occupant
+from planners.lacam import NoSolution, lacam
+from planners.sipp import FOUND, GROW, SippSpace, sipp
+
+__all__ = ["Plan", "Scheduler", "UnsolvableError"]
+
+
+class UnsolvableError(SchedulerError):
+    """An instance that no plan can solve (names the reason and the robots)."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A one-shot plan: one path of cells per robot, index = time step."""
+
+    paths: tuple[tuple[Cell, ...], ...]
+    solved: bool
+    sum_of_costs: int
+    makespan: int
+    seconds: float
+    lower_bound: int
+    reason: str = ""
+    stats: dict = field(default_factory=dict, compare=False)
+
+    def __repr__(self) -> str:
+        return (
+            f"Plan(robots={len(self.paths)}, solved={self.solved}, sum_of_costs={self.sum_of_costs}, "
+            f"makespan={self.makespan}, lower_bound={self.lower_bound})"
+        )
+
+
+def _arrival(path: Sequence[int] | np.ndarray, goal: int) -> int:
+    """Time of the last arrival at ``goal`` (the path stays there afterwards)."""
+    t = len(path) - 1
+    while t > 0 and path[t - 1] == goal:
+        t -= 1
+    return t
+
+
+def _compact_neighbors(w: Warehouse) -> tuple[np.ndarray, np.ndarray]:
+    """``nb[c, :deg[c]]``: the distinct cells one move from ``c`` (no shelf, not ``c``)."""
+    nb = np.full((w.n_cells, 4), -1, dtype=np.int32)
+    deg = np.zeros(w.n_cells, dtype=np.int32)
+    for c, row in enumerate(w.neighbors.tolist()):
+        ways = [v for v in dict.fromkeys(row) if v != w.shelf and v != c]
+        nb[c, : len(ways)] = ways
+        deg[c] = len(ways)
+    return nb, deg
+
+
+class Scheduler:
+    """One-shot planning: every robot to its own goal, then parked there.
+
+    Args:
+        warehouse: the map.
+        table: the shared routes (a ``planners.routes.RouteTable`` or a
+            ``QTable`` of this map); its cost-to-go guides the search.
+        seed: seeds tie-breaking, restarts and the improvement; one seed
+            gives one plan.
+
+    >>> from envs.maps import load_map
+    >>> from planners.routes import RouteTable
+    >>> w = load_map("seed")
+    >>> starts, goals = [(5, 0), (5, 10)], [(5, 10), (5, 0)]
+    >>> plan = Scheduler(w, RouteTable(w)).solve(starts, goals)
+    >>> plan.solved, plan.lower_bound, plan.sum_of_costs >= plan.lower_bound
+    (True, 20, True)
+    """
+
+    #: Weighted SIPP (f = g + inflate * h): each path at most 5 % longer than
+    #: the robot's best against the reservations, found with far fewer
+    #: expansions on the plateaus of equally short grid routes.
+    inflate = 1.05
+
+    def __init__(self, warehouse: Warehouse, table, seed: int = 0) -> None:
+        if table.warehouse.content_hash != warehouse.content_hash:
+            raise SchedulerError("the Q-table was trained on another map")
+        self.w = warehouse
+        self.table = table
+        self.n_cells = warehouse.n_cells
+        self._nb, self._deg = _compact_neighbors(warehouse)
+        self.rng = np.random.default_rng(seed)
+        # Random tie-breaking between equally good cells spreads traffic over
+        # equally short routes instead of sending everybody the same way.
+        self._tie = self.rng.random(self.n_cells)
+        self._space = SippSpace()
+
+    # ------------------------------------------------------------ search
+    def _search(self, res: IntervalTable, i: int, scale: int = 1) -> np.ndarray | None:
+        """SIPP for robot ``i`` against ``res``; None when there is no path
+        within ``scale`` times its budget of expansions."""
+        while True:
+            status, path = sipp(res.view, self._nb, self._deg, int(self._s[i]), int(self._g[i]), self._pool,
+                                int(self._rows[i]), self._weight, self._tie, scale * int(self._cap[i]),
+                                self._space.work)
+            if status != GROW:
+                return path if status == FOUND else None
+            self._space.grow()
+
+    # ------------------------------------------------------------- solve
+    def solve(
+        self,
+        starts: Sequence[Cell],
+        goals: Sequence[Cell],
+        time_limit: float = 30.0,
+        improve: float | None = 0.0,
+    ) -> Plan:
+        """Plan every robot from its start to its goal.
+
+        Args:
+            starts, goals: one cell each per robot.
+            time_limit: seconds for the whole search.
+            improve: seconds (from the start) until which the first plan is
+                improved by large-neighbourhood search; ``None``: up to the
+                time limit; 0: return the first plan.
+
+        Returns:
+            a ``Plan``; ``solved`` False (with the ``reason``) when no plan
+            was found in time or LaCAM proved that none exists.
+
+        Raises:
+            UnsolvableError: two robots with one start or one goal, a goal no
+                robot can reach from its start (names the robots).
+            SchedulerError: as many starts as goals are needed.
+        """
+        t_start = time.perf_counter()
+        w = self.w
+        s_ids = [w.cell_id(tuple(s), what=f"start of robot {i}") for i, s in enumerate(starts)]
+        g_ids = [w.cell_id(tuple(g), what=f"goal of robot {i}") for i, g in enumerate(goals)]
+        if len(s_ids) != len(g_ids):
+            raise SchedulerError(f"{len(s_ids)} starts but {len(g_ids)} goals")
+        self._check_solvable(s_ids, g_ids)
+        n = len(s_ids)
+        if n == 0:
+            return self._plan([], [], True, t_start, 0, {"method": "prioritised", "repairs": 0})
+        try:
+            self._pool, rows = self.table.rows(g_ids)
+        except FleetError as exc:
+            raise SchedulerError(f"goals: {exc}") from None
+        self._rows = np.asarray(rows, dtype=np.int64)
+        self._s = np.asarray(s_ids, dtype=np.int64)
+        self._g = np.asarray(g_ids, dtype=np.int64)
+        self._best = self._pool[self._rows, self._s].astype(np.int64)  # each robot's shortest trip
+        lb = int(self._best.sum())
+        until = t_start + (time_limit if improve is None else min(time_limit, improve))
+        deadline = t_start + time_limit
+        # A search that fails explores everything it can reach, which at
+        # thousands of robots costs as much as a hundred that succeed: the
+        # budget grows with the trip, not with the map.
+        self._cap = np.minimum(4 * self.n_cells, 64 * (self._best + 16))
+
+        order = sorted(range(n), key=lambda i: (self._best[i], i))
+        self._weight = self.inflate
+        attempts = 0
+        self._repairs = 0
+        paths = None
+        # Prioritised planning gets 40 % of the time; what it cannot solve by
+        # then goes to LaCAM, whose plan LNS then improves.
+        give_up = t_start + 0.4 * time_limit
+        while True:
+            attempts += 1
+            paths, res, failed = self._prioritised(order, give_up)
+            if paths is not None or failed is None:
+                break
+            now = time.perf_counter()
+            if now - t_start > time_limit * 0.25 or attempts >= 4 * n + 4:
+                break
+            order.remove(failed)
+            order.insert(0, failed)
+        method = "prioritised"
+        if paths is None:
+            method = "lacam"
+            paths, reason = self._complete(deadline)
+            if paths is None:
+                stats = {"attempts": attempts, "repairs": self._repairs, "method": method}
+                return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, reason)
+            res = IntervalTable(self.n_cells)
+            for i, p in enumerate(paths):
+                res.reserve_path(i, p, park=True)
+        soc = sum(len(p) - 1 for p in paths)
+        first = (soc, time.perf_counter() - t_start)
+        # With time to improve: one more round of exact searches in the same
+        # order (the inflated first plan is fast, the exact one often
+        # cheaper, not always), then LNS with exact searches on the cheaper.
+        self._weight = 1.0
+        exact = None
+        if method == "prioritised" and self.inflate != 1.0 and time.perf_counter() < until:
+            exact, res2, _ = self._prioritised(order, until)
+            if exact is not None and sum(len(p) - 1 for p in exact) < soc:
+                paths, res = exact, res2
+        tried, kept = self._improve(paths, res, until)
+        stats = {"attempts": attempts, "repairs": self._repairs, "method": method,
+                 "first_sum_of_costs": first[0], "first_seconds": round(first[1], 4),
+                 "exact_round": exact is not None, "lns_iterations": tried, "lns_accepted": kept}
+        return self._plan(paths, g_ids, True, t_start, lb, stats)
+
+    def _prioritised(self, order, deadline):
+        """One round of prioritised planning in ``order``: ``(paths, table, None)``,
+        or ``(None, table, the first robot that found no path)``, or ``(None, table,
+        None)`` when the deadline passed.
+
+        Every robot is either planned (its path held, its goal for ever) or
+        waiting for its turn, holding its start at t=0 only. A robot with no
+        path is repaired (``_repair``); robots that repair leaves without a
+        path queue up again at the end, up to three times each."""
+        s = self._s
+        n = len(order)
+        res = IntervalTable(self.n_cells, capacity=64 * n)
+        for i in range(n):
+            res.reserve_path(i, s[i : i + 1])
+        paths: list[np.ndarray | None] = [None] * n
+        queue = deque(order)
+        again = np.zeros(n, dtype=np.int64)
+        failed: list[int] = []
+        k = 0
+        while queue:
+            i = queue.popleft()
+            if paths[i] is not None:
+                continue  # planned by a repair
+            if not self._plan_one(i, res, paths):
+                self._repairs += 1
+                failed.append(i)
+                for j in self._repair(i, res, paths):
+                    again[j] += 1
+                    if again[j] > 3:
+                        return None, res, failed[0]
+                    queue.append(j)
+            k += 1
+            if k % 64 == 0 and time.perf_counter() > deadline:
+                return None, res, None
+        return paths, res, None
+
+    def _plan_one(self, i, res, paths, scale: int = 1) -> bool:
+        """Plan waiting robot ``i`` against the table; False (and still waiting) if it finds no path."""
+        s = self._s
+        res.release_path(i, s[i : i + 1])
+        path = self._search(res, i, scale)
+        if path is None:
+            res.reserve_path(i, s[i : i + 1])
+            return False
+        res.reserve_path(i, path, park=True)
+        paths[i] = path
+        return True
+
+    def _repair(self, i, res, paths) -> list[int]:
+        """Find waiting robot ``i`` a path once the robots in its way are
+        lifted off the table (made to wait again), then replan those robots
+        after it: prioritised planning with a local change of order, the old
+        order standing for everybody else. In its way: the robots parked on
+        its learned route and beside its goal, and those about its start in
+        the first steps (robots merely passing are left alone: lifting them
+        costs more repairs than it saves). Returns the robots left waiting."""
+        s, g = self._s, self._g
+        view = res.view
+        nxt = self._successors(i)
+        near = [int(s[i]), *self._nb[s[i], : self._deg[s[i]]].tolist()]
+        found = [occupant(view, c, t) for c in near for t in (0, 1, 2)]
+        found += [occupant(view, int(c), FOREVER) for c in self._nb[g[i], : self._deg[g[i]]]]
+        c = int(s[i])
+        while True:
+            found.append(occupant(view, c, FOREVER))
+            if c == g[i]:
+                break
+            c = int(nxt[c])
+        blockers = [int(j) for j in dict.fromkeys(found) if j >= 0 and j != i and paths[j] is not None]
+        for j in blockers:
+            res.release_path(j, paths[j])
+            res.reserve_path(j, s[j : j + 1])
+            paths[j] = None
+        left = [] if self._plan_one(i, res, paths, 4) else [i]
+        left += [j for j in blockers if not self._plan_one(j, res, paths)]
+        return left
+
+    def _successors(self, i: int) -> np.ndarray:
+        """The learned route's next cell from every cell, towards robot ``i``'s
+        goal (not cached: one map-sized row per robot would not fit at 10,000 robots)."""
+        return self.table.next_cells(int(self._g[i]))
+
+    def _improve(self, paths, res, deadline) -> tuple[int, int]:
+        """Large-neighbourhood search on the sum of costs (MAPF-LNS, Li et al.
+        2021): replan a group of robots in a random order against everybody
+        else, keep the result if it is cheaper. The group is a delayed robot
+        (drawn in proportion to its delay) with the robots in the way of its
+        learned route, at the times it would be there."""
+        n = len(paths)
+        s, g, best = self._s, self._g, self._best
+        tried = kept = 0
+        if time.perf_counter() >= deadline:
+            return tried, kept
+        cost = np.array([len(p) - 1 for p in paths], dtype=np.int64)
+        size = 8
+        while time.perf_counter() < deadline:
+            delay = cost - best
+            total = int(delay.sum())
+            if total == 0:
+                break
+            i = int(self.rng.choice(n, p=delay / total))
+            group = [i]
+            nxt = self._successors(i)
+            c, t, view = int(s[i]), 0, res.view
+            while len(group) < size:
+                j = occupant(view, c, t)
+                if j >= 0 and j not in group:
+                    group.append(int(j))
+                if c == g[i]:
+                    break
+                c, t = int(nxt[c]), t + 1
+            if len(group) < size:  # fill up with robots near the start
+                for j in self.rng.choice(n, size=min(n, 2 * size), replace=False).tolist():
+                    if len(group) >= size:
+                        break
+                    if j not in group:
+                        group.append(j)
+            order = [group[k] for k in self.rng.permutation(len(group))]
+            before = int(cost[group].sum())
+            for j in group:
+                res.release_path(j, paths[j])
+            new = {}
+            spent = 0
+            for j in order:
+                p = self._search(res, j)
+                if p is None:
+                    break
+                res.reserve_path(j, p, park=True)
+                new[j] = p
+                spent += len(p) - 1
+                if spent >= before:
+                    break
+            tried += 1
+            if len(new) == len(group) and spent < before:
+                for j, p in new.items():
+                    paths[j] = p
+                    cost[j] = len(p) - 1
+                kept += 1
+                continue
+            for j, p in new.items():
+                res.release_path(j, p)
+            for j in group:
+                res.reserve_path(j, paths[j], park=True)
+        return tried, kept
+
+    def _check_solvable(self, s_ids: list[int], g_ids: list[int]) -> None:
+        for what, ids in (("start", s_ids), ("goal", g_ids)):
+            first: dict[int, int] = {}
+            for i, c in enumerate(ids):
+                if c in first:
+                    raise UnsolvableError(
+                        f"robots {first[c]} and {i} have the same {what} {self.w.cell(c)}: no plan can solve it"
+                    )
+                first[c] = i
+        labels = self.w.components()
+        for i, (s, g) in enumerate(zip(s_ids, g_ids, strict=True)):
+            if labels[s] != labels[g]:
+                raise UnsolvableError(
+                    f"robot {i} cannot reach its goal {self.w.cell(g)} from {self.w.cell(s)}: "
+                    "they are in separate parts of the map"
+                )
+
+    def _complete(self, deadline: float) -> tuple[list[np.ndarray] | None, str]:
+        """Fallback when prioritised planning keeps failing: LaCAM, a complete
+        search over joint configurations (``planners.lacam``). Each path is
+        cut at its last arrival (it stays at its goal from then on)."""
+        seed = int(self.rng.integers(1 << 31))
+        try:
+            # A little LaCAM* after the first solution (1 << 16 robot-steps: milliseconds, and the
+            # optimum on small cases such as tests/scenarios/cases); the deadline still rules.
+            configs = lacam(self.w.neighbors, self._s, self._g, self._pool, self._rows, deadline=deadline, seed=seed,
+                            refine=1 << 16)
+        except NoSolution as exc:
+            return None, str(exc)
+        if configs is None:
+            return None, "no plan found within the time limit"
+        paths = []
+        for i, p in enumerate(configs.T):
+            paths.append(np.ascontiguousarray(p[: _arrival(p, int(self._g[i])) + 1], dtype=np.int32))
+        return paths, ""
+
+    def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
+        makespan = max((len(p) for p in paths), default=1) - 1
+        cells = self.w.cells
+        out = []
+        soc = 0
+        for p, goal in zip(paths, g_ids, strict=True):
+            p = np.asarray(p, dtype=np.int64)
+            soc += _arrival(p, goal)
+            full = np.concatenate([p, np.full(makespan + 1 - len(p), p[-1], dtype=np.int64)])
+            out.append(tuple(map(tuple, cells[full].tolist())))
+        return Plan(
+            paths=tuple(out),
+            solved=solved,
+            sum_of_costs=soc if solved else 0,
+            makespan=makespan,
+            seconds=time.perf_counter() - t_start,
+            lower_bound=lb,
+            reason=reason,
+            stats=stats,
+        )
