@@ -176,6 +176,8 @@ def simulate(
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
     policy = SchedulerPolicy(w, scheduler, names)
+    if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
+        table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
     metrics = FleetMetrics(w, names, step_seconds)
     observers: list = [_MetricsObserver(metrics)]
     if validate:
