@@ -77,6 +77,7 @@ W20 = SHARED / "maps" / "warehouse-20-40-10-2-1.map"
 LORR = SHARED / "lorr" / "2023" / "maps" / "warehouse_large.map"
 STEPS = 1000
 TIMEOUT = 3600.0  # seconds per run
+FIRST_ROBOTS, FIRST_S, PEAK_GB = 1000, 30.0, 4.0  # at 1,000 robots: first step within 30 s, at most 4 GB
 #: name -> (map, robots, ms/step target, free-flow share target or None)
 RUNS = {
     "w20-1000": (W20, 1000, 100.0, 0.70),
@@ -111,6 +112,8 @@ def log(msg: str) -> None:
 def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
     """One run in a child process: its figures (or its error) into ``out``."""
     try:
+        import resource
+
         import numpy as np
 
         from envs.maps import read_map
@@ -118,11 +121,19 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
         from planners.routes import RouteTable
 
         path, robots, _, _ = RUNS[name]
+        t0 = time.perf_counter()
         w = read_map(path)
         table = RouteTable(w)
-        t0 = time.perf_counter()
-        r = simulate(w, robots, steps, seed=seed, tasks="endpoints", starts="random", table=table, record=None)
+        first: list[float] = []
+
+        def progress(step: int, total: int) -> None:
+            if step == 1:
+                first.append(time.perf_counter() - t0)
+
+        r = simulate(w, robots, steps, seed=seed, tasks="endpoints", starts="random", table=table, record=None,
+                     progress=progress)
         wall = time.perf_counter() - t0
+        peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
         learned = table.stats["seconds"]
         free = _free_flow(w, robots)
         res = {
@@ -132,7 +143,7 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
             "learning_seconds": learned, "goals_learned": table.stats["learned"],
             "throughput": r.throughput, "free_flow": free, "share_of_free_flow": r.throughput / free,
             "collisions": r.collisions, "stalled": r.stalled, "deadlocks_broken": r.deadlocks_broken,
-            "wall_seconds": wall, "stats": r.stats,
+            "wall_seconds": wall, "stats": r.stats, "first_step_seconds": first[0], "peak_gb": peak_gb,
         }
         if profile:
             res["profile"] = _profile(w, robots, profile, seed, np)
@@ -225,6 +236,10 @@ def targets(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
         out.append((f"{name}: <= {ms_goal:g} ms/step (mean)", r["ms_per_step"] <= ms_goal,
                     f"{r['ms_per_step']:.1f} ms (max {r['ms_per_step_max']:.0f} ms, "
                     f"{r['ms_per_step_without_learning']:.1f} ms without learning)"))
+        if robots == FIRST_ROBOTS:
+            out.append((f"{name}: first step within {FIRST_S:g} s of the start", r["first_step_seconds"] <= FIRST_S,
+                        f"{r['first_step_seconds']:.1f} s (map, route table, env, first plans)"))
+            out.append((f"{name}: peak memory <= {PEAK_GB:g} GB", r["peak_gb"] <= PEAK_GB, f"{r['peak_gb']:.2f} GB"))
         if share_goal is not None:
             out.append((f"{name}: >= {share_goal:.0%} of free flow", r["share_of_free_flow"] >= share_goal,
                         f"{r['share_of_free_flow']:.1%} ({r['throughput']:.2f} of {r['free_flow']:.2f} tasks/step)"))
