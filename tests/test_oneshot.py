@@ -605,3 +605,24 @@ def test_interval_table_holds_what_was_reserved_through_growth_and_release():
             assert table.occupant(c, lo) == robot == table.occupant(c, hi)
     table.reserve_path(99, [3, 3], t0=t, park=True)
     assert table.free_from(3) == FOREVER + 1 and table.first_safe(3, t)[0] > table.first_safe(3, t)[1]
+
+
+def test_the_hard_cases_are_there():
+    assert {p.stem for p in CASE_FILES} >= {
+        "head_on_corridor_siding",
+        "rotate_three_in_loop",
+        "parked_on_route",
+        "dead_end_goal",
+        "seed_map_to_packaging",
+    }
+
+
+def test_bottleneck_bound_by_hand():
+    # (1, 1) is the only way between the cell (1, 0) and the room on the right.
+    # Robot A (1, 0) -> (1, 2) is 1 step from the cut, robot B (0, 2) -> (1, 0)
+    # is 2 steps from it: they are there at t=1 and t=2 at the earliest, and
+    # each has 1 step to go from there.
+    text = "@@...\n.....\n@@...\n"
+    assert bottleneck_bound(text, (1, 1), [(1, 0), (0, 2)], [(1, 2), (1, 0)]) == (1 + 1) + (2 + 1)
+    # two robots 1 step from the cut: one of them is there a step later
+    assert bottleneck_bound(text, (1, 1), [(1, 0), (1, 2)], [(1, 3), (1, 0)]) == (1 + 2) + (2 + 1)
