@@ -158,10 +158,28 @@ class StepValidator:
 
     def __init__(self, warehouse: Warehouse, names: Sequence[str] | None = None) -> None:
         self._rules = _Rules(warehouse, names)
-        self._before: list[Cell] | None = None
+        self._shelf = warehouse.kinds == Kind.SHELF
+        self._before: np.ndarray | None = None  # (n, 2) cells of the last step checked
 
     def check(self, t: int, cells: Sequence[Cell]) -> None:
-        before, own = self._before, self._rules.own
-        now = [own(i, t, cell, before[i] if before is not None else None) for i, cell in enumerate(cells)]
-        self._rules.between(t, before, now)
+        now = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        before = self._before
+        h, w = self._shelf.shape
+        bad = (now[:, 0] < 0) | (now[:, 0] >= h) | (now[:, 1] < 0) | (now[:, 1] >= w)
+        bad[~bad] = self._shelf[now[~bad, 0], now[~bad, 1]]
+        if before is not None:
+            bad |= np.abs(now - before).sum(axis=1) > 1
+        code = now[:, 0] * w + now[:, 1]
+        broken = bad.any() or np.unique(code).size != code.size
+        if not broken and before is not None:
+            was = before[:, 0] * w + before[:, 1]
+            moved = was != code
+            edge = np.sort(np.minimum(was, code)[moved] * (h * w) + np.maximum(was, code)[moved])
+            broken = bool((edge[1:] == edge[:-1]).any())  # two moves over one edge: a swap
+        if broken:  # word it with the plain rules (they raise)
+            old = None if before is None else [tuple(map(int, c)) for c in before]
+            own = self._rules.own
+            plain = [own(i, t, cell, old[i] if old is not None else None) for i, cell in enumerate(cells)]
+            self._rules.between(t, old, plain)
+            raise AssertionError(f"a broken rule was found at t={t} but not worded")  # pragma: no cover
         self._before = now

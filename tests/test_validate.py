@@ -164,9 +164,8 @@ def _first_error(paths):
     return None
 
 
-@pytest.mark.parametrize("seed", range(300))
-def test_random_plans_agree_with_the_plain_rules(seed):
-    rng = np.random.default_rng(seed)
+def _random_plan(rng: np.random.Generator, seed: int) -> list[list[tuple[int, int]]]:
+    """A few robots walking at random, mostly on the map (sometimes off it, on the shelf or jumping)."""
     paths = []
     for _ in range(int(rng.integers(1, 5))):
         r, c = int(rng.integers(0, 3)), int(rng.integers(0, 4))
@@ -182,6 +181,12 @@ def test_random_plans_agree_with_the_plain_rules(seed):
             r, c = r + dr, c + dc
             path.append((r, c))
         paths.append(path)
+    return paths
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_random_plans_agree_with_the_plain_rules(seed):
+    paths = _random_plan(np.random.default_rng(seed), seed)
     want = _first_error(paths)
     if want is None:
         assert validate_paths(MAP, paths) == max(len(p) for p in paths) - 1
@@ -189,3 +194,40 @@ def test_random_plans_agree_with_the_plain_rules(seed):
         with pytest.raises(PlanError) as err:
             validate_paths(MAP, paths)
         assert str(err.value) == want
+
+
+def _first_error_by_step(paths):
+    """The plain rules step by step (StepValidator's order): at each step, each
+    robot's own rules, then two robots in one cell, then swaps."""
+    horizon = max(len(p) for p in paths)
+    full = [list(p) + [p[-1]] * (horizon - len(p)) for p in paths]
+    for t in range(horizon):
+        for i, p in enumerate(full):
+            r, c = p[t]
+            if not (0 <= r < 3 and 0 <= c < 4):
+                return f"robot {i} is off the map at t={t}: {(r, c)}"
+            if (r, c) == (0, 1):
+                return f"robot {i} is on a shelf at t={t}: {(r, c)}"
+            if t and abs(r - p[t - 1][0]) + abs(c - p[t - 1][1]) > 1:
+                return f"robot {i} jumps from {p[t - 1]} to {(r, c)} between t={t - 1} and t={t}"
+        one_step = _first_error([[p[max(t - 1, 0)], p[t]] if t else [p[0]] for p in full])
+        if one_step is not None:
+            return one_step.replace("t=0 and t=1", f"t={t - 1} and t={t}").replace(" at t=1", f" at t={t}")
+    return None
+
+
+@pytest.mark.parametrize("seed", range(300))
+def test_the_step_validator_agrees_with_the_plain_rules(seed):
+    from planners.validate import StepValidator
+
+    paths = _random_plan(np.random.default_rng(seed), seed)
+    want = _first_error_by_step(paths)
+    horizon = max(len(p) for p in paths)
+    v = StepValidator(MAP)
+    try:
+        for t in range(horizon):
+            v.check(t, [p[min(t, len(p) - 1)] for p in paths])
+        got = None
+    except PlanError as exc:
+        got = str(exc)
+    assert got == want
