@@ -26,7 +26,7 @@ from planners.scheduler import LifelongScheduler
 from tests.oracle import grid_graph
 from tests.test_cli import run
 from tests.test_env import DICT_OBS_WARNINGS
-from tests.test_scheduler import instances
+from tests.test_oneshot import instances
 
 MOVES = {(-1, 0): 0, (0, 1): 1, (1, 0): 2, (0, -1): 3}
 
