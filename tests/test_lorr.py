@@ -5,7 +5,6 @@ problems of ../shared/lorr checked against their text, not the project's parser.
 from __future__ import annotations
 
 import json
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +17,10 @@ from envs.maps import parse_map
 from envs.tasks import TO_PICK, TaskSource
 from envs.warehouse_v0 import parallel_env
 from tests.oracle import grid_rows, passable_cells
+from tests.test_env import _quiet
 
 LORR = Path(__file__).resolve().parents[2] / "shared" / "lorr"
 WAIT = 4
-DICT_OBS_WARNINGS = ("Observation is not a NumPy array", "Observation space for each agent probably should be")
 
 # 3 x 5, obstacles '@' and 'T', task letters 'S' and 'E'; linear index = row * 5 + col.
 TINY_MAP = """type octile
@@ -325,14 +324,6 @@ def test_env_on_a_tiny_problem_passes_pettingzoo(tmp_path):
     p = read_problem(write_problem(tmp_path, map_text=open_map, agents=counted([0, 5, 18, 23]),
                                    tasks=counted([4, 14, 2, 20, 9, 16, 11]), teamSize=4))
     _quiet(parallel_api_test, _env(p, max_cycles=200), num_cycles=200)
-
-
-def _quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        fn(*args, **kwargs)
-    other = [str(w.message) for w in caught if not str(w.message).startswith(DICT_OBS_WARNINGS)]
-    assert not other, other
 
 
 # --------------------------------------------------- the real 2023 problems
