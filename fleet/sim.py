@@ -193,7 +193,7 @@ def simulate(
                               "stuck_window": scheduler.stuck_window},
                 "learn_congestion": bool(learn_congestion)}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
-        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None))
+        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics))
     if retable is not None:
         observers.append(_RelearningObserver(retable, metrics, scheduler))
     first = StepOutcome(0, names, [], policy.cells_of(obs), {}, infos, {}, 0.0, scheduler)
@@ -362,12 +362,12 @@ class _RelearningObserver(_Observer):
 class _RecordingObserver(_Observer):
     """The recorder's view of each step: robots, metrics, events, routes."""
 
-    def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None) -> None:
-        self.recorder, self.names = recorder, names
+    def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None,
+                 metrics: FleetMetrics) -> None:
+        self.recorder, self.names, self.metrics = recorder, names, metrics
         self.cell_rc = [(int(r), int(c)) for r, c in warehouse.cells]
         self.orders = _OrderLog(orders, names, warehouse) if orders is not None else None
         self.done = self.collisions = 0
-        self.waits = np.zeros(warehouse.shape, dtype=np.int64)
 
     def start(self, first: StepOutcome) -> None:
         events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
@@ -376,9 +376,6 @@ class _RecordingObserver(_Observer):
     def step(self, o: StepOutcome) -> None:
         self.done += len(o.finished)
         self.collisions += len(o.collided)
-        for (r, c), w in zip(o.after, o.waiting, strict=True):
-            if w:
-                self.waits[r, c] += 1
         sched = o.scheduler
         routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
         events = _events(o.step, self.names, o.old_infos, o.infos, o.finished, o.collided, sched)
@@ -388,7 +385,7 @@ class _RecordingObserver(_Observer):
         self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None)
 
     def end(self) -> None:
-        self.recorder.congestion(self.waits)
+        self.recorder.congestion(self.metrics.waits)  # the metrics' count, by the same definition of waiting
 
     def _metrics(self, step: int, waiting: int) -> dict:
         out = {"tasks_completed": self.done, "throughput": self.done / step if step else 0.0, "waiting": waiting,
