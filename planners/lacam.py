@@ -77,6 +77,7 @@ class NoSolution(FleetError):
 
 _SOLVED, _EXHAUSTED, _TIMEOUT = 0, 1, 2
 _CHECK_WORK = 1 << 16  # robot-steps of work between two looks at the clock
+_NO_GUIDE = (np.full(0, -1, np.int64), np.full(0, -1, np.int32))
 _H_CAP = 1 << 31  # "no route" counts this much in LaCAM*'s heuristic (keeps int64 sums exact)
 
 
@@ -89,6 +90,7 @@ def lacam(
     deadline: float | None = None,
     seed: int = 0,
     refine: int = 1 << 16,
+    guide: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray | None:
     """Joint configurations from ``starts`` to ``goals``, one row per time step.
 
@@ -115,6 +117,9 @@ def lacam(
             early when the plan is proven optimal in LaCAM*'s cost (the sum
             over steps of the robots not resting at their goals) and at the
             deadline. 0 returns the first solution, as lacam3 --no-star does.
+        guide: spread routes from ``planners.suo.scatter``: from a cell of
+            its spread route a robot tries that route's next cell first
+            (lacam3's space-utilisation optimisation). ``None``: none.
 
     Returns:
         ``(T + 1, n_robots)`` int32 array of cell ids, row 0 ``starts`` and
@@ -137,7 +142,8 @@ def lacam(
         i = int(apart[0])
         raise NoSolution(f"no plan exists: robot {i}'s goal {int(g[i])} is cut off from its start {int(s[i])}")
     status, configs, explored = _search(
-        nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1), refine
+        nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1), refine,
+        _NO_GUIDE if guide is None else (np.asarray(guide[0], np.int64), np.asarray(guide[1], np.int32)),
     )
     if status == _SOLVED:
         return configs
@@ -439,7 +445,7 @@ def _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows):
 
 
 @numba.njit(cache=True)
-def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key):
+def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide):
     """Robot ``i``'s cells to try, best first: its neighbours and its own cell
     by cost-to-go, ties broken at random; reversed when it must make way for a
     swap (it backs off first, then pulls its partner along)."""
@@ -450,6 +456,11 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
         u = nb[v, k] if k < deg[v] else v
         cand[i, k] = u
         key[k] = float(pool[r, u]) + _uniform(rng)
+    if guide[0].size:  # the robot's spread route from here goes first (planners.suo)
+        w = _guided(guide[0], guide[1], np.int64(i) * nb.shape[0] + v)
+        for k in range(k_n):
+            if cand[i, k] == w:
+                key[k] = -1.0
     for a in range(1, k_n):  # insertion sort of at most five
         u, x = cand[i, a], key[a]
         b = a - 1
@@ -465,7 +476,27 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
 
 
 @numba.njit(cache=True)
-def _pibt(i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack, nb, deg, goals, pool, rows, rng, key):
+def _guide_slot(key, mask):
+    """Home slot of ``key`` in a guide table (``planners.suo`` writes it, ``_guided`` reads it)."""
+    return (np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) >> np.uint64(17)) & np.uint64(mask)
+
+
+@numba.njit(cache=True)
+def _guided(keys, vals, key):
+    """The spread route's next cell stored under ``key`` (``planners.suo``'s table); -1 if none."""
+    mask = keys.shape[0] - 1
+    s = _guide_slot(key, mask)
+    while keys[s] != -1:
+        if keys[s] == key:
+            return vals[s]
+        s = (s + np.uint64(1)) & np.uint64(mask)
+    return -1
+
+
+@numba.njit(cache=True)
+def _pibt(
+    i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack, nb, deg, goals, pool, rows, rng, key, guide
+):
     """PIBT for robot ``i0`` (Okumura et al., AIJ 2022): take the best free
     cell; a robot in it inherits the priority and must move first, or the
     next cell is tried. The recursion is an explicit stack of robots, each
@@ -473,7 +504,7 @@ def _pibt(i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack
     forced to stay."""
     sp = 0
     stack[0] = i0
-    _candidates(i0, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key)
+    _candidates(i0, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide)
     kpos[i0] = 0
     result = False
     resuming = False
@@ -505,7 +536,7 @@ def _pibt(i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack
             if j >= 0 and j != i and q_to[j] < 0:  # priority inheritance
                 sp += 1
                 stack[sp] = j
-                _candidates(j, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key)
+                _candidates(j, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide)
                 kpos[j] = 0
                 called = True
                 break
@@ -548,7 +579,7 @@ def _edge_cost(q1, q2, goals):
 
 
 @numba.njit(cache=True)
-def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine):
+def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
     """LaCAM's high-level depth-first search (then LaCAM* for ``refine``
     robot-steps): ``(status, configurations, nodes explored)``."""
     n = starts.size
@@ -776,6 +807,7 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine):
                 rows,
                 rng,
                 key,
+                guide,
                 l_parent,
                 l_who,
                 l_where,
@@ -837,6 +869,7 @@ def _successor(
     rows,
     rng,
     key,
+    guide,
     l_parent,
     l_who,
     l_where,
@@ -883,6 +916,7 @@ def _successor(
                 rows,
                 rng,
                 key,
+                guide,
             ):
                 ok = False
                 break

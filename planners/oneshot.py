@@ -41,6 +41,7 @@ from planners.errors import SchedulerError
 from planners.intervals import FOREVER, IntervalTable, occupant
 from planners.lacam import NoSolution, lacam
 from planners.sipp import FOUND, GROW, SippSpace, sipp
+from planners.suo import scatter
 
 __all__ = ["Plan", "Scheduler", "UnsolvableError"]
 
@@ -189,7 +190,7 @@ class Scheduler:
         # budget grows with the trip, not with the map.
         self._cap = np.minimum(4 * self.n_cells, 64 * (self._best + 16))
 
-        order = sorted(range(n), key=lambda i: (self._best[i], i))
+        order = self._order()
         self._weight = self.inflate
         attempts = 0
         self._repairs = 0
@@ -233,6 +234,10 @@ class Scheduler:
                  "first_sum_of_costs": first[0], "first_seconds": round(first[1], 4),
                  "exact_round": exact is not None, "lns_iterations": tried, "lns_accepted": kept}
         return self._plan(paths, g_ids, True, t_start, lb, stats)
+
+    def _order(self) -> list[int]:
+        """The first priority order: shortest trip first."""
+        return sorted(range(len(self._s)), key=lambda i: (self._best[i], i))
 
     def _prioritised(self, order, deadline):
         """One round of prioritised planning in ``order``: ``(paths, table, None)``,
@@ -401,11 +406,17 @@ class Scheduler:
         search over joint configurations (``planners.lacam``). Each path is
         cut at its last arrival (it stays at its goal from then on)."""
         seed = int(self.rng.integers(1 << 31))
+        # Spread routes first (lacam3's space-utilisation optimisation), with
+        # at most half the time left: at high density they cut the cost of
+        # LaCAM's first plan by a fifth or more (planners.suo).
+        now = time.perf_counter()
+        guide = scatter(self.w.neighbors, self._s, self._g, self._pool, self._rows,
+                        deadline=now + (deadline - now) / 2, seed=seed)
         try:
             # A little LaCAM* after the first solution (1 << 16 robot-steps: milliseconds, and the
             # optimum on small cases such as tests/scenarios/cases); the deadline still rules.
             configs = lacam(self.w.neighbors, self._s, self._g, self._pool, self._rows, deadline=deadline, seed=seed,
-                            refine=1 << 16)
+                            refine=1 << 16, guide=guide)
         except NoSolution as exc:
             return None, str(exc)
         if configs is None:
