@@ -178,6 +178,7 @@ def simulate(
     policy = SchedulerPolicy(w, scheduler, names)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
+    scheduler.reset(len(names))  # set up before the first step, which then only plans
     metrics = FleetMetrics(w, names, step_seconds)
     observers: list = [_MetricsObserver(metrics)]
     if validate:

@@ -279,7 +279,14 @@ class RouteTable:
             )
         self._nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
         self._indptr, self._pred = _predecessors(self._nxt)
-        self._pool = np.empty((min(self.max_slots, 16), n), dtype=self.dtype)
+        # The whole cap at once: np.empty only reserves address space, pages are
+        # committed as slices are written, so resident memory still grows with
+        # the goals held, and no step ever copies the pool to grow it (doubling
+        # 600 MB took a whole second of one step at 8,000 robots).
+        try:
+            self._pool = np.empty((self.max_slots, n), dtype=self.dtype)
+        except MemoryError:  # an address-space limit below the cap: grow as needed
+            self._pool = np.empty((min(self.max_slots, 16), n), dtype=self.dtype)
         self._lru: OrderedDict[int, int] = OrderedDict()  # goal id -> slot, least recently used first
         self._free: list[int] = list(range(self._pool.shape[0]))[::-1]
         self._declared = None if goals is None else self._ids(goals)
@@ -318,8 +325,8 @@ class RouteTable:
 
     @property
     def nbytes(self) -> int:
-        """Bytes of the slice pool now allocated."""
-        return int(self._pool.nbytes)
+        """Bytes of the slices held now."""
+        return len(self._lru) * self.row_bytes
 
     def _slot(self, keep: set[int]) -> int:
         """A free slot: a new one while the cap allows, else the least recently
