@@ -19,6 +19,7 @@ order stream, stations serving one robot at a time.
 from __future__ import annotations
 
 import functools
+import gc
 import math
 import time
 from dataclasses import asdict, dataclass, field
@@ -199,6 +200,10 @@ def simulate(
         observers.append(_RelearningObserver(retable, metrics, scheduler))
     first = StepOutcome(0, names, [], policy.cells_of(obs), {}, infos, {}, 0.0, scheduler)
     t0 = time.perf_counter()
+    # Everything set up so far (the map, the tables, the env) lives to the end:
+    # out of the collector's sight, a full collection no longer walks it. At
+    # 8,000 robots one took 75 ms, every third step, and freed nothing.
+    gc.freeze()
     try:
         for o in observers:
             o.start(first)
@@ -220,6 +225,7 @@ def simulate(
         for o in observers:
             o.end()
     finally:
+        gc.unfreeze()
         if tasks == "pickpack":
             metrics.add_orders(source.orders, source.waiting)
         if recorder is not None:
