@@ -37,11 +37,12 @@ cell (``uint32`` on maps of 65,535 cells or more), and ``Q`` is recovered from
 it exactly (``q``). The lengths kept are those of the greedy routes, checked
 by the BFS-free certificate of ``planners.qlearning``: following the greedy
 actions gives each cell's route length ``L``; if ``L(goal) = 0`` and
-``L(s) <= 1 + L(n)`` for every neighbour ``n`` of every cell ``s`` that has a
-route, and no cell with a route has a neighbour without one, then ``L`` is
-the true distance on the goal's part of the map and every other cell truly
-cannot reach the goal. Cells in another part of the map (a closed-off pocket)
-hold ``unreachable``. BFS is never used here; the tests check every learned
+``L(s) <= 1 + L(n)`` for every cell ``n`` with a route that a cell ``s`` with
+a route can move to, and no cell without a route can move to a cell with one,
+then ``L`` is the true distance and every other cell truly cannot reach the
+goal. Cells in another part of the map (a closed-off pocket), or cut off by
+closed cells (``set_closed``: moves into them are waits, so moves become
+one-way), hold ``unreachable``. BFS is never used here; the tests check every learned
 route against networkx.
 
 >>> from envs.maps import load_map
@@ -190,13 +191,15 @@ def _certify(nxt, goal, value, length, mark) -> bool:
             c = stack[k]
             length[c] = -1 if end < 0 else end + 1 + (depth - 1 - k)
             mark[c] = 0
+    # A cell with a route is at most one step farther than any cell it can move
+    # to that has one; a cell without a route cannot move to a cell with one.
+    # (Equivalent, on a map without closed cells, to "no cell with a route has
+    # a neighbour without one"; with closed cells moves are one-way.)
     for s in range(n):
-        if length[s] < 0:
-            continue
         for a in range(4):
             v = nxt[s, a]
-            if v < n and v != s:
-                if length[v] < 0 or length[s] > 1 + length[v]:
+            if v < n and v != s and length[v] >= 0:
+                if length[s] < 0 or length[s] > 1 + length[v]:
                     return False
     return length[goal] == 0
 
@@ -277,8 +280,10 @@ class RouteTable:
                 f"--route-memory {self.memory} bytes cannot hold one goal's routes on {w.name} "
                 f"({self.row_bytes} bytes); raise it"
             )
-        self._nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
+        self._open_nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
+        self._nxt = self._open_nxt
         self._indptr, self._pred = _predecessors(self._nxt)
+        self.closed = np.zeros(0, dtype=np.int64)  # cell ids nobody may enter now (set_closed)
         # The whole cap at once: np.empty only reserves address space, pages are
         # committed as slices are written, so resident memory still grows with
         # the goals held, and no step ever copies the pool to grow it (doubling
@@ -288,7 +293,8 @@ class RouteTable:
         except MemoryError:  # an address-space limit below the cap: grow as needed
             self._pool = np.empty((min(self.max_slots, 16), n), dtype=self.dtype)
         self._lru: OrderedDict[int, int] = OrderedDict()  # goal id -> slot, least recently used first
-        self._free: list[int] = list(range(self._pool.shape[0]))[::-1]
+        self._free: list[int] = []  # slots given back (evicted, dropped)
+        self._fresh = 0  # slots from here on were never used
         self._declared = None if goals is None else self._ids(goals)
         # "optimal": every slice held passed the certificate (one that fails raises instead).
         self.stats = {"learned": 0, "evicted": 0, "hits": 0, "seconds": 0.0, "optimal": True}
@@ -305,6 +311,30 @@ class RouteTable:
                 raise FleetError(f"goal id {int(ids[(ids < 0) | (ids >= w.n_cells)][0])} is not a cell of {w.name}")
             return ids
         return np.array([w.cell_id(tuple(g), what="goal") for g in goals], dtype=np.int32)
+
+    # ------------------------------------------------------------ closures
+    def set_closed(self, cell_ids: Sequence[int] | np.ndarray) -> bool:
+        """Close these cells (and open every other): a move into a closed cell
+        is a wait, as in the world (``envs.faults``). Every slice held is
+        dropped and learned again, on the new transitions, when next asked
+        for; a cell cut off from a goal by the closures holds
+        ``unreachable``. True if the closed cells changed."""
+        ids = np.unique(np.asarray(cell_ids, dtype=np.int64))
+        if ids.size and (ids[0] < 0 or ids[-1] >= self.warehouse.n_cells):
+            raise FleetError(f"closed cell id {int(ids[0] if ids[0] < 0 else ids[-1])} is not a passable cell")
+        if np.array_equal(ids, self.closed):
+            return False
+        nxt = self._open_nxt.copy()
+        if ids.size:
+            shut = np.isin(nxt, ids)
+            nxt[shut] = np.broadcast_to(np.arange(nxt.shape[0], dtype=np.int32)[:, None], nxt.shape)[shut]
+        self._nxt = nxt
+        self._indptr, self._pred = _predecessors(nxt)
+        self.closed = ids
+        self._free.extend(self._lru.values())
+        self.stats["dropped"] = self.stats.get("dropped", 0) + len(self._lru)
+        self._lru.clear()
+        return True
 
     # ------------------------------------------------------------ learning
     @property
@@ -333,11 +363,15 @@ class RouteTable:
         used goal's (never one of ``keep``)."""
         if not self._free:
             have = self._pool.shape[0]
+            if self._fresh < have:
+                self._fresh += 1
+                return self._fresh - 1
             if have < self.max_slots:
                 grown = np.empty((min(self.max_slots, 2 * have), self._pool.shape[1]), dtype=self.dtype)
                 grown[:have] = self._pool
                 self._pool = grown
-                self._free = list(range(grown.shape[0]))[:have - 1:-1]
+                self._fresh += 1
+                return self._fresh - 1
             else:
                 for goal in self._lru:
                     if goal not in keep:
