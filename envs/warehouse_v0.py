@@ -27,6 +27,7 @@ from pettingzoo.utils import conversions, wrappers
 
 from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, WAIT, resolve
 from envs.errors import EnvError, FleetError
+from envs.faults import FOREVER, FaultModel, Faults
 from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
 from envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
 
@@ -70,15 +71,29 @@ class WarehouseEnv(ParallelEnv):
     ========== ============================== ==================================
 
     ``state()`` is the global picture for centralised planners,
-    ``Box(uint8, (3, H, W))``: shelves, robots, goals.
+    ``Box(uint8, (3, H, W))``: shelves, robots, goals; with a fault model,
+    ``(5, H, W)``: also robots that cannot move this step (delayed or
+    stopped) and closed cells.
 
     ``infos[agent]`` holds ``goal`` (``(row, col)`` or ``None``), ``phase``
     (``to_pick``, ``to_station``, ``picking``, ``dropping``, ``idle``,
     ``done``, ``crashed``, ``collided``), ``tasks_completed`` (goals
     reached), ``collided`` (this step), ``busy`` (steps of work left where it
-    stands: picking or dropping) and ``action_mask`` (``int8``, 5 entries: 0
+    stands: picking or dropping), ``delayed`` and ``stopped`` (steps it still
+    cannot move for a delay or a breakdown, this one included; -1: broken
+    for good) and ``action_mask`` (``int8``, 5 entries: 0
     for a move into a shelf or off the map; wait is always allowed, and is
     the only action of a busy robot).
+
+    ## Faults
+    ``faults``: an ``envs.faults.FaultModel`` (delays, breakdowns, closed
+    cells). The faults of a step are drawn when the step before it ends (at
+    reset for the first) and reported in the infos and the state before the
+    policy acts; a delayed or stopped robot waits whatever it is told (its
+    mask allows only waiting), and a move into a closed cell is a wait (not
+    a collision), so a robot in a cell when it closes may still leave it.
+    ``fault_events`` lists the step's ``(kind, robot or cell id, steps)``
+    events. A stopped robot's work (picking, dropping) waits too.
 
     ## Work and orders
     A task source may keep a robot at the goal it reached (``dwell``): it is
@@ -156,6 +171,7 @@ class WarehouseEnv(ParallelEnv):
         view_radius: int = 5,
         stations: Sequence[Cell] | None = None,
         render_mode: str | None = None,
+        faults: FaultModel | None = None,
     ) -> None:
         super().__init__()
         self.warehouse = w = load_map(map, stations=stations)
@@ -171,6 +187,11 @@ class WarehouseEnv(ParallelEnv):
         self.collisions, self.shelves, self.render_mode = collisions, shelves, render_mode
         self.collision_reward = float(collision_reward)
         self.tasks = make_tasks(tasks)
+        if faults is not None and not isinstance(faults, FaultModel):
+            raise EnvError(f"faults must be an envs.faults.FaultModel, got {faults!r}")
+        self.fault_model = faults if faults is not None and faults.active else None
+        self._faults: Faults | None = None
+        self.fault_events: list[tuple[str, int, int]] = []
         self._starts = self._check_starts(starts)
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -187,7 +208,8 @@ class WarehouseEnv(ParallelEnv):
             for a in self.possible_agents
         }
         self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
-        self.state_space = gymnasium.spaces.Box(0, 1, shape=(3, h, wd), dtype=np.uint8)
+        layers = 3 if self.fault_model is None else 5
+        self.state_space = gymnasium.spaces.Box(0, 1, shape=(layers, h, wd), dtype=np.uint8)
 
         # Static layers, padded by the view radius: shelves (and outside) and stations.
         k = self.view_radius
@@ -277,6 +299,11 @@ class WarehouseEnv(ParallelEnv):
         self._give_orders(np.arange(n))
         self.agents = self.possible_agents[:]
         idx = np.arange(n)
+        if self.fault_model is not None:
+            # the faults' own stream, from the seed: the tasks are those of the same run without faults
+            rng = None if seed is not None or self._faults is None else self._faults.rng
+            self._faults = Faults(self.fault_model, n, w.n_cells, seed=seed, rng=rng)
+            self.fault_events = self._faults.advance(1, idx)
         return self._observations(idx), self._infos(idx)
 
     def _assign(self, i: int) -> bool:
@@ -323,6 +350,12 @@ class WarehouseEnv(ParallelEnv):
         w = self.warehouse
         held = self._busy[live] > 0  # at work: stays put whatever it was told
         act[live[held]] = WAIT
+        f = self._faults
+        if f is not None:
+            act[live[f.frozen[live]]] = WAIT  # delayed or stopped: does not move
+            into = w.neighbors[self._pos[live], np.minimum(act[live], 3)]
+            shut = (act[live] != WAIT) & (into != w.shelf) & f.closed[np.minimum(into, w.n_cells - 1)]
+            act[live[shut]] = WAIT  # nobody enters a closed cell
         nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
         self._t += 1
         if self._tick is not None:
@@ -348,8 +381,10 @@ class WarehouseEnv(ParallelEnv):
             self._phase[live[collided]] = COLLIDED
             self._goal[live[collided]] = -1
         arrived = moved & (nxt == self._goal[live]) & ~terminated & ~held
-        for j in np.flatnonzero(held):  # work goes on; when it is done, the next task
+        for j in np.flatnonzero(held):  # work goes on (not on a broken robot); when it is done, the next task
             i = int(live[j])
+            if f is not None and f.stop_left[i] > 0:
+                continue
             self._busy[i] -= 1
             if self._busy[i] == 0 and not self._assign(i):
                 terminated[j] = True
@@ -371,6 +406,8 @@ class WarehouseEnv(ParallelEnv):
                     terminated[j] = True
         truncated = (self._t >= self.max_cycles) & ~terminated
         self._alive[live[terminated | truncated]] = False
+        if f is not None:  # the faults of the next step, reported now
+            self.fault_events = f.advance(self._t + 1, np.flatnonzero(self._alive))
 
         obs, infos = self._observations(live), self._infos(live)
         names = self.agents
@@ -389,6 +426,9 @@ class WarehouseEnv(ParallelEnv):
         rc = self._rc[idx]
         grid = np.empty((3,) + self._static.shape[1:], dtype=np.uint8)
         grid[:2] = self._static
+        if self._faults is not None and self._faults.closed.any():
+            c = self.warehouse.cells[np.flatnonzero(self._faults.closed)]
+            grid[0, c[:, 0] + k, c[:, 1] + k] = 1  # a closed cell is an obstacle
         grid[2] = 0
         alive_rc = self._rc[self._alive]
         grid[2, alive_rc[:, 0] + k, alive_rc[:, 1] + k] = 1
@@ -415,10 +455,20 @@ class WarehouseEnv(ParallelEnv):
         goal_rc = w.cells[np.maximum(goals, 0)].tolist()
         masks = self._mask[np.minimum(self._pos[idx], w.n_cells - 1)]
         busy = self._busy[idx]
-        if busy.any():
+        f = self._faults
+        frozen = f.frozen[idx] if f is not None else np.zeros(len(idx), dtype=bool)
+        if busy.any() or frozen.any() or (f is not None and f.closed.any()):
             masks = masks.copy()
-            masks[busy > 0] = _HELD
+            if f is not None and f.closed.any():
+                into = w.neighbors[np.minimum(self._pos[idx], w.n_cells - 1), :4]
+                masks[:, :4] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
+            masks[(busy > 0) | frozen] = _HELD
         busy = busy.tolist()
+        if f is not None:
+            delayed = f.delay_left[idx].tolist()
+            stopped = np.where(f.stop_left[idx] >= FOREVER, -1, f.stop_left[idx]).tolist()
+        else:
+            delayed = stopped = [0] * len(idx)
         phases = self._phase[idx].tolist()
         done = self._done_tasks[idx].tolist()
         hit = self._collided[idx].tolist()
@@ -430,6 +480,8 @@ class WarehouseEnv(ParallelEnv):
                 "tasks_completed": done[j],
                 "collided": hit[j],
                 "busy": busy[j],
+                "delayed": delayed[j],
+                "stopped": stopped[j],
                 "action_mask": masks[j],
             }
         return out
@@ -445,6 +497,12 @@ class WarehouseEnv(ParallelEnv):
             goals = self._goal[self._alive]
             g = w.cells[goals[goals >= 0]]
             out[2, g[:, 0], g[:, 1]] = 1
+            f = self._faults
+            if f is not None:
+                rc = self._rc[self._alive & f.frozen]
+                out[3, rc[:, 0], rc[:, 1]] = 1
+                c = w.cells[np.flatnonzero(f.closed)]
+                out[4, c[:, 0], c[:, 1]] = 1
         return out
 
     # ------------------------------------------------------------ render
