@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from envs.errors import FleetError
+from envs.faults import DELAY_MODELS, DURATION_MODELS
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
 from fleet.config import SIMULATE_CHOICES
-from fleet.sim import DROP_TIME, PICK_TIME
+from fleet.sim import DROP_TIME, FAULT_RESPONSES, PICK_TIME
 
 __all__ = ["main"]
 
@@ -343,6 +344,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     _check_orders(args)
+    faults = _fault_model(args, warehouse)
+    if faults is not None and args.learn_congestion:
+        raise FleetError("--learn-congestion and faults (--delay-p, --breakdown-mtbf, --close) do not go together yet")
     table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion)
     if args.record is None:  # the default: runs/<map or problem name>.mcap
         args.record = f"runs/{problem.name if problem else warehouse.name}.mcap"
@@ -356,7 +360,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         tasks, starts = (LoRRTasks(problem), problem.start_cells) if problem else (args.tasks, args.starts)
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress,
-                          learn_congestion=args.learn_congestion, **orders)
+                          learn_congestion=args.learn_congestion, faults=faults,
+                          fault_response=args.fault_response, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -394,6 +399,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
               f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
         print(f"  collisions       {result.collisions}")
+        if "faults" in m:
+            f = m["faults"]
+            print(f"  faults           {f['delays']} delays, {f['breakdowns']} breakdowns: {f['robot_steps_lost']} "
+                  f"robot-steps lost ({f['robot_steps_lost_share']:.1%}); goals cut off by closed cells: "
+                  f"{f['unreachable_goals']} ({f['response']} response)")
         print(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms)")
         if args.learn_congestion:
             k = result.stats.get("relearned", 0)
@@ -402,6 +412,59 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if record:
             print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
     return 0
+
+
+def _numbers(text, what: str, kind=float, lo: float = 0.0, hi: float = float("inf")) -> list:
+    """A comma-separated list of numbers in ``[lo, hi]``; a ``FleetError`` names the bad item."""
+    out = []
+    for item in str(text).split(","):
+        try:
+            v = kind(item.strip())
+        except ValueError:
+            raise FleetError(f"{what} {text!r}: cannot read {item.strip()!r} as a number") from None
+        if not lo <= v <= hi:
+            raise FleetError(f"{what} {text!r}: {item.strip()} is outside {lo:g}..{hi:g}")
+        out.append(v)
+    return out
+
+
+def _fault_model(args: argparse.Namespace, warehouse: Warehouse, sweep: bool = False):
+    """The ``FaultModel`` the options describe (``None``: no faults), and for a
+    sweep the fault axis: ``(model, axis name or None, values)``."""
+    from envs.faults import FaultModel, parse_closure, parse_steps
+
+    delay = _numbers(args.delay_p, "--delay-p", float, 0.0, 1.0) if args.delay_p not in (None, "") else [0.0]
+    mtbf = (_numbers(args.breakdown_mtbf, "--breakdown-mtbf", float, 0.0) if args.breakdown_mtbf not in (None, "")
+            else [0.0])
+    if not sweep and (len(delay) > 1 or len(mtbf) > 1):
+        raise FleetError("--delay-p and --breakdown-mtbf take one value here (lists are for fleet sweep)")
+    if len(delay) > 1 and len(mtbf) > 1:
+        raise FleetError("sweep one fault rate at a time: --delay-p or --breakdown-mtbf, not both as lists")
+    if any(0 < m < 1 for m in mtbf):
+        raise FleetError(f"--breakdown-mtbf {args.breakdown_mtbf}: a mean time between failures is at least 1 step "
+                         "(0: no breakdowns)")
+    repair = str(args.repair_steps).strip()
+    if repair == "never":
+        repair_steps = None
+    elif repair.isdigit() and int(repair) >= 1:
+        repair_steps = int(repair)
+    else:
+        raise FleetError(f"--repair-steps {args.repair_steps!r}: expected a whole number of steps >= 1 or 'never'")
+    closures = []
+    for text in args.close or []:
+        rc, start, end = parse_closure(text)
+        closures.append((warehouse.cell_id(rc, what=f"--close {text}: the cell"), start, end))
+    model = FaultModel(delay_p=delay[0], delay_model=args.delay_model,
+                       delay_steps=parse_steps(args.delay_steps), delay_durations=args.delay_durations,
+                       breakdown_mtbf=mtbf[0] or None, repair_steps=repair_steps, closures=tuple(closures))
+    axis, values = None, [None]
+    if len(delay) > 1:
+        axis, values = "delay_p", delay
+    elif len(mtbf) > 1:
+        axis, values = "breakdown_mtbf", mtbf
+    if not sweep:
+        return model if model.active else None
+    return model, axis, values
 
 
 def _check_orders(args: argparse.Namespace) -> None:
@@ -429,7 +492,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from fleet.sweep import SweepSpec, main_sweep, parse_counts
     from planners.routes import parse_memory
 
-    _load(args)  # a bad map or station fails here, before any worker starts
+    warehouse = _load(args)  # a bad map or station fails here, before any worker starts
+    faults, axis, rates = _fault_model(args, warehouse, sweep=True)
     robots = parse_counts(args.robots, "--robots")
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
@@ -438,26 +502,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
                      pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
                      learn_congestion=args.learn_congestion,
-                     route_memory=None if args.route_memory is None else parse_memory(args.route_memory))
-    progress = _Progress(f"{len(robots) * len(seeds)} runs")
+                     route_memory=None if args.route_memory is None else parse_memory(args.route_memory),
+                     faults=faults if faults.active or axis else None, fault_axis=axis,
+                     fault_response=args.fault_response)
+    progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs")
     try:
-        summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress)
+        summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress, rates)
     finally:
         progress.close()
     if args.json:
         print(json.dumps(summary))
     else:
-        print(f"{len(robots) * len(seeds)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
+        print(f"{len(robots) * len(seeds) * len(rates)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
               f"results in {args.out}/results.csv, summary.json, throughput.png")
         orders = any("orders_per_hour_median" in p for p in summary["sizes"])
-        head = "robots  throughput (median, min..max)  free-flow  waiting"
+        head = ("robots" + (f"  {axis:>14}" if axis else "") + "  throughput (median, min..max)  free-flow  waiting"
+                + ("  robot-steps lost" if spec.faults else ""))
         print(head + ("  orders/h  p95 cycle s" if orders else ""))
         for p in summary["sizes"]:
+            rate = f"  {p['fault_rate']:>14g}" if axis else ""
             if p["throughput_median"] is None:
-                print(f"{p['robots']:>6}  all {p['failed']} runs failed")
+                print(f"{p['robots']:>6}{rate}  all {p['failed']} runs failed")
                 continue
             spread = f"{p['throughput_median']:.3f} ({p['throughput_min']:.3f}..{p['throughput_max']:.3f})"
-            line = f"{p['robots']:>6}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:>7.0%}"
+            line = f"{p['robots']:>6}{rate}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:>7.0%}"
+            if spec.faults:
+                line += f"  {p['robot_steps_lost_share']:>16.1%}"
             if "orders_per_hour_median" in p:
                 p95 = p["order_cycle_time_p95_s_median"]
                 line += f"  {p['orders_per_hour_median']:>8.0f}  {'-' if p95 is None else f'{p95:.0f}':>8}"
@@ -521,6 +591,26 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             p.add_argument("--map", default="seed", help="a built-in map (seed) or a .map file (default seed)")
         p.add_argument("--stations", metavar="R,C;R,C", help="add packaging stations at these cells")
+
+    def fault_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
+        g = p.add_argument_group("faults (envs.faults)")
+        many = " (a list, e.g. 0,0.001,0.003: one sweep axis)" if sweep else ""
+        g.add_argument("--delay-p", default=None, metavar="P",
+                       help=f"chance per robot and step that a robot is delayed (default 0){many}")
+        g.add_argument("--delay-model", choices=DELAY_MODELS, default="bernoulli",
+                       help="bernoulli: each robot by itself; poisson: a stream of n*P delays a step for the fleet")
+        g.add_argument("--delay-steps", default="2-8", metavar="MIN-MAX", help="how long a delay lasts (default 2-8)")
+        g.add_argument("--delay-durations", choices=DURATION_MODELS, default="uniform",
+                       help="delay lengths uniform in MIN..MAX or Gaussian about the middle (default uniform)")
+        g.add_argument("--breakdown-mtbf", default=None, metavar="STEPS",
+                       help=f"mean steps between breakdowns of one robot (default: none){many}")
+        g.add_argument("--repair-steps", default="20", metavar="N|never",
+                       help="steps a broken robot stays stopped, or never repaired (default 20)")
+        g.add_argument("--close", action="append", default=None, metavar="R,C@FROM-TO",
+                       help="close an aisle cell from step FROM to TO (repeatable; R,C@FROM- closes it for good)")
+        g.add_argument("--fault-response", choices=FAULT_RESPONSES, default="robust",
+                       help="robust (default); the baselines: replan (everybody at every fault), "
+                            "wait (the whole fleet waits while a robot is delayed or stopped)")
 
     def order_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--order-rate", type=float, metavar="R",
@@ -598,6 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "'none' for no recording)")
     p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
     route_memory_arg(p)
+    fault_args(p)
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=_cmd_simulate)
@@ -617,6 +708,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, summary.json, throughput.png")
+    fault_args(p, sweep=True)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_sweep)
 

@@ -19,6 +19,8 @@ import sys
 from pathlib import Path
 
 from envs.errors import FleetError
+from envs.faults import DELAY_MODELS, DURATION_MODELS
+from fleet.sim import FAULT_RESPONSES
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -46,10 +48,20 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "route_memory": (str, int),
     "record": str,
     "heatmap": str,
+    "delay_p": (int, float),
+    "delay_model": str,
+    "delay_steps": str,
+    "delay_durations": str,
+    "breakdown_mtbf": (int, float),
+    "repair_steps": (int, str),
+    "close": list,
+    "fault_response": str,
 }
 
 #: The values ``fleet simulate`` accepts for its options with choices.
-SIMULATE_CHOICES: dict[str, tuple] = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random")}
+SIMULATE_CHOICES: dict[str, tuple] = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random"),
+                                      "delay_model": DELAY_MODELS, "delay_durations": DURATION_MODELS,
+                                      "fault_response": FAULT_RESPONSES}
 
 
 class ConfigError(FleetError):

@@ -28,13 +28,14 @@ from pathlib import Path
 import numpy as np
 
 from envs.errors import EnvError
+from envs.faults import FOREVER, FaultModel
 from envs.maps import Warehouse, load_map
 from envs.tasks import PickPackTasks
 from envs.warehouse_v0 import parallel_env
 from fleet.metrics import FleetMetrics, is_waiting
 from planners.qlearning import train
 from planners.scheduler import LifelongScheduler
-from planners.validate import StepValidator
+from planners.validate import PlanError, StepValidator
 
 __all__ = ["SchedulerPolicy", "SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
@@ -132,6 +133,8 @@ def simulate(
     progress=None,
     learn_congestion: bool = False,
     retable=None,
+    faults: FaultModel | None = None,
+    fault_response: str = "robust",
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -160,6 +163,13 @@ def simulate(
     step number and the ``(H, W)`` waits-per-cell counts so far; a ``QTable``
     it returns replaces the scheduler's table from the next step on (the
     learned-congestion experiment's hook).
+
+    ``faults`` (an ``envs.faults.FaultModel``) makes robots late, break down
+    and cells close; ``fault_response`` is how the fleet answers
+    (``SchedulerPolicy``): ``robust`` (the default), or the two baselines
+    ``replan`` (everybody planned afresh at every new fault) and ``wait``
+    (lockstep: the whole fleet waits while any robot is delayed or stopped).
+    The summary's ``faults`` gives the delays, breakdowns and robot-steps lost.
     """
     w = load_map(map)
     table = table or goal_table(w, tasks, route_memory, dense=learn_congestion)
@@ -172,11 +182,13 @@ def simulate(
         source = order_source(pick_time, drop_time, order_rate, backlog, step_seconds)
     elif order_rate is not None or backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {tasks!r}")
-    env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block")
+    env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block",
+                       faults=faults)
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
-    policy = SchedulerPolicy(w, scheduler, names)
+    policy = SchedulerPolicy(w, scheduler, names, fault_response)
+    policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
     scheduler.reset(len(names))  # set up before the first step, which then only plans
@@ -184,6 +196,8 @@ def simulate(
     observers: list = [_MetricsObserver(metrics)]
     if validate:
         observers.append(_ValidationObserver(w, names))
+        if env.fault_model is not None:
+            observers.append(_FaultCheckObserver(w, names))
     recorder = None
     if record is not None:
         from logs import Recorder
@@ -198,7 +212,9 @@ def simulate(
         observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics))
     if retable is not None:
         observers.append(_RelearningObserver(retable, metrics, scheduler))
-    first = StepOutcome(0, names, [], policy.cells_of(obs), {}, infos, {}, 0.0, scheduler)
+    closed = policy.closed
+    first = StepOutcome(0, names, [], policy.cells_of(obs), {}, infos, {}, 0.0, scheduler, env.fault_events,
+                        frozenset(), closed)
     t0 = time.perf_counter()
     # Everything set up so far (the map, the tables, the env) lives to the end:
     # out of the collector's sight, a full collection no longer walks it. At
@@ -212,11 +228,12 @@ def simulate(
             s = time.perf_counter()
             actions = policy(obs, infos)
             planned = time.perf_counter() - s
-            old_infos = infos
+            old_infos, closed = infos, policy.closed
             obs, rewards, _, _, infos = env.step(actions)
             step += 1
+            policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
             outcome = StepOutcome(step, names, before, policy.cells_of(obs), old_infos, infos, rewards, planned,
-                                  scheduler)
+                                  scheduler, env.fault_events, closed, policy.closed)
             for o in observers:
                 o.step(outcome)
             before = outcome.after
@@ -235,6 +252,11 @@ def simulate(
     if retable is not None and hasattr(retable, "history"):
         stats["relearned"] = len(retable.history)
     summary = metrics.summary()
+    if env.fault_model is not None:
+        f = env._faults
+        summary["faults"] = {"delays": f.delays, "breakdowns": f.breakdowns, "robot_steps_lost": f.lost,
+                             "robot_steps_lost_share": f.lost / max(1, metrics.steps * robots),
+                             "unreachable_goals": scheduler.stats["unreachable"], "response": fault_response}
     return SimResult(
         robots=robots,
         steps=metrics.steps,
@@ -263,9 +285,28 @@ class SchedulerPolicy:
     in ``names``; a robot with no task (its info's goal is ``None``) has goal
     -1 and waits where it is unless pushed aside."""
 
-    def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str]) -> None:
+    def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str],
+                 fault_response: str = "robust") -> None:
+        if fault_response not in FAULT_RESPONSES:
+            raise EnvError(f"fault response must be one of {', '.join(FAULT_RESPONSES)}, got {fault_response!r}")
         self.index, self.scheduler, self.names = warehouse.index, scheduler, names
         self._nbrs = warehouse.neighbors  # action a leads from cell c to neighbors[c, a]
+        self.response = fault_response
+        self.closed = frozenset()  # cell ids closed now
+
+    def faults(self, events: list, state: np.ndarray | None) -> None:
+        """The faults the env reported for the coming step: closed cells
+        (from the global state's closed-cell layer) go to the scheduler; under
+        ``replan`` any new fault makes the scheduler plan everybody afresh."""
+        if state is None:
+            return
+        if any(kind in ("closed", "reopened") for kind, _, _ in events):
+            rows, cols = np.nonzero(state[4])
+            ids = self.index[rows, cols]
+            self.scheduler.set_closed(ids)
+            self.closed = frozenset(ids.tolist())
+        if self.response == "replan" and any(kind in ("delay", "breakdown") for kind, _, _ in events):
+            self.scheduler.replan_all()
 
     def cells_of(self, obs: dict) -> list[tuple[int, int]]:
         return [(int(obs[a]["cell"][0]), int(obs[a]["cell"][1])) for a in self.names if a in obs]
@@ -278,12 +319,25 @@ class SchedulerPolicy:
         goals = index[grc[:, 0], grc[:, 1]].astype(np.int64)
         goals[[infos[a]["goal"] is None for a in names]] = -1  # no task: the observation's goal is its own cell
         busy = np.array([infos[a].get("busy", 0) for a in names], dtype=np.int64)
+        # Delayed or stopped: held where it stands for as long as the env says
+        # (broken for good: for ever), like a robot at work.
+        late = np.array([infos[a].get("delayed", 0) for a in names], dtype=np.int64)
+        stop = np.array([infos[a].get("stopped", 0) for a in names], dtype=np.int64)
+        stop[stop < 0] = FOREVER
+        frozen = (late > 0) | (stop > 0)
+        if frozen.any() and self.response == "wait":  # lockstep: nobody moves, the plans wait too
+            return dict.fromkeys(names, 4)
+        busy = np.maximum(busy, np.maximum(late, stop))
         nxt = np.asarray(self.scheduler.step(cells, goals, busy), dtype=np.int64)
         # The action of each move: the first neighbour slot that leads there (4, wait, if none).
         hit = self._nbrs[cells] == nxt[:, None]
         hit &= nxt[:, None] != cells[:, None]
         act = np.where(hit.any(axis=1), hit.argmax(axis=1), 4)
         return dict(zip(names, act.tolist(), strict=True))
+
+
+#: How the fleet answers faults (``SchedulerPolicy``).
+FAULT_RESPONSES = ("robust", "replan", "wait")
 
 
 @dataclass
@@ -301,6 +355,9 @@ class StepOutcome:
     rewards: dict
     planner_seconds: float
     scheduler: LifelongScheduler
+    fault_events: list = field(default_factory=list)  # the env's, for the coming step
+    closed: frozenset = frozenset()  # cell ids closed during this step
+    closed_next: frozenset = frozenset()  # cell ids closed for the coming step
 
     @functools.cached_property
     def waiting(self) -> list[bool]:
@@ -353,6 +410,27 @@ class _ValidationObserver(_Observer):
         self.check(o.step, o.after)
 
 
+class _FaultCheckObserver(_Observer):
+    """Faults kept, checked from the env's infos and the closed cells alone:
+    no robot reported delayed or stopped before a step moves in it, and no
+    robot enters a cell closed during the step (a ``PlanError`` naming the
+    robot, the step and the cell otherwise)."""
+
+    def __init__(self, warehouse: Warehouse, names: list[str]) -> None:
+        self.index, self.names = warehouse.index, names
+
+    def step(self, o: StepOutcome) -> None:
+        for k, a in enumerate(self.names):
+            b, c = o.before[k], o.after[k]
+            if b == c:
+                continue
+            info = o.old_infos[a]
+            if info.get("delayed", 0) or info.get("stopped", 0):
+                raise PlanError(f"step {o.step}: {a} moved from {b} to {c} while delayed or stopped")
+            if int(self.index[c]) in o.closed:
+                raise PlanError(f"step {o.step}: {a} entered the closed cell {c}")
+
+
 class _RelearningObserver(_Observer):
     """``retable(step, waits)`` after every step; a table it returns routes the
     scheduler from the next step on."""
@@ -378,7 +456,9 @@ class _RecordingObserver(_Observer):
 
     def start(self, first: StepOutcome) -> None:
         events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
-        self.recorder.step(0, _states(self.names, first.after, first.infos), self._metrics(0, 0), events)
+        events += self._faults(first)
+        self.recorder.step(0, _states(self.names, first.after, first.infos), self._metrics(0, 0), events,
+                           closed=self._closed(first))
 
     def step(self, o: StepOutcome) -> None:
         self.done += len(o.finished)
@@ -388,8 +468,37 @@ class _RecordingObserver(_Observer):
         events = _events(o.step, self.names, o.old_infos, o.infos, o.finished, o.collided, sched)
         if self.orders is not None:
             events += self.orders.events(o.step)
+        events += self._faults(o)
         states = _states(self.names, o.after, o.infos, o.waiting)
-        self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None)
+        self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
+                           closed=self._closed(o))
+
+    def _faults(self, o: StepOutcome) -> list:
+        """The env's fault events for the coming step, for /fleet/events."""
+        from logs import Event
+
+        out = []
+        for kind, who, steps in o.fault_events:
+            if kind == "delay":
+                out.append(Event("warning", self.names[who], "delay", f"delayed for {steps} steps"))
+            elif kind == "breakdown":
+                what = "for good" if steps < 0 else f"for {steps} steps"
+                out.append(Event("error", self.names[who], "breakdown", f"broken down {what}, blocks its cell"))
+            elif kind == "repaired":
+                out.append(Event("info", self.names[who], "repaired", "repaired, moving again"))
+            else:  # closed, reopened: a cell
+                cell = self.cell_rc[who]
+                span = "" if kind == "reopened" else (" for good" if steps < 0 else f" for {steps} steps")
+                out.append(Event("warning" if kind == "closed" else "info", "", kind, f"cell {cell} {kind}{span}"))
+        return out
+
+    def _closed(self, o: StepOutcome) -> list | None:
+        """The cells closed for the coming step, when that changed (for /map)."""
+        if not any(kind in ("closed", "reopened") for kind, _, _ in o.fault_events):
+            return None
+        ids = [who for kind, who, _ in o.fault_events if kind == "closed"]
+        opened = {who for kind, who, _ in o.fault_events if kind == "reopened"}
+        return sorted({self.cell_rc[c] for c in (set(o.closed_next) | set(ids)) - opened})
 
     def end(self) -> None:
         self.recorder.congestion(self.metrics.waits)  # the metrics' count, by the same definition of waiting
@@ -412,8 +521,13 @@ def _states(names, cells, infos, waiting=None):
     for k, a in enumerate(names):
         r, c = cells[k]
         info = infos[a]
-        out.append(RobotState(a, r, c, "waiting" if waiting is not None and waiting[k] else info["phase"],
-                              info["goal"]))
+        if info.get("stopped", 0):
+            phase = "stopped"
+        elif info.get("delayed", 0):
+            phase = "delayed"
+        else:
+            phase = "waiting" if waiting is not None and waiting[k] else info["phase"]
+        out.append(RobotState(a, r, c, phase, info["goal"]))
     return out
 
 
@@ -486,6 +600,8 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
                 break
             if t == step - 1 and kind in ("deadlock", "jam"):
                 new.append(Event("warning", "", "deadlock", text))
+            elif t == step - 1 and kind == "unreachable":
+                new.append(Event("warning", text.split()[1] and f"robot_{text.split()[1]}", "unreachable", text))
         out.extend(reversed(new))
     return out
 

@@ -23,10 +23,11 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from envs.errors import FleetError
+from envs.faults import FaultModel
 from fleet.sim import DROP_TIME, PICK_TIME
 
 __all__ = ["SweepSpec", "parse_counts", "run_sweep", "summarise", "write_outputs"]
@@ -83,6 +84,16 @@ class SweepSpec:
     order_rate: float | None = None
     learn_congestion: bool = False
     route_memory: int | None = None  # bytes: the cap of each worker's route table (None: the default)
+    faults: FaultModel | None = None  # the faults of every run (envs.faults)
+    fault_axis: str | None = None  # "delay_p" or "breakdown_mtbf": the fault rate swept (rates in run_sweep)
+    fault_response: str = "robust"
+
+    def model(self, rate: float | None) -> FaultModel | None:
+        """The fault model of a run at ``rate`` on the fault axis."""
+        if self.fault_axis is None or rate is None:
+            return self.faults
+        value = (rate or None) if self.fault_axis == "breakdown_mtbf" else rate  # MTBF 0: no breakdowns
+        return replace(self.faults or FaultModel(), **{self.fault_axis: value})
 
 
 _worker: dict = {}
@@ -98,19 +109,24 @@ def _prepare(spec: SweepSpec) -> None:
                    table=goal_table(w, spec.tasks, spec.route_memory, dense=spec.learn_congestion))
 
 
-def _run_one(spec: SweepSpec, robots: int, seed: int) -> dict:
+def _run_one(spec: SweepSpec, robots: int, seed: int, rate: float | None = None) -> dict:
     """One run; never raises: a failure comes back as a row with its error."""
     from fleet.sim import simulate
 
-    row = {"robots": robots, "seed": seed}
+    row = {"robots": robots, "seed": seed, "fault_rate": rate}
     try:
         if _worker.get("spec") != spec:
             _prepare(spec)
         orders = {"pick_time": spec.pick_time, "drop_time": spec.drop_time,
                   "order_rate": spec.order_rate} if spec.tasks == "pickpack" else {}
         r = simulate(_worker["warehouse"], robots, spec.steps, seed=seed, tasks=spec.tasks, starts=spec.starts,
-                     table=_worker["table"], learn_congestion=spec.learn_congestion, **orders)
+                     table=_worker["table"], learn_congestion=spec.learn_congestion, faults=spec.model(rate),
+                     fault_response=spec.fault_response, **orders)
         m = r.metrics
+        f = m.get("faults", {})
+        row.update(delays=f.get("delays", 0), breakdowns=f.get("breakdowns", 0),
+                   robot_steps_lost=f.get("robot_steps_lost", 0),
+                   robot_steps_lost_share=f.get("robot_steps_lost_share", 0.0))
         shares = m["robot_shares"]
         row.update(tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
                    collisions=r.collisions, moving=shares["moving"], waiting=shares["waiting"],
@@ -133,14 +149,16 @@ def run_sweep(
     address: str | None = None,
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    rates: Sequence[float | None] = (None,),
 ) -> list[dict]:
-    """Every (robots, seed) run; rows sorted by robots, then seed."""
-    jobs = [(n, s) for n in robots for s in seeds]
+    """Every (robots, fault rate, seed) run (``rates``: the values of
+    ``spec.fault_axis``); rows sorted by robots, rate, then seed."""
+    jobs = [(n, s, q) for n in robots for q in rates for s in seeds]
     rows: list[dict] = []
     if engine == "local":
         workers = workers or os.cpu_count() or 1
         with ProcessPoolExecutor(max_workers=workers, initializer=_prepare, initargs=(spec,)) as pool:
-            futures = [pool.submit(_run_one, spec, n, s) for n, s in jobs]
+            futures = [pool.submit(_run_one, spec, n, s, q) for n, s, q in jobs]
             for k, f in enumerate(as_completed(futures), 1):
                 rows.append(f.result())
                 if progress:
@@ -156,7 +174,7 @@ def run_sweep(
                      num_cpus=workers if address is None else None)
         try:
             remote = ray.remote(_run_one)
-            pending = [remote.remote(spec, n, s) for n, s in jobs]
+            pending = [remote.remote(spec, n, s, q) for n, s, q in jobs]
             done = 0
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
@@ -169,27 +187,31 @@ def run_sweep(
                 ray.shutdown()
     else:
         raise FleetError(f"--engine must be 'local' or 'ray', got {engine!r}")
-    return sorted(rows, key=lambda r: (r["robots"], r["seed"]))
+    return sorted(rows, key=lambda r: (r["robots"], r["fault_rate"] or 0.0, r["seed"]))
 
 
 def summarise(rows: list[dict], mean_trip: float) -> dict:
     """Per fleet size: throughput median / min / max over seeds, waiting share,
     the free-flow bound (robots / mean trip length) and the knee."""
-    sizes = sorted({r["robots"] for r in rows})
+    groups = sorted({(r["robots"], r.get("fault_rate")) for r in rows}, key=lambda g: (g[0], g[1] or 0.0))
     per = []
-    for n in sizes:
-        ok = [r for r in rows if r["robots"] == n and not r["error"]]
+    for n, rate in groups:
+        mine = [r for r in rows if r["robots"] == n and r.get("fault_rate") == rate]
+        ok = [r for r in mine if not r["error"]]
         th = [r["throughput"] for r in ok]
         per.append({
             "robots": n,
+            **({"fault_rate": rate} if rate is not None else {}),
             "runs": len(ok),
-            "failed": sum(1 for r in rows if r["robots"] == n and r["error"]),
+            "failed": sum(1 for r in mine if r["error"]),
             "throughput_median": statistics.median(th) if th else None,
             "throughput_min": min(th) if th else None,
             "throughput_max": max(th) if th else None,
             "waiting_share": statistics.mean(r["waiting"] for r in ok) if ok else None,
             "collisions": sum(r["collisions"] for r in ok),
             "free_flow": n / mean_trip,
+            "robot_steps_lost_share": statistics.mean(r.get("robot_steps_lost_share", 0.0) for r in ok) if ok else None,
+            "deadlocks_broken": sum(r["deadlocks_broken"] for r in ok),
         })
         orders = [r for r in ok if r.get("orders_per_hour", "") != ""]
         if orders:  # a pickpack sweep: what a warehouse engineer sizes a fleet by
@@ -200,7 +222,7 @@ def summarise(rows: list[dict], mean_trip: float) -> dict:
                 station_queue_mean=statistics.mean(r["station_queue_mean"] for r in orders),
             )
     knee = None
-    good = [p for p in per if p["throughput_median"] is not None]
+    good = [p for p in per if p["throughput_median"] is not None and not p.get("fault_rate")]
     for a, b in zip(good, good[1:], strict=False):
         gain = (b["throughput_median"] - a["throughput_median"]) / (b["robots"] - a["robots"])
         if gain < KNEE_SHARE / mean_trip:
@@ -214,9 +236,10 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     """``results.csv``, ``summary.json`` and (with matplotlib) ``throughput.png``;
     returns messages for the user (a skipped plot says why)."""
     out.mkdir(parents=True, exist_ok=True)
-    fields = ["robots", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving", "waiting",
-              "working", "idle", "deadlocks_broken", "orders_delivered", "orders_per_hour",
-              "order_cycle_time_median_s", "order_cycle_time_p95_s", "station_queue_mean", "seconds", "error"]
+    fields = ["robots", "fault_rate", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving",
+              "waiting", "working", "idle", "deadlocks_broken", "orders_delivered", "orders_per_hour",
+              "order_cycle_time_median_s", "order_cycle_time_p95_s", "station_queue_mean", "delays", "breakdowns",
+              "robot_steps_lost", "seconds", "error"]
     with open(out / "results.csv", "w", newline="", encoding="utf-8") as f:
         writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
         writer.writeheader()
@@ -234,6 +257,9 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     sizes = [p for p in summary["sizes"] if p["throughput_median"] is not None]
     if not sizes:
         return ["no successful run: no throughput.png"]
+    if meta.get("fault_axis"):
+        _plot_faults(plt, out, sizes, meta)
+        return notes
     xs = [p["robots"] for p in sizes]
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     ax1.fill_between(xs, [p["throughput_min"] for p in sizes], [p["throughput_max"] for p in sizes], alpha=0.25,
@@ -254,6 +280,28 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     return notes
 
 
+def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
+    """Throughput against the fault rate, one line per fleet size."""
+    axis = meta["fault_axis"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    for n in sorted({p["robots"] for p in sizes}):
+        mine = [p for p in sizes if p["robots"] == n]
+        xs = [p["fault_rate"] for p in mine]
+        line = ax1.plot(xs, [p["throughput_median"] for p in mine], "o-", label=f"{n} robots (median)")[0]
+        ax1.fill_between(xs, [p["throughput_min"] for p in mine], [p["throughput_max"] for p in mine], alpha=0.2,
+                         color=line.get_color())
+        ax2.plot(xs, [100 * p["robot_steps_lost_share"] for p in mine], "o-", color=line.get_color())
+    label = "delay probability per robot-step" if axis == "delay_p" else "mean steps between breakdowns"
+    ax1.set_ylabel("tasks per step")
+    ax1.legend()
+    ax1.set_title(f"{meta.get('map', '')}: throughput against {label} ({meta.get('fault_response', 'robust')})")
+    ax2.set_ylabel("robot-steps lost to faults (%)")
+    ax2.set_xlabel(label)
+    fig.tight_layout()
+    fig.savefig(out / "throughput.png", dpi=110)
+    plt.close(fig)
+
+
 def _mean_trip(spec: SweepSpec) -> float:
     from envs.maps import load_map, parse_cells
     from fleet.sim import _free_flow, order_source
@@ -266,18 +314,21 @@ def _mean_trip(spec: SweepSpec) -> float:
     return 1.0 / _free_flow(w, 1, spec.tasks, work)
 
 
-def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None) -> tuple[dict, list[str]]:
+def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None,
+               rates: Sequence[float | None] = (None,)) -> tuple[dict, list[str]]:
     """What ``fleet sweep`` does: run, summarise, write; returns the summary and notes."""
     t0 = time.perf_counter()
-    rows = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress)
+    rows = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress, rates=rates)
     seconds = time.perf_counter() - t0
     summary = summarise(rows, _mean_trip(spec))
     meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
-            "engine": engine, "seeds": list(seeds), "seconds": seconds}
+            "engine": engine, "seeds": list(seeds), "seconds": seconds, "fault_axis": spec.fault_axis,
+            "fault_response": spec.fault_response}
     notes = write_outputs(out, rows, summary, meta)
     failed = [r for r in rows if r["error"]]
     for r in failed:
-        notes.append(f"run robots={r['robots']} seed={r['seed']} failed: {r['error']}")
+        rate = f" {spec.fault_axis}={r['fault_rate']:g}" if spec.fault_axis else ""
+        notes.append(f"run robots={r['robots']}{rate} seed={r['seed']} failed: {r['error']}")
     summary["seconds"] = seconds
     summary["failed"] = len(failed)
     return summary, notes

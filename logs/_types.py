@@ -22,6 +22,8 @@ __all__ = [
     "EVENT_KINDS",
     "EVENT_LEVELS",
     "Event",
+    "CLOSED_COLOUR",
+    "CLOSED_KIND",
     "KIND_COLOURS",
     "PHASES",
     "PHASE_COLOURS",
@@ -83,6 +85,8 @@ PHASES: dict[str, str] = {
     "done": "parked",
     "crashed": "crashed",
     "collided": "crashed",
+    "delayed": "delayed",
+    "stopped": "stopped",
 }
 
 #: RGB (0..1) of each drawn phase, for the robots' cubes and routes.
@@ -93,6 +97,8 @@ PHASE_COLOURS: dict[str, tuple[float, float, float]] = {
     "working": (0.58, 0.30, 0.80),  # purple
     "parked": (0.55, 0.55, 0.60),  # grey
     "crashed": (0.86, 0.10, 0.12),  # red
+    "delayed": (0.93, 0.35, 0.75),  # pink: late (envs.faults), cannot move this step
+    "stopped": (0.35, 0.12, 0.12),  # dark red: broken down, blocks its cell
 }
 
 #: RGBA (0..255) of each cell kind on ``/map``; inferred pick endpoints are
@@ -105,9 +111,14 @@ KIND_COLOURS: dict[Kind, tuple[int, int, int, int]] = {
     Kind.STATION: (90, 190, 110, 255),
 }
 
+#: RGBA of a closed cell on ``/map`` (``envs.faults``), and its "kind" value there.
+CLOSED_COLOUR: tuple[int, int, int, int] = (230, 90, 30, 255)
+CLOSED_KIND = 255
+
 EVENT_LEVELS = ("info", "warning", "error")
 EVENT_KINDS = ("task_assigned", "task_finished", "replan", "deadlock", "collision", "crash", "interrupted",
-               "order_arrived", "order_assigned", "order_picked", "order_delivered")
+               "order_arrived", "order_assigned", "order_picked", "order_delivered",
+               "delay", "breakdown", "repaired", "closed", "reopened", "unreachable")
 
 #: topic -> (schema name, schema encoding, message encoding)
 TOPICS: dict[str, tuple[str, str, str]] = {

@@ -99,6 +99,8 @@ from mcap_protobuf.schema import build_file_descriptor_set
 from envs.maps import Cell, Kind, Warehouse
 from logs._schemas import METRICS_SCHEMA, ROBOT_STATES_SCHEMA, schema_bytes
 from logs._types import (
+    CLOSED_COLOUR,
+    CLOSED_KIND,
     EVENT_LEVELS,
     FLEET_WIDE,
     KIND_COLOURS,
@@ -424,6 +426,7 @@ class Recorder:
         metrics: Mapping[str, float | int],
         events: Sequence[Event] = (),
         routes: Mapping[str, Sequence[Cell]] | None = None,
+        closed: Sequence[Cell] | None = None,
     ) -> None:
         """Record one simulation step.
 
@@ -436,6 +439,9 @@ class Recorder:
             events: what happened at this step.
             routes: robot name -> its newly planned path, for the robots that
                 replanned at this step (an empty path removes the route).
+            closed: the cells closed from this step on (``envs.faults``),
+                given when they change: ``/map`` is written again with them
+                in ``CLOSED_COLOUR`` (an empty list: every cell open again).
 
         Raises:
             RecordingError: naming the step and the bad value (a robot off the
@@ -461,6 +467,9 @@ class Recorder:
         if routes is not None and not isinstance(routes, Mapping):
             raise RecordingError(f"{self.path}: step {step}: routes must map robot names to paths")
         first = self._last_step is None
+        shut = None
+        if closed is not None:
+            shut = [self._cell(c, step, "a closed cell") for c in closed]
         departed = self._scene.departures(state)
         route_msg = self._route_update(step, sec, nanos, routes, state, departed) if routes or departed else None
         scene = self._scene.update(sec, nanos, state, departed)  # the last encoder: it cannot fail
@@ -468,8 +477,9 @@ class Recorder:
         ch = self._channels
         pending, previous = self._hold_sigint()
         try:
+            if first or shut is not None:
+                self._write(ch["/map"], t, self._grid(sec, nanos, shut or ()))
             if first:
-                self._write(ch["/map"], t, self._grid(sec, nanos))
                 self._write(ch["/tf"], t, self._tf(sec, nanos))
             self._write(ch["/scene"], t, scene)
             if route_msg is not None:
@@ -679,7 +689,7 @@ class Recorder:
         self._routes.update(drawn)
         return msg.SerializeToString()
 
-    def _grid(self, sec: int, nanos: int) -> bytes:
+    def _grid(self, sec: int, nanos: int, closed: Sequence[Cell] = ()) -> bytes:
         w = self.warehouse
         kinds = np.asarray(w.kinds)
         shown = kinds.copy()
@@ -688,6 +698,8 @@ class Recorder:
             shown[cells[:, 0], cells[:, 1]] = Kind.ENDPOINT
         palette = np.array([KIND_COLOURS[Kind(k)] for k in range(len(Kind))], dtype=np.uint8)
         cells = np.concatenate([palette[shown], kinds[..., None]], axis=2)  # (H, W, 5)
+        for r, c in closed:  # closed now: drawn in their own colour, kind CLOSED_KIND
+            cells[r, c] = (*CLOSED_COLOUR, CLOSED_KIND)
         # Grid rows run along +y from the pose; the map's row 0 is its top (largest y).
         data = np.ascontiguousarray(cells[::-1]).tobytes()
         grid = Grid(frame_id=WAREHOUSE_FRAME, column_count=w.width, row_stride=5 * w.width, cell_stride=5, data=data)

@@ -219,7 +219,13 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
             if keep and kind[i] == _WORK and work_until[i] >= t + busy[i] and path[i, 0] == cell:
                 continue  # already held to the end of its work
             _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, keep)
-            # At work: held where it stands to the end of it (and ``hold`` steps past).
+            # At work (or delayed, stopped): held where it stands to the end of it
+            # (and ``hold`` steps past); robots after it planned through its cell
+            # in that time are planned again now, round it.
+            if soft:
+                for k in range(min(busy[i] + hold_for, window) + 1):
+                    size = _bump(step_holder(view, cell, t + k), i, view, pending, heap, size, t, nbr, flow, plans,
+                                 counts)
             hold(view, cell, t, t + busy[i] + hold_for, i)
             path[i, 0] = cell
             t0[i] = t
@@ -359,6 +365,7 @@ class LifelongScheduler:
         self.w = warehouse
         self.n_cells = warehouse.n_cells
         self._nbr = np.ascontiguousarray(warehouse.neighbors, dtype=np.int32)
+        self.closed = np.zeros(0, dtype=np.int64)
         self._on_station = np.zeros(self.n_cells, dtype=np.bool_)
         self._on_station[warehouse.station_ids] = True
         #: cost-to-go of a robot with no goal: anywhere will do, but off the stations, which others need
@@ -401,13 +408,14 @@ class LifelongScheduler:
         self._boost = np.zeros(n, dtype=np.float64)
         self._tie = self.rng.random(n)
         self._from_scratch = True
+        self._cut_goal = np.full(n, -1, dtype=np.int64)
         self._counts = np.zeros(3, dtype=np.int64)
         self._replanned = np.zeros(n, dtype=np.int64)
         self.events: list[tuple[int, str, str]] = []
         self.replanned: list[int] = []
         self.seconds = {"routes": 0.0, "planning": 0.0, "pibt": 0.0, "bookkeeping": 0.0}
         self.stats = {"full_replans": 0, "robot_replans": 0, "no_path": 0, "deadlocks": 0, "jams": 0, "bumped": 0,
-                      "expansions": 0}
+                      "expansions": 0, "unreachable": 0}
 
     # ------------------------------------------------------------ reading
     def plan_of(self, i: int) -> list[int]:
@@ -486,6 +494,8 @@ class LifelongScheduler:
         self._res.advance(t)
         t_rows = time.perf_counter()
         pool, rows, big = self._rows(goals)
+        goals = self._reachable(cells, goals, busy, pool, rows, big, t)
+        rows[goals < 0] = -1
         t_book = time.perf_counter()
         working = busy > 0
         at_rest = working | (goals < 0)
@@ -578,6 +588,53 @@ class LifelongScheduler:
         sec["pibt"] += parts[2]
         sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
         return nxt
+
+    def _reachable(self, cells, goals, busy, pool, rows, big, t) -> np.ndarray:
+        """``goals`` with -1 for robots that cannot reach theirs (closed cells
+        cut them off, ``set_closed``): those stay put, and may be pushed aside,
+        until the way opens. Each such robot and goal is reported once
+        (``events``, kind ``unreachable``; ``stats["unreachable"]``)."""
+        has = (goals >= 0) & (busy == 0)
+        cut = np.zeros(len(goals), dtype=np.bool_)
+        cut[has] = pool[rows[has], cells[has]] >= big
+        new = np.flatnonzero(cut & (self._cut_goal != goals))
+        for i in new.tolist():
+            self.stats["unreachable"] += 1
+            self.events.append((t, "unreachable", f"robot {i} cannot reach its goal {self.w.cell(int(goals[i]))} "
+                                                  f"from {self.w.cell(int(cells[i]))}: closed cells cut it off"))
+        self._cut_goal = np.where(cut, goals, -1)
+        if not cut.any():
+            return goals
+        goals = goals.copy()
+        goals[cut] = -1
+        return goals
+
+    def set_closed(self, cell_ids: Sequence[int] | np.ndarray) -> None:
+        """Close these cells (and open every other): nobody plans or is pushed
+        into them (a robot standing in one may leave), and the route table
+        learns its routes again round them (``RouteTable.set_closed``)."""
+        ids = np.unique(np.asarray(cell_ids, dtype=np.int64))
+        if ids.size and (ids[0] < 0 or ids[-1] >= self.n_cells):
+            bad = int(ids[0] if ids[0] < 0 else ids[-1])
+            raise SchedulerError(f"closed cell id {bad} is not a cell of {self.w.name}")
+        if not hasattr(self.table, "set_closed"):
+            raise SchedulerError("closing cells needs a route table learned on demand (planners.routes.RouteTable)")
+        self.table.set_closed(ids)
+        nbr = np.array(self.w.neighbors, dtype=np.int32)  # a copy: the map's own is read-only
+        if ids.size:
+            shut = np.isin(nbr, ids)
+            nbr[shut] = np.broadcast_to(np.arange(self.n_cells, dtype=np.int32)[:, None], nbr.shape)[shut]
+        # Every plan may cross a closed cell now: all are void, planned afresh at
+        # the next step (their moves leave the flow counts first, on the old moves).
+        self._flow[:] = 0
+        self._kind[self._kind == _PATH] = _NONE
+        self._nbr = nbr
+        self.closed = ids
+        self._from_scratch = True
+
+    def replan_all(self) -> None:
+        """Plan every robot from scratch at the next step."""
+        self._from_scratch = True
 
     def _start_afresh(self, cells: np.ndarray, t: int) -> None:
         """Empty the table but for every robot's cell at ``t`` (each robot is
