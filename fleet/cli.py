@@ -454,9 +454,16 @@ def _fault_model(args: argparse.Namespace, warehouse: Warehouse, sweep: bool = F
     for text in args.close or []:
         rc, start, end = parse_closure(text)
         closures.append((warehouse.cell_id(rc, what=f"--close {text}: the cell"), start, end))
+    scripted = []
+    for text in args.breakdown or []:
+        robot, _, step = str(text).partition("@")
+        if not (robot.strip().isdigit() and step.strip().isdigit() and int(step) >= 1):
+            raise FleetError(f"--breakdown {text!r}: expected ROBOT@STEP, e.g. 3@100 (robot 3 at step 100)")
+        scripted.append((int(robot), int(step)))
     model = FaultModel(delay_p=delay[0], delay_model=args.delay_model,
                        delay_steps=parse_steps(args.delay_steps), delay_durations=args.delay_durations,
-                       breakdown_mtbf=mtbf[0] or None, repair_steps=repair_steps, closures=tuple(closures))
+                       breakdown_mtbf=mtbf[0] or None, breakdowns=tuple(scripted), repair_steps=repair_steps,
+                       closures=tuple(closures))
     axis, values = None, [None]
     if len(delay) > 1:
         axis, values = "delay_p", delay
@@ -604,6 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="delay lengths uniform in MIN..MAX or Gaussian about the middle (default uniform)")
         g.add_argument("--breakdown-mtbf", default=None, metavar="STEPS",
                        help=f"mean steps between breakdowns of one robot (default: none){many}")
+        g.add_argument("--breakdown", action="append", default=None, metavar="ROBOT@STEP",
+                       help="robot number ROBOT breaks down at step STEP (repeatable)")
         g.add_argument("--repair-steps", default="20", metavar="N|never",
                        help="steps a broken robot stays stopped, or never repaired (default 20)")
         g.add_argument("--close", action="append", default=None, metavar="R,C@FROM-TO",

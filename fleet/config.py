@@ -55,6 +55,7 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "breakdown_mtbf": (int, float),
     "repair_steps": (int, str),
     "close": list,
+    "breakdown": list,
     "fault_response": str,
 }
 

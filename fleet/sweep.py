@@ -8,6 +8,10 @@ no other change; a run gives the same figures on either engine. Results go to
 size: median, min and max throughput, waiting share, the free-flow bound and
 the knee), and a plot ``DIR/throughput.png`` when matplotlib is installed. A
 failed run is reported with its parameters and does not lose the others.
+With faults (``envs.faults``), a list of fault rates (``rates``, the values
+of ``SweepSpec.fault_axis``: ``delay_p`` or ``breakdown_mtbf``) is one more
+axis: one row per (robots, rate, seed), and the plot shows throughput
+against the rate, one line per fleet size.
 
 >>> parse_counts("20,40,...,100"), parse_counts("0-3")
 ([20, 40, 60, 80, 100], [0, 1, 2, 3])

@@ -36,7 +36,7 @@ ROBOT_STATES_SCHEMA: dict = {
                     "phase": {
                         "type": "string",
                         "enum": ["to_pick", "to_station", "waiting", "parked", "done", "crashed", "collided",
-                                 "picking", "dropping", "idle"],
+                                 "picking", "dropping", "idle", "delayed", "stopped"],
                     },
                     "goal": {"oneOf": [_CELL, {"type": "null"}]},
                 },

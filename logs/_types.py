@@ -23,7 +23,6 @@ __all__ = [
     "EVENT_LEVELS",
     "Event",
     "CLOSED_COLOUR",
-    "CLOSED_KIND",
     "KIND_COLOURS",
     "PHASES",
     "PHASE_COLOURS",
@@ -111,9 +110,8 @@ KIND_COLOURS: dict[Kind, tuple[int, int, int, int]] = {
     Kind.STATION: (90, 190, 110, 255),
 }
 
-#: RGBA of a closed cell on ``/map`` (``envs.faults``), and its "kind" value there.
+#: RGBA of a closed cell on ``/map`` (``envs.faults``); its "kind" field keeps the map's kind.
 CLOSED_COLOUR: tuple[int, int, int, int] = (230, 90, 30, 255)
-CLOSED_KIND = 255
 
 EVENT_LEVELS = ("info", "warning", "error")
 EVENT_KINDS = ("task_assigned", "task_finished", "replan", "deadlock", "collision", "crash", "interrupted",

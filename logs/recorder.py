@@ -100,7 +100,6 @@ from envs.maps import Cell, Kind, Warehouse
 from logs._schemas import METRICS_SCHEMA, ROBOT_STATES_SCHEMA, schema_bytes
 from logs._types import (
     CLOSED_COLOUR,
-    CLOSED_KIND,
     EVENT_LEVELS,
     FLEET_WIDE,
     KIND_COLOURS,
@@ -698,8 +697,8 @@ class Recorder:
             shown[cells[:, 0], cells[:, 1]] = Kind.ENDPOINT
         palette = np.array([KIND_COLOURS[Kind(k)] for k in range(len(Kind))], dtype=np.uint8)
         cells = np.concatenate([palette[shown], kinds[..., None]], axis=2)  # (H, W, 5)
-        for r, c in closed:  # closed now: drawn in their own colour, kind CLOSED_KIND
-            cells[r, c] = (*CLOSED_COLOUR, CLOSED_KIND)
+        for r, c in closed:  # closed now: drawn in their own colour (the kind field keeps the map)
+            cells[r, c, :4] = CLOSED_COLOUR
         # Grid rows run along +y from the pose; the map's row 0 is its top (largest y).
         data = np.ascontiguousarray(cells[::-1]).tobytes()
         grid = Grid(frame_id=WAREHOUSE_FRAME, column_count=w.width, row_stride=5 * w.width, cell_stride=5, data=data)

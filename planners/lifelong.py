@@ -73,6 +73,9 @@ _EXPANSIONS = 100
 #: scratch is planned over two steps (a quarter cost throughput at 3,000 robots
 #: on warehouse-20-40-10-2-1, where more than that many searches a step are common).
 _BUDGET = 0.5
+#: Replan at once the robots planned through the cell of a robot that is newly
+#: held (at work, delayed, stopped), instead of when their plans break.
+BUMP_HELD = True
 
 
 # ------------------------------------------------------------------ kernels
@@ -170,7 +173,7 @@ def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
 
 @numba.njit(cache=True)
 def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool, big, view, nbr, flow, weight, t,
-                 window, hold_for, max_expansions, tie, plans, work, replanned, counts):
+                 window, hold_for, max_expansions, tie, plans, work, replanned, counts, bump_held):
     """Plan the robots of ``todo`` in priority order; returns how many got a
     plan (their ids in ``replanned``). ``counts`` += [searches, no path, bumped].
 
@@ -222,7 +225,7 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
             # At work (or delayed, stopped): held where it stands to the end of it
             # (and ``hold`` steps past); robots after it planned through its cell
             # in that time are planned again now, round it.
-            if soft:
+            if soft and bump_held:
                 for k in range(min(busy[i] + hold_for, window) + 1):
                     size = _bump(step_holder(view, cell, t + k), i, view, pending, heap, size, t, nbr, flow, plans,
                                  counts)
@@ -651,7 +654,7 @@ class LifelongScheduler:
         m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
                          rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
                          self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
-                         self._replanned, self._counts)
+                         self._replanned, self._counts, BUMP_HELD)
         self.replanned = self._replanned[:m].tolist()
         self.stats["robot_replans"] += int(self._counts[0] - before[0])
         self.stats["no_path"] += int(self._counts[1] - before[1])

@@ -308,6 +308,8 @@ def test_bad_fault_options_name_the_value(capsys, shared_map):
         (["--delay-p", "0.1,0.2"], "lists are for fleet sweep"),
         (["--repair-steps", "soon", "--breakdown-mtbf", "9"], "--repair-steps 'soon'"),
         (["--close", "6,7@30-"], "line 11, column 8: --close 6,7@30-: the cell (6, 7) is on a shelf"),
+        (["--breakdown", "3:10"], "--breakdown '3:10': expected ROBOT@STEP"),
+        (["--breakdown", "7@10"], "breakdown of robot 7: the fleet has robots 0 .. 2"),
     ]:
         assert main(["simulate", "--map", path, "--robots", "3", "--steps", "5", "--tasks", "endpoints", "--record",
                      "none", *args]) == 2
@@ -336,3 +338,26 @@ def test_faults_from_a_config_file(tmp_path, capsys, shared_map):
     cfg.write_text('close = "5,7"\n')
     assert main(["simulate", "--config", str(cfg)]) == 2
     assert "line 1: close must be list" in capsys.readouterr().err
+
+
+def test_the_recording_shows_the_faults(tmp_path, shared_map):
+    from mcap.reader import make_reader
+
+    from logs import iter_steps, read_warehouse
+
+    w = parse_map(shared_map("kiva-33x46.map").read_text())
+    path = tmp_path / "run.mcap"
+    model = FaultModel(delay_p=0.02, breakdown_mtbf=100, repair_steps=10,
+                       closures=((w.cell_id((5, 7)), 0, 30), (w.cell_id((5, 9)), 10, None)))
+    simulate(w, 30, 60, seed=1, tasks="endpoints", faults=model, record=path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        maps = [m.log_time for _, _, m in reader.iter_messages(topics=["/map"])]
+        f.seek(0)
+        logs = [m.data for _, _, m in make_reader(f).iter_messages(topics=["/fleet/events"])]
+    assert len(maps) == 3  # the start (one cell closed from step 0), the second closure, the reopening
+    assert read_warehouse(path).content_hash == w.content_hash  # the kinds are the map's, closed or not
+    for kind in (b"delay:", b"breakdown:", b"repaired:", b"closed:", b"reopened:"):
+        assert any(kind in data for data in logs), kind
+    phases = {r.phase for s in iter_steps(path) for r in s.robots}
+    assert {"delayed", "stopped"} <= phases
