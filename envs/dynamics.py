@@ -14,7 +14,22 @@ import numpy as np
 
 from envs.maps import Warehouse
 
-__all__ = ["CRASH_REWARD", "GOAL_REWARD", "STEP_REWARD", "WAIT", "move", "resolve", "reward"]
+__all__ = [
+    "CLOCKWISE",
+    "COUNTER",
+    "CRASH_REWARD",
+    "FORWARD",
+    "GOAL_REWARD",
+    "HEADINGS",
+    "STEP_REWARD",
+    "TURN_WAIT",
+    "WAIT",
+    "move",
+    "resolve",
+    "resolve_targets",
+    "reward",
+    "turn_move",
+]
 
 #: The tutorial's rewards table: -1 per aisle cell, +100 at the goal, -100 in a shelf.
 STEP_REWARD = -1.0
@@ -23,6 +38,13 @@ CRASH_REWARD = -100.0
 
 #: The wait action (the tutorial's four moves are 0..3).
 WAIT = 4
+
+#: The turn model's actions (the League of Robot Runners' "MAPF_T"): drive one
+#: cell forward, turn clockwise or counter-clockwise in place, wait.
+FORWARD, CLOCKWISE, COUNTER, TURN_WAIT = 0, 1, 2, 3
+#: Headings, in the order of the grid moves (``envs.maps.OFFSETS``: up, right,
+#: down, left): heading ``h`` drives the way grid action ``h`` moves.
+HEADINGS = ("N", "E", "S", "W")
 
 
 def move(
@@ -50,6 +72,41 @@ def move(
     elif shelves != "crash":
         raise ValueError(f"shelves must be 'crash' or 'block', got {shelves!r}")
     return nxt, hit
+
+
+def turn_move(
+    warehouse: Warehouse, cells: np.ndarray, headings: np.ndarray, actions: np.ndarray, shelves: str = "crash"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The turn model's ``move``: robots with headings (0 north, 1 east, 2
+    south, 3 west) drive forward or turn in place, ignoring other robots.
+
+    Args:
+        warehouse: the map.
+        cells, headings: int arrays, one entry per robot.
+        actions: ``FORWARD``, ``CLOCKWISE``, ``COUNTER`` or ``TURN_WAIT`` each.
+        shelves: as for ``move`` (a forward drive into a shelf).
+
+    Returns:
+        ``(next_cells, next_headings, hit_shelf)``.
+
+    >>> from envs.maps import parse_map
+    >>> w = parse_map("...\\n.@.\\n")
+    >>> turn_move(w, np.array([0, 0]), np.array([1, 2]), np.array([FORWARD, CLOCKWISE]))
+    (array([1, 0]), array([1, 3]), array([False, False]))
+    """
+    cells = np.asarray(cells)
+    headings = np.asarray(headings)
+    actions = np.asarray(actions)
+    forward = actions == FORWARD
+    nxt = np.where(forward, warehouse.neighbors[cells, headings], cells)
+    hit = forward & (nxt == warehouse.shelf)
+    if shelves == "block":
+        nxt = np.where(hit, cells, nxt)
+    elif shelves != "crash":
+        raise ValueError(f"shelves must be 'crash' or 'block', got {shelves!r}")
+    turned = np.where(actions == CLOCKWISE, (headings + 1) % 4, headings)
+    turned = np.where(actions == COUNTER, (headings + 3) % 4, turned)
+    return nxt, turned, hit
 
 
 def reward(warehouse: Warehouse, next_cells: np.ndarray, goal: np.ndarray | int) -> np.ndarray:
@@ -95,10 +152,22 @@ def resolve(
     [1, 2]
     """
     cells = np.asarray(cells, dtype=np.intp)
-    n = len(cells)
     target, hit = move(warehouse, cells, actions, shelves=shelves)
-    target = target.astype(np.intp)
-    crashed = hit if shelves == "crash" else np.zeros(n, dtype=bool)
+    crashed = hit if shelves == "crash" else np.zeros(len(cells), dtype=bool)
+    return resolve_targets(warehouse, cells, target, crashed)
+
+
+def resolve_targets(
+    warehouse: Warehouse, cells: np.ndarray, target: np.ndarray, crashed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``resolve`` from proposed cells: ``target[i]`` where robot ``i`` would
+    be after the step (its own cell if it stays or turns), ``crashed`` the
+    robots that drove into a shelf (out of every conflict). The same
+    conflict rules for the grid moves and the turn model."""
+    cells = np.asarray(cells, dtype=np.intp)
+    n = len(cells)
+    target = np.asarray(target).astype(np.intp)
+    crashed = np.asarray(crashed, dtype=bool)
     active = ~crashed
     collided = np.zeros(n, dtype=bool)
     if n < 2:

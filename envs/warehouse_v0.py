@@ -25,7 +25,18 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions, wrappers
 
-from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, WAIT, resolve
+from envs.dynamics import (
+    CRASH_REWARD,
+    FORWARD,
+    GOAL_REWARD,
+    HEADINGS,
+    STEP_REWARD,
+    TURN_WAIT,
+    WAIT,
+    resolve,
+    resolve_targets,
+    turn_move,
+)
 from envs.errors import EnvError, FleetError
 from envs.faults import FOREVER, FaultModel, Faults
 from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
@@ -35,6 +46,9 @@ __all__ = ["WarehouseEnv", "env", "parallel_env", "raw_env"]
 
 DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.index("collided")
 _HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
+_HELD_TURN = np.array([0, 0, 0, 1], dtype=np.int8)  # the same in the turn model
+MOTIONS = ("grid", "turn")
+_ARROWS = "^>v<"  # a robot's heading in ansi renders of the turn model
 _CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
     Kind.AISLE: (245, 245, 245),
     Kind.SHELF: (60, 60, 70),
@@ -52,6 +66,14 @@ class WarehouseEnv(ParallelEnv):
     codes), 4 wait. An action outside the space is an ``EnvError``; a live
     robot missing from the actions dict waits.
 
+    With ``motion="turn"`` (the League of Robot Runners' model) every robot
+    has a heading, ``N``, ``E``, ``S`` or ``W`` (0..3, the directions of the
+    grid moves 0..3), and ``Discrete(4)`` actions: 0 forward (one cell the
+    way it faces), 1 turn clockwise, 2 turn counter-clockwise, 3 wait. Every
+    robot starts facing east, as LoRR's robots do. A turn keeps the robot in
+    its cell, so for the conflict rules below it stays; a forward drive is a
+    move.
+
     ## Observation Space
     A ``Dict`` per robot:
 
@@ -61,6 +83,7 @@ class WarehouseEnv(ParallelEnv):
     ``cell``   ``Box(int32, (2,))``           the robot's ``(row, col)``
     ``goal``   ``Box(int32, (2,))``           its goal's ``(row, col)`` (its own
                                               cell when it has none)
+    ``heading`` ``Discrete(4)``                   turn model only: the robot's heading
     ``window`` ``Box(uint8, (4, 2k+1, 2k+1))`` the ``view_radius`` k window
                                               around it, channels: 0 shelves
                                               (and outside the map), 1 other
@@ -73,7 +96,8 @@ class WarehouseEnv(ParallelEnv):
     ``state()`` is the global picture for centralised planners,
     ``Box(uint8, (3, H, W))``: shelves, robots, goals; with a fault model,
     ``(5, H, W)``: also robots that cannot move this step (delayed or
-    stopped) and closed cells.
+    stopped) and closed cells; in the turn model one more, last, layer: each
+    robot's heading plus one (0 where there is no robot).
 
     ``infos[agent]`` holds ``goal`` (``(row, col)`` or ``None``), ``phase``
     (``to_pick``, ``to_station``, ``picking``, ``dropping``, ``idle``,
@@ -81,7 +105,7 @@ class WarehouseEnv(ParallelEnv):
     reached), ``collided`` (this step), ``busy`` (steps of work left where it
     stands: picking or dropping), ``delayed`` and ``stopped`` (steps it still
     cannot move for a delay or a breakdown, this one included; -1: broken
-    for good) and ``action_mask`` (``int8``, 5 entries: 0
+    for good), ``heading`` in the turn model, and ``action_mask`` (``int8``, 5 entries: 0
     for a move into a shelf or off the map; wait is always allowed, and is
     the only action of a busy robot).
 
@@ -128,7 +152,8 @@ class WarehouseEnv(ParallelEnv):
     tutorial's rule) or ``block`` (the robot stays put); ``collision_reward``
     (default -10); ``view_radius`` (default 5); ``stations``: cells to add as
     packaging stations; ``render_mode``: ``None``, ``ansi``, ``rgb_array``,
-    ``human`` (needs matplotlib).
+    ``human`` (needs matplotlib); ``faults``: an ``envs.faults.FaultModel``;
+    ``motion``: ``grid`` (default) or ``turn`` (headings, see Action Space).
 
     ## Collision rules
     Moves are resolved simultaneously (``envs.dynamics.resolve``):
@@ -172,6 +197,7 @@ class WarehouseEnv(ParallelEnv):
         stations: Sequence[Cell] | None = None,
         render_mode: str | None = None,
         faults: FaultModel | None = None,
+        motion: str = "grid",
     ) -> None:
         super().__init__()
         self.warehouse = w = load_map(map, stations=stations)
@@ -184,6 +210,9 @@ class WarehouseEnv(ParallelEnv):
             raise EnvError(f"shelves must be 'crash' or 'block', got {shelves!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise EnvError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if motion not in MOTIONS:
+            raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
+        self.motion = motion
         self.collisions, self.shelves, self.render_mode = collisions, shelves, render_mode
         self.collision_reward = float(collision_reward)
         self.tasks = make_tasks(tasks)
@@ -199,17 +228,23 @@ class WarehouseEnv(ParallelEnv):
 
         h, wd, d = w.height, w.width, 2 * self.view_radius + 1
         high = np.array([h - 1, wd - 1], dtype=np.int32)
+        turn = motion == "turn"
         self._observation_spaces = {
             a: gymnasium.spaces.Dict({
                 "cell": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
                 "goal": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
+                **({"heading": gymnasium.spaces.Discrete(4)} if turn else {}),
                 "window": gymnasium.spaces.Box(0, 1, shape=(4, d, d), dtype=np.uint8),
             })
             for a in self.possible_agents
         }
-        self._action_spaces = {a: gymnasium.spaces.Discrete(5) for a in self.possible_agents}
-        layers = 3 if self.fault_model is None else 5
-        self.state_space = gymnasium.spaces.Box(0, 1, shape=(layers, h, wd), dtype=np.uint8)
+        self.n_actions = 4 if turn else 5
+        self._action_spaces = {a: gymnasium.spaces.Discrete(self.n_actions) for a in self.possible_agents}
+        layers = (3 if self.fault_model is None else 5) + turn
+        top = np.ones((layers, h, wd), dtype=np.uint8)
+        if turn:
+            top[-1] = 4  # heading + 1
+        self.state_space = gymnasium.spaces.Box(np.zeros_like(top), top, dtype=np.uint8)
 
         # Static layers, padded by the view radius: shelves (and outside) and stations.
         k = self.view_radius
@@ -283,6 +318,7 @@ class WarehouseEnv(ParallelEnv):
             pos = rng.choice(free, size=n, replace=False).astype(np.intp)
         self._pos = pos
         self._rc = w.cells[pos].astype(np.int32)
+        self._heading = np.ones(n, dtype=np.intp)  # everybody faces east (the turn model)
         self._alive = np.ones(n, dtype=bool)
         self._goal = np.full(n, -1, dtype=np.intp)
         self._phase = np.full(n, DONE, dtype=np.int64)
@@ -330,7 +366,9 @@ class WarehouseEnv(ParallelEnv):
         if not self.agents:
             return {}, {}, {}, {}, {}
         live = np.fromiter((self._index[a] for a in self.agents), dtype=np.intp, count=len(self.agents))
-        act = np.full(self.n_robots, WAIT, dtype=np.intp)
+        turn = self.motion == "turn"
+        wait = TURN_WAIT if turn else WAIT
+        act = np.full(self.n_robots, wait, dtype=np.intp)
         for agent, a in actions.items():
             i = self._index.get(agent)
             if i is None:
@@ -343,20 +381,31 @@ class WarehouseEnv(ParallelEnv):
                 ok = float(a) == int(a) and 0 <= int(a) < 5
             except (TypeError, ValueError):
                 ok = False
+            ok = ok and int(a) < self.n_actions
             if not ok:
-                raise EnvError(f"{agent}: action {a!r} is outside Discrete(5) (0 up, 1 right, 2 down, 3 left, 4 wait)")
+                what = ("Discrete(4) (0 forward, 1 turn clockwise, 2 turn counter-clockwise, 3 wait)"
+                        if self.motion == "turn" else "Discrete(5) (0 up, 1 right, 2 down, 3 left, 4 wait)")
+                raise EnvError(f"{agent}: action {a!r} is outside {what}")
             act[i] = int(a)
 
         w = self.warehouse
         held = self._busy[live] > 0  # at work: stays put whatever it was told
-        act[live[held]] = WAIT
+        act[live[held]] = wait
         f = self._faults
         if f is not None:
-            act[live[f.frozen[live]]] = WAIT  # delayed or stopped: does not move
-            into = w.neighbors[self._pos[live], np.minimum(act[live], 3)]
-            shut = (act[live] != WAIT) & (into != w.shelf) & f.closed[np.minimum(into, w.n_cells - 1)]
-            act[live[shut]] = WAIT  # nobody enters a closed cell
-        nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
+            act[live[f.frozen[live]]] = wait  # delayed or stopped: does not move
+            way = self._heading[live] if turn else np.minimum(act[live], 3)
+            into = w.neighbors[self._pos[live], way]
+            moving = act[live] == FORWARD if turn else act[live] != WAIT
+            shut = moving & (into != w.shelf) & f.closed[np.minimum(into, w.n_cells - 1)]
+            act[live[shut]] = wait  # nobody enters a closed cell
+        if turn:
+            target, heads, hit = turn_move(w, self._pos[live], self._heading[live], act[live], shelves=self.shelves)
+            crashed = hit if self.shelves == "crash" else np.zeros(len(live), dtype=bool)
+            nxt, collided, crashed = resolve_targets(w, self._pos[live], target, crashed)
+            self._heading[live] = heads  # turns never collide; a blocked drive keeps its heading anyway
+        else:
+            nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
         self._t += 1
         if self._tick is not None:
             self._tick(self._t, self._rng)
@@ -367,7 +416,7 @@ class WarehouseEnv(ParallelEnv):
         terminated = np.zeros(len(live), dtype=bool)
         if crashed.any():
             hit = live[crashed]
-            off = np.array(OFFSETS, dtype=np.int32)[act[hit]]
+            off = np.array(OFFSETS, dtype=np.int32)[self._heading[hit] if turn else act[hit]]
             self._rc[hit] += off  # the shelf cell it drove into
             reward[crashed] = CRASH_REWARD
             terminated |= crashed
@@ -444,6 +493,12 @@ class WarehouseEnv(ParallelEnv):
         off = np.clip(goal_rc - rc, -k, k) + k
         windows[:, 3] = 0
         windows[np.arange(len(idx)), 3, off[:, 0], off[:, 1]] = 1
+        if self.motion == "turn":
+            heads = self._heading[idx].tolist()
+            return {
+                self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j], "window": windows[j]}
+                for j, i in enumerate(idx.tolist())
+            }
         return {
             self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "window": windows[j]}
             for j, i in enumerate(idx.tolist())
@@ -453,16 +508,26 @@ class WarehouseEnv(ParallelEnv):
         w = self.warehouse
         goals = self._goal[idx]
         goal_rc = w.cells[np.maximum(goals, 0)].tolist()
-        masks = self._mask[np.minimum(self._pos[idx], w.n_cells - 1)]
+        pos = np.minimum(self._pos[idx], w.n_cells - 1)
         busy = self._busy[idx]
         f = self._faults
         frozen = f.frozen[idx] if f is not None else np.zeros(len(idx), dtype=bool)
+        turn = self.motion == "turn"
+        if turn:  # forward where the grid move of the heading is allowed; turns and waiting always
+            masks = np.ones((len(idx), 4), dtype=np.int8)
+            masks[:, 0] = self._mask[pos, self._heading[idx]]
+        else:
+            masks = self._mask[pos]
         if busy.any() or frozen.any() or (f is not None and f.closed.any()):
             masks = masks.copy()
             if f is not None and f.closed.any():
-                into = w.neighbors[np.minimum(self._pos[idx], w.n_cells - 1), :4]
-                masks[:, :4] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
-            masks[(busy > 0) | frozen] = _HELD
+                if turn:
+                    into = w.neighbors[pos, self._heading[idx]]
+                    masks[:, 0] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
+                else:
+                    into = w.neighbors[pos, :4]
+                    masks[:, :4] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
+            masks[(busy > 0) | frozen] = _HELD_TURN if turn else _HELD
         busy = busy.tolist()
         if f is not None:
             delayed = f.delay_left[idx].tolist()
@@ -484,6 +549,10 @@ class WarehouseEnv(ParallelEnv):
                 "stopped": stopped[j],
                 "action_mask": masks[j],
             }
+        if turn:
+            for name, h in zip((self.possible_agents[i] for i in idx.tolist()), self._heading[idx].tolist(),
+                               strict=True):
+                out[name]["heading"] = HEADINGS[h]
         return out
 
     def state(self) -> np.ndarray:
@@ -503,6 +572,9 @@ class WarehouseEnv(ParallelEnv):
                 out[3, rc[:, 0], rc[:, 1]] = 1
                 c = w.cells[np.flatnonzero(f.closed)]
                 out[4, c[:, 0], c[:, 1]] = 1
+            if self.motion == "turn":
+                rc = self._rc[self._alive]
+                out[-1, rc[:, 0], rc[:, 1]] = self._heading[self._alive] + 1
         return out
 
     # ------------------------------------------------------------ render
@@ -532,7 +604,8 @@ class WarehouseEnv(ParallelEnv):
                 if self._goal[i] >= 0:
                     marks[w.cell(int(self._goal[i]))] = "+"
             for i in np.flatnonzero(self._alive):
-                marks[tuple(int(v) for v in self._rc[i])] = str(i % 10)
+                mark = _ARROWS[self._heading[i]] if self.motion == "turn" else str(i % 10)
+                marks[tuple(int(v) for v in self._rc[i])] = mark
         return w.show(marks) + "\n"
 
     def _rgb(self) -> np.ndarray:
@@ -551,6 +624,12 @@ class WarehouseEnv(ParallelEnv):
                     image[gr + 2 * m:gr + px - 2 * m, gc + 2 * m:gc + px - 2 * m] = colour
                 r, c = self._rc[i] * px
                 image[r + m:r + px - m, c + m:c + px - m] = colour
+                if self.motion == "turn":  # the front: a dark strip on the side it faces
+                    dr, dc = OFFSETS[self._heading[i]]
+                    r0, c0 = r + m + (px - 2 * m - m) * (dr > 0), c + m + (px - 2 * m - m) * (dc > 0)
+                    rows = slice(r0, r0 + m) if dr else slice(r + m, r + px - m)
+                    cols = slice(c0, c0 + m) if dc else slice(c + m, c + px - m)
+                    image[rows, cols] = colour // 3
         return image
 
     def _show(self, image: np.ndarray) -> None:

@@ -1,0 +1,111 @@
+"""The turn model of the environment (``motion="turn"``): PettingZoo's own
+tests, and every transition against a model of the rules written here from
+the map text (headings N, E, S, W; forward, clockwise, counter-clockwise,
+wait)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
+
+from envs import warehouse_v0
+from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT
+from envs.errors import EnvError
+from envs.faults import FaultModel
+from envs.warehouse_v0 import parallel_env
+from tests.oracle import SHELF_LETTERS, grid_rows
+from tests.test_env import _quiet
+
+STEP = {"N": (-1, 0), "E": (0, 1), "S": (1, 0), "W": (0, -1)}
+CW = {"N": "E", "E": "S", "S": "W", "W": "N"}
+CCW = {v: k for k, v in CW.items()}
+
+
+@pytest.mark.parametrize("tasks", ["single", "pickpack", "endpoints"])
+def test_pettingzoo_api_in_the_turn_model(tasks):
+    _quiet(parallel_api_test, parallel_env(n_robots=6, tasks=tasks, motion="turn"), num_cycles=500)
+    _quiet(api_test, warehouse_v0.env(n_robots=6, tasks=tasks, motion="turn"), num_cycles=500)
+
+
+def test_pettingzoo_seed_and_render_tests_in_the_turn_model_with_faults():
+    parallel_seed_test(lambda: parallel_env(n_robots=5, motion="turn", faults=FaultModel(delay_p=0.1)))
+    render_test(lambda render_mode=None: warehouse_v0.env(render_mode=render_mode, motion="turn"))
+
+
+def test_spaces_and_first_headings():
+    e = parallel_env(n_robots=3, motion="turn")
+    obs, infos = e.reset(seed=0)
+    assert e.action_space("robot_0").n == 4
+    assert all(o["heading"] == 1 for o in obs.values()) and all(i["heading"] == "E" for i in infos.values())
+    s = e.state()
+    assert s.shape[0] == 4 and e.state_space.contains(s)
+    assert sorted(s[-1][s[1] == 1].tolist()) == [2, 2, 2]  # east + 1 under every robot
+    with pytest.raises(EnvError, match=r"action 4 is outside Discrete\(4\) \(0 forward"):
+        e.step({"robot_0": 4})
+    with pytest.raises(EnvError, match="motion must be 'grid' or 'turn'"):
+        parallel_env(motion="diagonal")
+
+
+def expected(text, cell, heading, action):
+    """Where a lone robot ends up, by the rules, from the map text (shelves block)."""
+    rows = grid_rows(text)
+    if action == FORWARD:
+        dr, dc = STEP[heading]
+        r, c = cell[0] + dr, cell[1] + dc
+        if 0 <= r < len(rows) and 0 <= c < len(rows[0]) and rows[r][c] not in SHELF_LETTERS:
+            return (r, c), heading
+        return cell, heading
+    if action == CLOCKWISE:
+        return cell, CW[heading]
+    if action == COUNTER:
+        return cell, CCW[heading]
+    return cell, heading
+
+
+def test_every_lone_move_follows_the_rules():
+    text = ".....\n.@@..\n...@.\n"
+    rng = np.random.default_rng(5)
+    from envs.maps import parse_map
+
+    w = parse_map(text)
+    e = parallel_env(map=w, n_robots=1, tasks="endpoints", motion="turn", shelves="block", max_cycles=400)
+    obs, infos = e.reset(seed=1)
+    for _ in range(400):
+        if not e.agents:
+            break
+        cell, heading = tuple(obs["robot_0"]["cell"]), infos["robot_0"]["heading"]
+        a = int(rng.integers(4))
+        mask = infos["robot_0"]["action_mask"].tolist()
+        want_cell, want_heading = expected(text, cell, heading, a)
+        assert mask[0] == (expected(text, cell, heading, FORWARD)[0] != cell)  # forward masked off at a wall
+        obs, _, _, _, infos = e.step({"robot_0": a})
+        if "robot_0" in obs:
+            assert (tuple(obs["robot_0"]["cell"]), infos["robot_0"]["heading"]) == (want_cell, want_heading)
+
+
+def test_conflicts_a_turning_robot_holds_its_cell_and_a_head_on_drive_collides():
+    from envs.maps import parse_map
+
+    w = parse_map(".....\n.eeee\n")
+    # robot 0 at (0,1) facing east, robot 1 at (0,2) facing east
+    e = parallel_env(map=w, n_robots=2, tasks="endpoints", motion="turn", starts=[(0, 1), (0, 2)],
+                     shelves="block")
+    obs, infos = e.reset(seed=0)
+    obs, _, _, _, infos = e.step({"robot_0": FORWARD, "robot_1": CLOCKWISE})  # 1 turns in place: 0 is blocked
+    assert tuple(obs["robot_0"]["cell"]) == (0, 1) and infos["robot_0"]["collided"]
+    assert infos["robot_1"]["heading"] == "S" and not infos["robot_1"]["collided"]
+    obs, _, _, _, infos = e.step({"robot_0": FORWARD, "robot_1": TURN_WAIT})
+    assert infos["robot_0"]["collided"]
+    # face each other and drive: a head-on swap, both collide
+    e.step({"robot_0": TURN_WAIT, "robot_1": CLOCKWISE})  # robot 1 now faces west
+    obs, _, _, _, infos = e.step({"robot_0": FORWARD, "robot_1": FORWARD})
+    assert infos["robot_0"]["collided"] and infos["robot_1"]["collided"]
+    assert [tuple(obs[a]["cell"]) for a in ("robot_0", "robot_1")] == [(0, 1), (0, 2)]
+
+
+def test_the_grid_model_keeps_its_spaces():
+    e = parallel_env(n_robots=4, tasks="endpoints")
+    obs, infos = e.reset(seed=3)
+    assert e.action_space("robot_0").n == 5 and sorted(obs["robot_0"]) == ["cell", "goal", "window"]
+    assert "heading" not in infos["robot_0"] and e.state().shape[0] == 3
