@@ -66,11 +66,12 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from envs.dynamics import HEADINGS, TURN_WAIT, turn_move
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse
 from planners.qlearning import QTable, QTableError, RouteError, transitions
 
-__all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory"]
+__all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory", "turn_transitions"]
 
 #: Default memory cap of a route table, bytes: about 13,900 goals of the
 #: 38,586-cell LoRR ``warehouse_large``, or 23,700 of ``warehouse-20-40-10-2-1``.
@@ -101,6 +102,21 @@ def parse_memory(text: str | int) -> int:
     return value
 
 
+def turn_transitions(w: Warehouse) -> np.ndarray:
+    """``(4 * n_cells, 4)`` the state each (state, action) of the turn model
+    leads to, from the world's own step (``envs.dynamics.turn_move``): state
+    ``cell * 4 + heading``, actions forward, clockwise, counter-clockwise,
+    wait; ``4 * n_cells`` for a drive into a shelf."""
+    n = w.n_cells
+    cells = np.repeat(np.arange(n), 4)
+    heads = np.tile(np.arange(4), n)
+    out = np.empty((4 * n, 4), dtype=np.int64)
+    for a in range(TURN_WAIT + 1):
+        c, h, hit = turn_move(w, cells, heads, np.full(4 * n, a), shelves="crash")
+        out[:, a] = np.where(hit, 4 * n, c * 4 + h)
+    return out
+
+
 # ------------------------------------------------------------- kernels
 @numba.njit(cache=True)
 def _predecessors(nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,22 +144,24 @@ def _predecessors(nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _sweep(indptr, pred, goal, value, queue) -> None:
-    """Prioritised sweeping for one goal: ``value`` (int64, one per cell) ends
+def _sweep(indptr, pred, goals, value, queue) -> None:
+    """Prioritised sweeping for one goal, held by the states ``goals`` (one
+    cell, or a cell under each heading): ``value`` (int64, one per state) ends
     as ``V = max_a Q``, ``-(1 << 40)`` where no route is found. The queue
     pops states in order of their value's change (see the module docstring)."""
     none = -(1 << 40)
     value[:] = none
-    value[goal] = 0  # terminal for its own slice
-    queue[0] = goal
-    head, tail = 0, 1
+    for k in range(goals.shape[0]):
+        value[goals[k]] = 0  # terminal for its own slice
+        queue[k] = goals[k]
+    head, tail = 0, goals.shape[0]
     while head < tail:
         s2 = queue[head]
         head += 1
         for k in range(indptr[s2], indptr[s2 + 1]):
             s = pred[k]
-            if s == goal:
-                continue
+            if value[s] == 0:
+                continue  # a goal state
             q_sa = -1 + value[s2]  # TD target r + max_b Q(s', b), learning rate 1
             if q_sa > value[s]:  # V(s) = max_a Q(s, a) rises: s's own predecessors change
                 value[s] = q_sa
@@ -152,7 +170,7 @@ def _sweep(indptr, pred, goal, value, queue) -> None:
 
 
 @numba.njit(cache=True)
-def _certify(nxt, goal, value, length, mark) -> bool:
+def _certify(nxt, goals, value, length, mark) -> bool:
     """Greedy route lengths from ``value`` into ``length`` (-1: no route), and
     whether they pass the BFS-free certificate (module docstring)."""
     n = nxt.shape[0]
@@ -170,7 +188,8 @@ def _certify(nxt, goal, value, length, mark) -> bool:
                     best, arg = q, v
         greedy[s] = arg
     length[:] = -2  # not walked yet
-    length[goal] = 0
+    for k in range(goals.shape[0]):
+        length[goals[k]] = 0
     mark[:] = 0
     stack = np.empty(n, dtype=np.int32)
     for s0 in range(n):
@@ -201,21 +220,25 @@ def _certify(nxt, goal, value, length, mark) -> bool:
             if v < n and v != s and length[v] >= 0:
                 if length[s] < 0 or length[s] > 1 + length[v]:
                     return False
-    return length[goal] == 0
+    return True
 
 
 @numba.njit(cache=True)
-def _learn_batch(nxt, indptr, pred, goals, out, big) -> int:
-    """Learn and certify each goal's slice into ``out[k]``; returns the index of
-    the first goal whose certificate fails, or -1."""
+def _learn_batch(nxt, indptr, pred, goals, out, big, group) -> int:
+    """Learn and certify each goal's slice into ``out[k]`` (goal cell ``g`` is
+    held by the states ``g * group .. g * group + group - 1``); returns the
+    index of the first goal whose certificate fails, or -1."""
     n = nxt.shape[0]
     value = np.empty(n, dtype=np.int64)
     queue = np.empty(n, dtype=np.int32)
     length = np.empty(n, dtype=np.int64)
     mark = np.empty(n, dtype=np.uint8)
+    held = np.empty(group, dtype=np.int64)
     for k in range(goals.shape[0]):
-        _sweep(indptr, pred, goals[k], value, queue)
-        if not _certify(nxt, goals[k], value, length, mark):
+        for h in range(group):
+            held[h] = goals[k] * group + h
+        _sweep(indptr, pred, held, value, queue)
+        if not _certify(nxt, held, value, length, mark):
             return k
         row = out[k]
         for s in range(n):
@@ -252,6 +275,12 @@ class RouteTable:
         goals: the goal cells declared for this table (``fleet train`` learns
             them ahead; ``goals`` lists them); any passable cell can still be
             asked for.
+        motion: ``grid`` (the default: states are cells, actions the four
+            moves) or ``turn`` (the League of Robot Runners' model, as
+            ``envs.dynamics.turn_move``: states are ``cell * 4 + heading``,
+            actions forward, clockwise, counter-clockwise, and a goal cell is
+            reached under any heading). Slices, rows and costs are then per
+            state, ``4 * n_cells`` of them.
 
     Attributes:
         warehouse: the map.
@@ -265,11 +294,15 @@ class RouteTable:
     """
 
     def __init__(self, warehouse: Warehouse, memory: int | str = DEFAULT_MEMORY,
-                 goals: Sequence[Cell] | np.ndarray | None = None) -> None:
+                 goals: Sequence[Cell] | np.ndarray | None = None, motion: str = "grid") -> None:
         self.warehouse = w = warehouse
         self.memory = parse_memory(memory)
-        n = w.n_cells
-        if n < 2:
+        if motion not in ("grid", "turn"):
+            raise FleetError(f"motion must be 'grid' or 'turn', got {motion!r}")
+        self.motion = motion
+        self.group = 4 if motion == "turn" else 1  # states per cell
+        n = self.n_states = w.n_cells * self.group
+        if w.n_cells < 2:
             raise FleetError(f"{w.name}: a map needs at least two passable cells to learn routes")
         self.dtype = np.dtype(np.uint16 if n < 65535 else np.uint32)
         self.unreachable = int(np.iinfo(self.dtype).max)
@@ -280,7 +313,8 @@ class RouteTable:
                 f"--route-memory {self.memory} bytes cannot hold one goal's routes on {w.name} "
                 f"({self.row_bytes} bytes); raise it"
             )
-        self._open_nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
+        self._open_nxt = np.ascontiguousarray(transitions(w) if motion == "grid" else turn_transitions(w),
+                                              dtype=np.int32)
         self._nxt = self._open_nxt
         self._indptr, self._pred = _predecessors(self._nxt)
         self.closed = np.zeros(0, dtype=np.int64)  # cell ids nobody may enter now (set_closed)
@@ -325,9 +359,11 @@ class RouteTable:
         if np.array_equal(ids, self.closed):
             return False
         nxt = self._open_nxt.copy()
-        if ids.size:
-            shut = np.isin(nxt, ids)
-            nxt[shut] = np.broadcast_to(np.arange(nxt.shape[0], dtype=np.int32)[:, None], nxt.shape)[shut]
+        if ids.size:  # a move from another cell into a closed one is a wait (turning inside it is not)
+            here = np.broadcast_to(np.arange(nxt.shape[0], dtype=np.int32)[:, None], nxt.shape)
+            into = nxt // self.group
+            shut = np.isin(into, ids) & (into != here // self.group)
+            nxt[shut] = here[shut]
         self._nxt = nxt
         self._indptr, self._pred = _predecessors(nxt)
         self.closed = ids
@@ -389,8 +425,8 @@ class RouteTable:
         big = self.unreachable
         for start in range(0, len(goal_ids), _BATCH):
             batch = np.asarray(goal_ids[start:start + _BATCH], dtype=np.int32)
-            out = np.empty((len(batch), self.warehouse.n_cells), dtype=self.dtype)
-            bad = _learn_batch(self._nxt, self._indptr, self._pred, batch, out, big)
+            out = np.empty((len(batch), self.n_states), dtype=self.dtype)
+            bad = _learn_batch(self._nxt, self._indptr, self._pred, batch, out, big, self.group)
             if bad >= 0:  # pragma: no cover - exact sweeps always pass; the check is the guarantee
                 raise RouteError(f"the learned routes to {self.warehouse.cell(int(batch[bad]))} fail the "
                                  "optimality certificate")
@@ -439,7 +475,9 @@ class RouteTable:
         return self._pool, slots
 
     def cost(self, goal_id: int) -> np.ndarray:
-        """``(n_cells,)`` route lengths to one goal id (read-only; valid until the next call)."""
+        """``(n_states,)`` route lengths to one goal id, from each cell (or, in
+        the turn model, each ``cell * 4 + heading``); read-only, valid until
+        the next call."""
         pool, rows = self.rows([goal_id])
         view = pool[rows[0]]
         view.setflags(write=False)
@@ -454,9 +492,11 @@ class RouteTable:
         self._learn(todo, set(), progress, total=len(todo))
 
     def next_cells(self, goal_id: int) -> np.ndarray:
-        """``(n_cells,)`` the cell each greedy action leads to on the way to
-        ``goal_id`` (``warehouse.shelf`` where there is no route)."""
-        return _greedy_next(self._nxt, self.cost(goal_id), self.unreachable, self.warehouse.shelf)
+        """``(n_states,)`` the state (a cell in the grid model) each greedy
+        action leads to on the way to ``goal_id`` (``warehouse.shelf``, or in
+        the turn model ``n_states``, where there is no route)."""
+        shelf = self.warehouse.shelf if self.group == 1 else self.n_states
+        return _greedy_next(self._nxt, self.cost(goal_id), self.unreachable, shelf)
 
     def q(self, goal_id: int) -> np.ndarray:
         """``(n_cells, 4)`` the slice's action values, recovered exactly:
@@ -466,35 +506,50 @@ class RouteTable:
         cost[cost == self.unreachable] = np.inf
         cost = np.append(cost, np.inf)  # the shelf sentinel
         q = -1.0 - cost[self._nxt]
-        q[goal_id] = 0.0
+        q[goal_id * self.group:(goal_id + 1) * self.group] = 0.0
         return q
 
     # -------------------------------------------------------- routes by cell
-    def _pair(self, cell: Cell, goal: Cell) -> tuple[int, int, np.ndarray]:
+    def _state(self, cell: Cell, heading: str | int | None) -> int:
+        """The state of a robot on ``cell`` facing ``heading`` (the turn model; default east)."""
+        cid = self.warehouse.cell_id(cell, what="start")
+        if self.group == 1:
+            return cid
+        h = 1 if heading is None else heading
+        if isinstance(h, str):
+            if h not in HEADINGS:
+                raise FleetError(f"heading must be one of {', '.join(HEADINGS)}, got {h!r}")
+            h = HEADINGS.index(h)
+        return cid * 4 + int(h) % 4
+
+    def _pair(self, cell: Cell, goal: Cell, heading: str | int | None = None) -> tuple[int, int, np.ndarray]:
         w = self.warehouse
-        cid, gid = w.cell_id(cell, what="start"), w.cell_id(goal, what="goal")
+        cid, gid = self._state(cell, heading), w.cell_id(goal, what="goal")
         cost = self.cost(gid)
         if int(cost[cid]) == self.unreachable:
             raise RouteError(f"{tuple(cell)} cannot reach the goal {tuple(goal)}: they are in separate parts "
                              f"of {w.name}")
         return cid, gid, cost
 
-    def cost_to_go(self, cell: Cell, goal: Cell) -> int:
-        """Steps of the learned route from ``cell`` to ``goal``."""
-        cid, _, cost = self._pair(cell, goal)
+    def cost_to_go(self, cell: Cell, goal: Cell, heading: str | int | None = None) -> int:
+        """Steps of the learned route from ``cell`` (facing ``heading`` in the turn model) to ``goal``."""
+        cid, _, cost = self._pair(cell, goal, heading)
         return int(cost[cid])
 
-    def route_to(self, cell: Cell, goal: Cell | None = None) -> list[Cell]:
+    def route_to(self, cell: Cell, goal: Cell | None = None, heading: str | int | None = None) -> list:
         """The learned route from ``cell`` to ``goal`` (default: the nearest
-        declared goal), both ends included."""
+        declared goal), both ends included: cells, or in the turn model
+        ``(row, col, heading)`` from ``heading`` (default ``E``)."""
         if goal is None:
             goal = self.nearest_goal(cell)
-        cid, gid, _ = self._pair(cell, goal)
+        cid, gid, cost = self._pair(cell, goal, heading)
         nxt = self.next_cells(gid)
         path = [cid]
-        while path[-1] != gid:
+        while cost[path[-1]] != 0:
             path.append(int(nxt[path[-1]]))
-        return [self.warehouse.cell(i) for i in path]
+        if self.group == 1:
+            return [self.warehouse.cell(i) for i in path]
+        return [(*self.warehouse.cell(s // 4), HEADINGS[s % 4]) for s in path]
 
     def route_from(self, goal: Cell, cell: Cell) -> list[Cell]:
         """The trip out: the reversed route from ``cell`` to ``goal``."""
@@ -505,12 +560,12 @@ class RouteTable:
         goals = self.goal_ids
         if goals.size == 0:
             raise RouteError("the route table has no goals yet: name one")
-        cid = self.warehouse.cell_id(cell, what="start")
+        cid = self.warehouse.cell_id(cell, what="start") * self.group
         best = None
         for k in range(0, len(goals), max(1, self.max_slots // 2)):
             chunk = goals[k:k + max(1, self.max_slots // 2)]
             pool, rows = self.rows(chunk)
-            d = pool[rows, cid].astype(np.int64)
+            d = pool[rows, cid:cid + self.group].astype(np.int64).min(axis=1)  # any heading
             j = int(np.argmin(d))
             if best is None or d[j] < best[0]:
                 best = (int(d[j]), int(chunk[j]))
@@ -529,18 +584,20 @@ class RouteTable:
             raise RouteMemoryError(f"{len(goals)} goals do not fit in the route memory at once: raise --route-memory")
         np.savez_compressed(
             path, kind=np.array("routes"), lengths=pool[rows], goals=w.cells[goals], map_hash=np.array(w.content_hash),
-            map_name=np.array(w.name), stats=np.array(json.dumps(self.stats)),
+            map_name=np.array(w.name), stats=np.array(json.dumps(self.stats)), motion=np.array(self.motion),
         )
 
     @classmethod
     def _from_file(cls, data: dict, warehouse: Warehouse, path, memory) -> RouteTable:
         goals = [warehouse.cell_id(tuple(g), what="table goal") for g in data["goals"]]
         lengths = data["lengths"]
-        if lengths.shape != (len(goals), warehouse.n_cells):
+        motion = str(data["motion"]) if "motion" in data else "grid"
+        states = warehouse.n_cells * (4 if motion == "turn" else 1)
+        if lengths.shape != (len(goals), states):
             raise QTableError(f"{path}: the route lengths have shape {lengths.shape}, expected "
-                              f"({len(goals)}, {warehouse.n_cells})")
-        memory = max(parse_memory(memory), len(goals) * warehouse.n_cells * lengths.dtype.itemsize)
-        table = cls(warehouse, memory=memory, goals=np.array(goals, dtype=np.int32))
+                              f"({len(goals)}, {states})")
+        memory = max(parse_memory(memory), len(goals) * states * lengths.dtype.itemsize)
+        table = cls(warehouse, memory=memory, goals=np.array(goals, dtype=np.int32), motion=motion)
         if lengths.dtype != table.dtype:
             raise QTableError(f"{path}: route lengths of type {lengths.dtype}, expected {table.dtype}")
         for k, g in enumerate(goals):

@@ -122,14 +122,15 @@ def test_the_certificate_can_fail():
     queue = np.empty(w.n_cells, dtype=np.int32)
     length = np.empty(w.n_cells, dtype=np.int64)
     mark = np.empty(w.n_cells, dtype=np.uint8)
-    routes_mod._sweep(indptr, pred, 0, value, queue)
-    assert routes_mod._certify(nxt, 0, value, length, mark)
+    goal = np.array([0])
+    routes_mod._sweep(indptr, pred, goal, value, queue)
+    assert routes_mod._certify(nxt, goal, value, length, mark)
     far = w.cell_id((2, 3))
     value[far] = 5  # a value that makes the greedy route from a neighbour go the long way
-    assert not routes_mod._certify(nxt, 0, value, length, mark)
+    assert not routes_mod._certify(nxt, goal, value, length, mark)
     value[:] = -(1 << 40)  # an unfinished sweep: only the goal's value known
     value[0] = 0
-    assert not routes_mod._certify(nxt, 0, value, length, mark)
+    assert not routes_mod._certify(nxt, goal, value, length, mark)
 
 
 def test_big_maps_store_wider_lengths():

@@ -5,6 +5,7 @@ wait)."""
 
 from __future__ import annotations
 
+import networkx as nx
 import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
@@ -109,3 +110,89 @@ def test_the_grid_model_keeps_its_spaces():
     obs, infos = e.reset(seed=3)
     assert e.action_space("robot_0").n == 5 and sorted(obs["robot_0"]) == ["cell", "goal", "window"]
     assert "heading" not in infos["robot_0"] and e.state().shape[0] == 3
+
+
+# ====================================================== routes over headings
+def heading_graph(text: str) -> nx.DiGraph:
+    """The turn model's state graph from the map text alone: nodes (row, col,
+    heading), an edge for each forward drive and each turn."""
+    rows = grid_rows(text)
+    g = nx.DiGraph()
+    for r, line in enumerate(rows):
+        for c, ch in enumerate(line):
+            if ch in SHELF_LETTERS:
+                continue
+            for h, (dr, dc) in STEP.items():
+                g.add_edge((r, c, h), (r, c, CW[h]))
+                g.add_edge((r, c, h), (r, c, CCW[h]))
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < len(rows) and 0 <= cc < len(line) and rows[rr][cc] not in SHELF_LETTERS:
+                    g.add_edge((r, c, h), (rr, cc, h))
+    return g
+
+
+def bfs_to_cell(g: nx.DiGraph, goal: tuple[int, int]) -> dict:
+    """Steps from every state to the goal cell under any heading (BFS on the reversed graph)."""
+    rev = g.reverse(copy=False)
+    sources = [(goal[0], goal[1], h) for h in "NESW"]
+    dist = {}
+    for s in sources:
+        for node, d in nx.single_source_shortest_path_length(rev, s).items():
+            dist[node] = min(d, dist.get(node, d))
+    return dist
+
+
+SMALL = "..........\n.@@@.@@@..\n..........\n.@@.@@@@@.\n....@.....\n"
+
+
+@pytest.mark.parametrize("name", ["small", "kiva"])
+def test_learned_routes_with_turns_are_as_short_as_networkx_says(name, shared_map):
+    from envs.maps import parse_map
+    from planners.routes import RouteTable
+
+    text = shared_map("kiva-33x46.map").read_text() if name == "kiva" else SMALL
+    w = parse_map(text)
+    g = heading_graph(text)
+    table = RouteTable(w, motion="turn")
+    rng = np.random.default_rng(0)
+    goals = rng.choice(w.n_cells, size=min(8, w.n_cells), replace=False)
+    for gid in goals.tolist():
+        goal = w.cell(gid)
+        dist = bfs_to_cell(g, goal)
+        cost = table.cost(gid)
+        for c in range(w.n_cells):
+            r, col = w.cell(c)
+            for k, h in enumerate("NESW"):
+                want = dist.get((r, col, h))
+                got = int(cost[c * 4 + k])
+                assert got == (table.unreachable if want is None else want), (goal, (r, col, h))
+
+
+def test_routes_with_turns_round_a_closed_cell():
+    from envs.maps import parse_map
+    from planners.routes import RouteTable
+
+    text = ".....\n.@.@.\n.....\n"
+    w = parse_map(text)
+    table = RouteTable(w, motion="turn")
+    goal = w.cell_id((0, 4))
+    before = table.cost_to_go((0, 0), (0, 4), heading="E")
+    table.set_closed([w.cell_id((0, 2))])
+    g = heading_graph(text)
+    g.remove_edges_from([(u, v) for u, v in list(g.edges) if v[:2] == (0, 2) and u[:2] != (0, 2)])
+    assert table.cost_to_go((0, 0), (0, 4), heading="E") == bfs_to_cell(g, (0, 4))[(0, 0, "E")] > before == 4
+    assert table.route_to((0, 0), (0, 4), heading="E")[-1][:2] == (0, 4) and goal >= 0
+
+
+def test_a_turn_table_saves_and_loads(tmp_path):
+    from envs.maps import parse_map
+    from planners.routes import RouteTable, load_table
+
+    w = parse_map(SMALL)
+    table = RouteTable(w, motion="turn")
+    table.learn([0, 5, 17])
+    table.save(tmp_path / "t.npz")
+    back = load_table(tmp_path / "t.npz", w)
+    assert back.motion == "turn" and np.array_equal(back.cost(5), table.cost(5))
+    with pytest.raises(Exception, match="heading must be one of N, E, S, W"):
+        back.cost_to_go((0, 0), (0, 5), heading="NE")
