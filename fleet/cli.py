@@ -361,7 +361,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress,
                           learn_congestion=args.learn_congestion, faults=faults,
-                          fault_response=args.fault_response, **orders)
+                          fault_response=args.fault_response, motion=args.motion, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -377,6 +377,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         what = (f"{problem.name} (LoRR 2023, {problem.strategy} tasks)" if problem
                 else f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks")
+        if args.motion == "turn":
+            what += ", turning robots"
+
         if problem:
             what = f"{what}: {args.robots} robots on {warehouse.name}"
         print(f"{what}, {result.steps} steps, seed {args.seed}")
@@ -687,6 +690,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", choices=SIMULATE_CHOICES["starts"], default="random",
                    help="where robots start (default random)")
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
+    p.add_argument("--motion", choices=("grid", "turn"), default="grid",
+                   help="grid: moves in four directions (default); turn: robots with headings drive forward and "
+                        "turn in place (the League of Robot Runners' model)")
     order_args(p)
     p.add_argument("--problem", metavar="FILE.json",
                    help="a League of Robot Runners 2023 problem: its map, robots, starts and tasks (grid moves)")

@@ -57,12 +57,13 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "close": list,
     "breakdown": list,
     "fault_response": str,
+    "motion": str,
 }
 
 #: The values ``fleet simulate`` accepts for its options with choices.
 SIMULATE_CHOICES: dict[str, tuple] = {"tasks": ("pickpack", "endpoints"), "starts": ("homes", "random"),
                                       "delay_model": DELAY_MODELS, "delay_durations": DURATION_MODELS,
-                                      "fault_response": FAULT_RESPONSES}
+                                      "fault_response": FAULT_RESPONSES, "motion": ("grid", "turn")}
 
 
 class ConfigError(FleetError):

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, resolve_targets
 from envs.errors import EnvError
 from envs.faults import FOREVER, FaultModel
 from envs.maps import Warehouse, load_map
@@ -135,6 +136,7 @@ def simulate(
     retable=None,
     faults: FaultModel | None = None,
     fault_response: str = "robust",
+    motion: str = "grid",
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -170,6 +172,10 @@ def simulate(
     ``replan`` (everybody planned afresh at every new fault) and ``wait``
     (lockstep: the whole fleet waits while any robot is delayed or stopped).
     The summary's ``faults`` gives the delays, breakdowns and robot-steps lost.
+
+    ``motion="turn"`` runs the robots of the League of Robot Runners' turn
+    model (headings; forward, turn, wait): the scheduler plans cell moves and
+    ``SchedulerPolicy`` turns them into actions.
     """
     w = load_map(map)
     table = table or goal_table(w, tasks, route_memory, dense=learn_congestion)
@@ -183,11 +189,11 @@ def simulate(
     elif order_rate is not None or backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {tasks!r}")
     env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block",
-                       faults=faults)
+                       faults=faults, motion=motion)
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
-    policy = SchedulerPolicy(w, scheduler, names, fault_response)
+    policy = SchedulerPolicy(w, scheduler, names, fault_response, motion)
     policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
@@ -283,12 +289,26 @@ class SchedulerPolicy:
     infos to cell ids, goals and work left; the scheduler's next cells to
     actions (0 up, 1 right, 2 down, 3 left, 4 wait). Robots keep their index
     in ``names``; a robot with no task (its info's goal is ``None``) has goal
-    -1 and waits where it is unless pushed aside."""
+    -1 and waits where it is unless pushed aside.
+
+    In the turn model (``motion="turn"``) the scheduler still plans moves
+    from cell to cell, and the adapter turns them into the robots' actions,
+    as the League of Robot Runners' default planner does: a robot facing the
+    way of its next move drives forward; one that is not turns towards it
+    (clockwise or counter-clockwise, whichever is shorter) and stays. Robots
+    planned into the cell of a robot that stays stay too, down the chain
+    (``envs.dynamics.resolve_targets``, the env's own rule), and a robot
+    that stays turns meanwhile towards where it is going, so no action sent
+    can collide. Their plans broke, and the scheduler replans them.
+    """
 
     def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str],
-                 fault_response: str = "robust") -> None:
+                 fault_response: str = "robust", motion: str = "grid") -> None:
         if fault_response not in FAULT_RESPONSES:
             raise EnvError(f"fault response must be one of {', '.join(FAULT_RESPONSES)}, got {fault_response!r}")
+        if motion not in ("grid", "turn"):
+            raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
+        self.motion, self.warehouse = motion, warehouse
         self.index, self.scheduler, self.names = warehouse.index, scheduler, names
         self._nbrs = warehouse.neighbors  # action a leads from cell c to neighbors[c, a]
         self.response = fault_response
@@ -325,15 +345,33 @@ class SchedulerPolicy:
         stop = np.array([infos[a].get("stopped", 0) for a in names], dtype=np.int64)
         stop[stop < 0] = FOREVER
         frozen = (late > 0) | (stop > 0)
+        turn = self.motion == "turn"
         if frozen.any() and self.response == "wait":  # lockstep: nobody moves, the plans wait too
-            return dict.fromkeys(names, 4)
+            return dict.fromkeys(names, TURN_WAIT if turn else 4)
         busy = np.maximum(busy, np.maximum(late, stop))
         nxt = np.asarray(self.scheduler.step(cells, goals, busy), dtype=np.int64)
-        # The action of each move: the first neighbour slot that leads there (4, wait, if none).
+        # The direction of each move: the first neighbour slot that leads there (4, wait, if none).
         hit = self._nbrs[cells] == nxt[:, None]
         hit &= nxt[:, None] != cells[:, None]
         act = np.where(hit.any(axis=1), hit.argmax(axis=1), 4)
+        if turn:
+            act = self._turn_actions(cells, nxt, act, np.array([obs[a]["heading"] for a in names], dtype=np.int64))
         return dict(zip(names, act.tolist(), strict=True))
+
+    def _turn_actions(self, cells, nxt, way, heading) -> np.ndarray:
+        """The turn model's actions for moves ``cells -> nxt`` in directions ``way`` (4: none)."""
+        moving = way < 4
+        stays = moving & (way != heading)  # must turn first
+        target = np.where(moving & ~stays, nxt, cells)
+        # robots planned into the cell of one that stays stay too (the env's chain rule)
+        _, blocked, _ = resolve_targets(self.warehouse, cells, target, np.zeros(len(cells), dtype=bool))
+        forward = moving & ~stays & ~blocked
+        act = np.full(len(cells), TURN_WAIT, dtype=np.int64)
+        act[forward] = FORWARD
+        turning = moving & ~forward & (way != heading)
+        act[turning & ((way - heading) % 4 == 3)] = COUNTER
+        act[turning & ((way - heading) % 4 != 3)] = CLOCKWISE
+        return act
 
 
 #: How the fleet answers faults (``SchedulerPolicy``).
@@ -527,7 +565,7 @@ def _states(names, cells, infos, waiting=None):
             phase = "delayed"
         else:
             phase = "waiting" if waiting is not None and waiting[k] else info["phase"]
-        out.append(RobotState(a, r, c, phase, info["goal"]))
+        out.append(RobotState(a, r, c, phase, info["goal"], info.get("heading")))
     return out
 
 

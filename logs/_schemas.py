@@ -39,6 +39,8 @@ ROBOT_STATES_SCHEMA: dict = {
                                  "picking", "dropping", "idle", "delayed", "stopped"],
                     },
                     "goal": {"oneOf": [_CELL, {"type": "null"}]},
+                    "heading": {"type": "string", "enum": ["N", "E", "S", "W"],
+                                "description": "where the robot faces (turn model only)"},
                 },
                 "required": ["id", "row", "col", "phase", "goal"],
                 "additionalProperties": False,

@@ -40,10 +40,11 @@ class RobotState(NamedTuple):
     """One robot at one step, as the simulation loop hands it to the recorder.
 
     ``phase`` is one of ``PHASES``; ``goal`` is the ``(row, col)`` it is heading
-    for, or ``None``.
+    for, or ``None``; ``heading``, for robots of the turn model, is where it
+    faces: ``"N"``, ``"E"``, ``"S"`` or ``"W"`` (``None`` in the grid model).
 
     >>> RobotState("robot_0", 3, 9, "to_pick", (0, 5))
-    RobotState(id='robot_0', row=3, col=9, phase='to_pick', goal=(0, 5))
+    RobotState(id='robot_0', row=3, col=9, phase='to_pick', goal=(0, 5), heading=None)
     """
 
     id: str
@@ -51,6 +52,7 @@ class RobotState(NamedTuple):
     col: int
     phase: str
     goal: Cell | None
+    heading: str | None = None
 
 
 class Event(NamedTuple):

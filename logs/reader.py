@@ -280,7 +280,8 @@ def read_warehouse(path: str | Path) -> Warehouse:
 def _robot_states(data: bytes) -> tuple[int, tuple[RobotState, ...]]:
     msg = json.loads(data)
     robots = tuple(
-        RobotState(r["id"], r["row"], r["col"], r["phase"], tuple(r["goal"]) if r["goal"] is not None else None)
+        RobotState(r["id"], r["row"], r["col"], r["phase"], tuple(r["goal"]) if r["goal"] is not None else None,
+                   r.get("heading"))
         for r in msg["robots"]
     )
     return msg["step"], robots

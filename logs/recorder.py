@@ -125,6 +125,9 @@ _PROTO = {"/map": Grid, "/tf": FrameTransforms, "/scene": SceneUpdate, "/routes"
           "/fleet/congestion": Grid}
 _JSON = {"/fleet/robots": ROBOT_STATES_SCHEMA, "/fleet/metrics": METRICS_SCHEMA}
 _CUBE = (0.8, 0.8, 0.5)  # metres; the cube stands on the floor
+_State = tuple[int, int, str, str, "str | None"]  # row, col, phase, phase drawn, heading
+_CUBE_TURN = (0.9, 0.55, 0.5)  # a robot of the turn model: longer along where it faces
+_YAW = {"E": 0.0, "N": math.pi / 2, "W": math.pi, "S": -math.pi / 2}  # x east, y north
 _LABEL_Z = 0.9
 _ROUTE_Z = 0.05
 _ROUTE_ALPHA = 0.7
@@ -160,11 +163,14 @@ def _line_head(rgb: tuple[float, float, float]) -> bytes:
 class _Slot:
     """The parts of one robot's persistent scene entity that change per step."""
 
-    __slots__ = ("cell", "cube_colour", "cube_pos", "drawn", "phase", "phase_value", "stamp", "text_pos")
+    __slots__ = ("cell", "cube", "cube_colour", "cube_pos", "drawn", "heading", "phase", "phase_value", "stamp",
+                 "text_pos")
 
     def __init__(self, entity: Any) -> None:
         self.stamp = entity.timestamp
         cube = entity.cubes[0]
+        self.cube = cube
+        self.heading: str | None = None
         self.cube_pos = cube.pose.position
         self.cube_colour = cube.color
         self.text_pos = entity.texts[0].pose.position
@@ -202,14 +208,14 @@ class _Scene:
         self.slots[rid] = slot
         return slot
 
-    def departures(self, state: dict[str, tuple[int, int, str, str]]) -> list[str]:
+    def departures(self, state: dict[str, _State]) -> list[str]:
         """The robots on the scene that are not in ``state``."""
         slots = self.slots
         if len(state) == len(slots) and all(rid in slots for rid in state):
             return []
         return [rid for rid in slots if rid not in state]
 
-    def update(self, sec: int, nanos: int, state: dict[str, tuple[int, int, str, str]], departed: list[str]) -> bytes:
+    def update(self, sec: int, nanos: int, state: dict[str, _State], departed: list[str]) -> bytes:
         """The serialized ``SceneUpdate`` for this step (``departed``: from ``departures``)."""
         slots = self.slots
         if len(state) != len(slots) or departed:
@@ -222,8 +228,13 @@ class _Scene:
             for rid in state:
                 if rid not in slots:
                     self._add(rid)
-        for rid, (r, c, phase, drawn) in state.items():
+        for rid, (r, c, phase, drawn, heading) in state.items():
             s = slots[rid]
+            if s.heading != heading:  # the turn model: a long side along the heading, turned about z
+                s.heading = heading
+                yaw = _YAW[heading]
+                s.cube.size.x, s.cube.size.y = _CUBE_TURN[0], _CUBE_TURN[1]
+                s.cube.pose.orientation.w, s.cube.pose.orientation.z = math.cos(yaw / 2), math.sin(yaw / 2)
             s.stamp.seconds = sec
             s.stamp.nanos = nanos
             if s.cell != (r, c):
@@ -517,11 +528,11 @@ class Recorder:
             raise KeyboardInterrupt
 
     # ------------------------------------------------------------ encoders
-    def _robots(self, step: int, robots: Sequence[RobotState]) -> tuple[dict[str, tuple[int, int, str, str]], bytes]:
+    def _robots(self, step: int, robots: Sequence[RobotState]) -> tuple[dict[str, _State], bytes]:
         """Check the robots; their states by name, and the ``/fleet/robots`` message."""
         height, width = self._shape
         ids, phases, goals = self._ids, self._phases, self._goals
-        state: dict[str, tuple[int, int, str, str]] = {}
+        state: dict[str, _State] = {}
         parts = []
         for robot in robots:
             try:
@@ -559,8 +570,12 @@ class Recorder:
                         goals[goal] = g
             if rid in state:
                 raise RecordingError(f"{self.path}: step {step}: robot {rid} appears twice")
-            state[rid] = (r, c, phase, PHASES[phase])
-            parts.append(f"{head}{r},\"col\":{c}{tail}{g}}}")
+            heading = getattr(robot, "heading", None)
+            if heading is not None and heading not in _YAW:
+                raise RecordingError(f"{self.path}: step {step}: {rid} has heading {heading!r} (expected N, E, S or W)")
+            state[rid] = (r, c, phase, PHASES[phase], heading)
+            extra = "" if heading is None else f',"heading":"{heading}"'
+            parts.append(f"{head}{r},\"col\":{c}{tail}{g}{extra}}}")
         return state, f'{{"step":{step},"robots":[{",".join(parts)}]}}'.encode()
 
     def _cell(self, cell: Any, step: int, what: str) -> Cell:
@@ -642,7 +657,7 @@ class Recorder:
         sec: int,
         nanos: int,
         routes: Mapping[str, Sequence[Cell]] | None,
-        state: dict[str, tuple[int, int, str, str]],
+        state: dict[str, _State],
         departed: list[str],
     ) -> bytes | None:
         msg = SceneUpdate()

@@ -5,6 +5,8 @@ wait)."""
 
 from __future__ import annotations
 
+import itertools
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -196,3 +198,45 @@ def test_a_turn_table_saves_and_loads(tmp_path):
     assert back.motion == "turn" and np.array_equal(back.cost(5), table.cost(5))
     with pytest.raises(Exception, match="heading must be one of N, E, S, W"):
         back.cost_to_go((0, 0), (0, 5), heading="NE")
+
+
+# ============================================================ the loop
+def test_simulate_with_turning_robots_never_collides_and_records_headings(tmp_path, shared_map):
+    import json
+
+    import jsonschema
+    from mcap.reader import make_reader
+
+    from fleet.sim import simulate
+    from logs import iter_steps
+    from logs._schemas import ROBOT_STATES_SCHEMA
+
+    path = tmp_path / "turn.mcap"
+    r = simulate(str(shared_map("kiva-33x46.map")), 40, 150, seed=2, tasks="endpoints", starts="homes",
+                 motion="turn", faults=FaultModel(delay_p=0.01), record=path)
+    assert r.collisions == 0 and not r.stalled and r.tasks_completed > 20  # the loop's validator ran too
+    steps = list(iter_steps(path))
+    headings = [tuple(rb.heading for rb in s.robots) for s in steps]
+    assert all(h in "NESW" for hs in headings for h in hs) and len(set(headings)) > 10
+    # a robot's heading changes by a quarter turn at most per step, and it only moves the way it faces
+    step_of = {"N": (-1, 0), "E": (0, 1), "S": (1, 0), "W": (0, -1)}
+    order = "NESW"
+    for a, b in itertools.pairwise(steps):
+        for x, y in zip(a.robots, b.robots, strict=True):
+            turn = (order.index(y.heading) - order.index(x.heading)) % 4
+            assert turn in (0, 1, 3)
+            if (x.row, x.col) != (y.row, y.col):
+                assert turn == 0 and (y.row - x.row, y.col - x.col) == step_of[x.heading]
+    with open(path, "rb") as f:
+        schema = ROBOT_STATES_SCHEMA
+        for _, _, m in make_reader(f).iter_messages(topics=["/fleet/robots"]):
+            jsonschema.validate(json.loads(m.data), schema)
+
+
+def test_fleet_simulate_motion_turn(capsys, shared_map):
+    from fleet.cli import main
+
+    assert main(["simulate", "--map", str(shared_map("kiva-33x46.map")), "--robots", "20", "--steps", "60",
+                 "--tasks", "endpoints", "--motion", "turn", "--record", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "turning robots" in out and "collisions       0" in out
