@@ -190,7 +190,7 @@ def simulate(
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {tasks!r}")
     env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block",
                        faults=faults, motion=motion)
-    scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed)
+    scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed, motion=motion)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
     policy = SchedulerPolicy(w, scheduler, names, fault_response, motion)
@@ -349,18 +349,31 @@ class SchedulerPolicy:
         if frozen.any() and self.response == "wait":  # lockstep: nobody moves, the plans wait too
             return dict.fromkeys(names, TURN_WAIT if turn else 4)
         busy = np.maximum(busy, np.maximum(late, stop))
-        nxt = np.asarray(self.scheduler.step(cells, goals, busy), dtype=np.int64)
+        heading = np.array([obs[a]["heading"] for a in names], dtype=np.int64) if turn else None
+        if turn and self.scheduler.motion == "turn":
+            nxt = np.asarray(self.scheduler.step(cells, goals, busy, heading), dtype=np.int64)
+        else:
+            nxt = np.asarray(self.scheduler.step(cells, goals, busy), dtype=np.int64)
         # The direction of each move: the first neighbour slot that leads there (4, wait, if none).
         hit = self._nbrs[cells] == nxt[:, None]
         hit &= nxt[:, None] != cells[:, None]
         act = np.where(hit.any(axis=1), hit.argmax(axis=1), 4)
         if turn:
-            act = self._turn_actions(cells, nxt, act, np.array([obs[a]["heading"] for a in names], dtype=np.int64))
+            if self.scheduler.motion == "turn":  # a robot planned to stay may be planned to turn: towards its next move
+                for k in np.flatnonzero(act == 4).tolist():
+                    ahead = next((c for c in self.scheduler.plan_of(k)[1:] if c != cells[k]), None)
+                    if ahead is not None:
+                        d = np.flatnonzero(self._nbrs[cells[k]] == ahead)
+                        if d.size and d[0] != heading[k]:
+                            act[k] = 5 + int(d[0])  # turn towards d[0], staying
+            act = self._turn_actions(cells, nxt, act, heading)
         return dict(zip(names, act.tolist(), strict=True))
 
     def _turn_actions(self, cells, nxt, way, heading) -> np.ndarray:
         """The turn model's actions for moves ``cells -> nxt`` in directions ``way`` (4: none)."""
-        moving = way < 4
+        planned_turn = way >= 5  # planned to turn in place (way - 5: towards)
+        way = np.where(planned_turn, way - 5, way)
+        moving = (way < 4) & ~planned_turn
         stays = moving & (way != heading)  # must turn first
         target = np.where(moving & ~stays, nxt, cells)
         # robots planned into the cell of one that stays stay too (the env's chain rule)
@@ -368,7 +381,7 @@ class SchedulerPolicy:
         forward = moving & ~stays & ~blocked
         act = np.full(len(cells), TURN_WAIT, dtype=np.int64)
         act[forward] = FORWARD
-        turning = moving & ~forward & (way != heading)
+        turning = (moving | planned_turn) & ~forward & (way != heading) & (way < 4)
         act[turning & ((way - heading) % 4 == 3)] = COUNTER
         act[turning & ((way - heading) % 4 != 3)] = CLOCKWISE
         return act

@@ -18,6 +18,12 @@ through a cost-to-go row (the shared route table's steps to the goal).
   random number drawn once per cell (``tie``), which spreads traffic over
   equally short routes instead of sending everybody the same way.
 
+* With a ``heading`` (robots of the turn model, ``envs.dynamics.turn_move``)
+  a state is ``(t, cell, heading)``, and a step drives one cell the way the
+  robot faces, turns it a quarter in place or waits, each one time step: the
+  path comes back as cells (a turn stays in its cell), and the cost-to-go of
+  the grid moves is an admissible heuristic for it.
+
 The frontier is a binary heap over an append-only list of entries (each
 entry's sort key in one row), and the visited states live in dense
 ``n_cells x (window + 1)`` arrays stamped with a search number, so nothing is
@@ -46,10 +52,11 @@ class SearchSpace:
         n_cells: cells of the map.
         window: the longest search, steps.
         max_expansions: states expanded before a search gives up.
+        headings: 4 for robots with headings (the turn model), else 1.
     """
 
-    def __init__(self, n_cells: int, window: int, max_expansions: int) -> None:
-        states = (window + 1) * n_cells
+    def __init__(self, n_cells: int, window: int, max_expansions: int, headings: int = 1) -> None:
+        states = (window + 1) * n_cells * headings
         entries = 5 * max_expansions + 6  # every expansion pushes at most 5 states
         self.window, self.max_expansions = window, max_expansions
         self.work = (
@@ -118,7 +125,7 @@ def _heap_pop(heap, size, entry, ecell):
 
 @numba.njit(cache=True)
 def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, weight, tie, max_expansions,
-                   work, out):
+                   work, out, heading=-1):
     """The path of ``robot`` from ``start`` at ``t0``, written to ``out[0:L]``
     (``out[k]`` its cell at ``t0 + k``); returns ``L``, or -1 when no path fits
     the reservations within ``max_expansions`` expanded states.
@@ -127,11 +134,16 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
         view: the reservation table (``FlatReservations.view``).
         nbr: ``(n_cells, 4)`` the cell each action leads to (``n_cells`` into
             a shelf, the cell itself off the map's edge).
-        cost: ``(n_cells,)`` cost-to-go to ``goal``; ``big`` where there is no route.
+        cost: ``(n_cells,)`` cost-to-go to ``goal``; ``big`` where there is no
+            route. With a heading it may be ``(4 * n_cells,)``, per ``(cell,
+            heading)`` state (``RouteTable(motion="turn")``), which counts the turns.
         flow: ``(n_cells * 4,)`` planned moves still to come, by (cell, action).
         weight: cost per planned move the other way over an edge.
         tie: ``(n_cells,)`` random tie-breaking numbers in [0, 1).
-        work: ``SearchSpace.work`` for this map, with at least this window.
+        work: ``SearchSpace.work`` for this map, with at least this window
+            (and ``headings=4`` for a search with a heading).
+        heading: the robot's heading at ``t0`` (0 N, 1 E, 2 S, 3 W) in the
+            turn model; -1 (the default) for grid moves.
     """
     seen, best, entry, ecell, heap, counter = work
     n = nbr.shape[0]
@@ -144,21 +156,28 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
     # The goal counts only if the route table says it is within the window.
     goal_free_after = -1 if h0 <= window else 1 << 60
     end = t0 + window
-    span = window + 1  # a cell's states lie side by side: cell * span + (t - t0)
-    k0 = start * span
+    span = window + 1  # a state's times lie side by side: state * span + (t - t0)
+    turn = heading >= 0
+    H = 4 if turn else 1  # states per cell; a state is cell * H + heading
+    by_state = turn and cost.shape[0] == 4 * n  # a cost-to-go per (cell, heading): the turn model's table
+    if by_state:
+        h0 = np.int64(cost[start * 4 + heading])
+        goal_free_after = -1 if h0 <= window else 1 << 60
+    k0 = (start * H + (heading if turn else 0)) * span
     seen[k0, 0] = sid
     seen[k0, 1] = -1
     best[k0] = 0.0
     entry[0, 0], entry[0, 1], entry[0, 2], entry[0, 3] = float(h0 if h0 < big else NO_ROUTE), -t0, tie[start], 0.0
-    ecell[0] = start
+    ecell[0] = start * H + (heading if turn else 0)
     size = _heap_push(heap, 0, 0, entry, ecell)
     used = 1
     expansions = 0
     while size > 0:
         e = _heap_pop(heap, size, entry, ecell)
         size -= 1
-        t, cell, g_here = -np.int64(entry[e, 1]), ecell[e], entry[e, 3]
-        key = cell * span + (t - t0)
+        t, state, g_here = -np.int64(entry[e, 1]), ecell[e], entry[e, 3]
+        cell, h = state // H, state % H
+        key = state * span + (t - t0)
         if g_here > best[key]:
             continue  # a stale entry: the state was reached more cheaply since
         if (cell == goal and t > goal_free_after and cell_free(view, goal, t + 1, robot)) or t == end:
@@ -166,7 +185,7 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             length = t - t0 + 1
             k = key
             for i in range(length - 1, -1, -1):
-                out[i] = k // span
+                out[i] = (k // span) // H
                 k = seen[k, 1]
             return length
         expansions += 1
@@ -175,8 +194,19 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             counter[2] += expansions
             return -1
         nt = t + 1
-        for a in range(5):
-            if a < 4:
+        for a in range(4 if turn else 5):
+            nh = h
+            if turn:  # 0 forward, 1 clockwise, 2 counter-clockwise, 3 wait
+                if a == 0:
+                    v = nbr[cell, h]
+                    if v == n or v == cell:
+                        continue
+                    g = g_here + 1.0 + weight * flow[v * 4 + (h + 2) % 4]
+                else:
+                    v = cell
+                    nh = (h + 1) % 4 if a == 1 else ((h + 3) % 4 if a == 2 else h)
+                    g = g_here + 1.0
+            elif a < 4:
                 v = nbr[cell, a]
                 if v == n or v == cell:
                     continue
@@ -184,7 +214,7 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             else:
                 v = cell
                 g = g_here + 1.0
-            nkey = v * span + (nt - t0)
+            nkey = (v * H + nh) * span + (nt - t0)
             if seen[nkey, 0] == sid and g >= best[nkey]:
                 continue
             if not move_free(view, cell, v, t, robot):
@@ -192,12 +222,12 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             seen[nkey, 0] = sid
             seen[nkey, 1] = key
             best[nkey] = g
-            hv = np.int64(cost[v])
+            hv = np.int64(cost[v * 4 + nh]) if by_state else np.int64(cost[v])
             entry[used, 0] = g + float(hv if hv < big else NO_ROUTE)
             entry[used, 1] = -nt
             entry[used, 2] = tie[v]
             entry[used, 3] = g
-            ecell[used] = v
+            ecell[used] = v * H + nh
             size = _heap_push(heap, size, used, entry, ecell)
             used += 1
     counter[1] += expansions

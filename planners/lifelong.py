@@ -60,6 +60,7 @@ from planners.flat_reservations import (
     unhold,
 )
 from planners.pibt import _pibt
+from planners.routes import DEFAULT_MEMORY, RouteTable
 
 __all__ = ["LifelongScheduler"]
 
@@ -173,7 +174,8 @@ def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
 
 @numba.njit(cache=True)
 def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool, big, view, nbr, flow, weight, t,
-                 window, hold_for, max_expansions, tie, plans, work, replanned, counts, bump_held):
+                 window, hold_for, max_expansions, tie, plans, work, replanned, counts, bump_held, headings, tpool,
+                 trows):
     """Plan the robots of ``todo`` in priority order; returns how many got a
     plan (their ids in ``replanned``). ``counts`` += [searches, no path, bumped].
 
@@ -248,8 +250,12 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
             continue
         searches += 1
         counts[0] += 1
-        n_out = windowed_astar(view, nbr, pool[rows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
-                               max_expansions, work, out)
+        if headings.shape[0] > 0:  # the turn model: over (cell, heading), by the turn table's costs
+            n_out = windowed_astar(view, nbr, tpool[trows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
+                                   max_expansions, work, out, headings[i])
+        else:
+            n_out = windowed_astar(view, nbr, pool[rows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
+                                   max_expansions, work, out)
         if n_out < 0:
             counts[1] += 1
             _stand(i, cell, t, _NONE, view, path, t0, length, kind)
@@ -360,6 +366,7 @@ class LifelongScheduler:
         contraflow: float = 0.2,
         hold: int = 1,
         seed: int = 0,
+        motion: str = "grid",
     ) -> None:
         if window < 1 or replan < 1 or replan > window:
             raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
@@ -381,7 +388,15 @@ class LifelongScheduler:
         self.contraflow = float(contraflow)
         self.hold = int(hold)
         self.window, self.replan, self.stuck_window = int(window), int(replan), int(stuck_window)
-        self._space = SearchSpace(self.n_cells, self.window, _EXPANSIONS * self.window)
+        if motion not in ("grid", "turn"):
+            raise SchedulerError(f"motion must be 'grid' or 'turn', got {motion!r}")
+        self.motion = motion
+        self._headings = np.zeros(0, dtype=np.int64)  # the robots' headings (turn model), given to step
+        #: the turn model: the route table over (cell, heading), whose costs count turns, for the searches
+        self.turn_table = RouteTable(warehouse, memory=getattr(table, "memory", DEFAULT_MEMORY), motion="turn") \
+            if motion == "turn" else None
+        self._space = SearchSpace(self.n_cells, self.window, _EXPANSIONS * self.window,
+                                  headings=4 if motion == "turn" else 1)
         self.reset(0)
 
     def set_table(self, table) -> None:
@@ -479,10 +494,13 @@ class LifelongScheduler:
         return pool, rows, big
 
     def step(self, cells: Sequence[int] | np.ndarray, goals: Sequence[int] | np.ndarray,
-             busy: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+             busy: Sequence[int] | np.ndarray | None = None,
+             headings: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
         """Next cell of every robot (ids, an int64 array), given their cells
         and goals (ids, -1 for a robot with nothing to do) and, in ``busy``,
-        the steps each still has to stay where it is (at work on a pick or a drop).
+        the steps each still has to stay where it is (at work on a pick or a drop);
+        in the turn model (``motion="turn"``), each robot's heading (0 N, 1
+        E, 2 S, 3 W): plans then include the turns, as steps in place.
 
         Raises:
             SchedulerError: lengths that differ, an id off the map, two robots
@@ -490,6 +508,10 @@ class LifelongScheduler:
         """
         t_in = time.perf_counter()
         cells, goals, busy = self._inputs(cells, goals, busy)
+        if self.motion == "turn":  # plans over (cell, heading): turns take steps
+            if headings is None or len(headings) != len(cells):
+                raise SchedulerError(f"the turn model needs one heading per robot ({len(cells)})")
+            self._headings = np.asarray(headings, dtype=np.int64) % 4
         n = len(cells)
         if n != self._n:
             self.reset(n)
@@ -635,6 +657,17 @@ class LifelongScheduler:
         self.closed = ids
         self._from_scratch = True
 
+    def _turn_rows(self, goals: np.ndarray, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The turn model's route rows for the goals in use (the searches' costs); empty in the grid model."""
+        if self.motion != "turn":
+            return pool[:0], np.zeros(len(goals), dtype=np.int64)
+        rows = np.full(len(goals), -1, dtype=np.int64)
+        has = goals >= 0
+        wanted, inverse = np.unique(goals[has], return_inverse=True)
+        tpool, got = self.turn_table.rows(wanted)
+        rows[has] = np.asarray(got, dtype=np.int64)[inverse]
+        return tpool, rows
+
     def replan_all(self) -> None:
         """Plan every robot from scratch at the next step."""
         self._from_scratch = True
@@ -654,7 +687,7 @@ class LifelongScheduler:
         m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
                          rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
                          self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
-                         self._replanned, self._counts, BUMP_HELD)
+                         self._replanned, self._counts, BUMP_HELD, self._headings, *self._turn_rows(goals, pool))
         self.replanned = self._replanned[:m].tolist()
         self.stats["robot_replans"] += int(self._counts[0] - before[0])
         self.stats["no_path"] += int(self._counts[1] - before[1])
