@@ -197,6 +197,9 @@ def simulate(
     policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
+    if scheduler.turn_table is not None:  # and the turn model's routes over headings
+        scheduler.turn_table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names
+                                              if infos[a]["goal"] is not None]))
     scheduler.reset(len(names))  # set up before the first step, which then only plans
     metrics = FleetMetrics(w, names, step_seconds)
     observers: list = [_MetricsObserver(metrics)]
