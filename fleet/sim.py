@@ -363,12 +363,11 @@ class SchedulerPolicy:
         act = np.where(hit.any(axis=1), hit.argmax(axis=1), 4)
         if turn:
             if self.scheduler.motion == "turn":  # a robot planned to stay may be planned to turn: towards its next move
-                for k in np.flatnonzero(act == 4).tolist():
-                    ahead = next((c for c in self.scheduler.plan_of(k)[1:] if c != cells[k]), None)
-                    if ahead is not None:
-                        d = np.flatnonzero(self._nbrs[cells[k]] == ahead)
-                        if d.size and d[0] != heading[k]:
-                            act[k] = 5 + int(d[0])  # turn towards d[0], staying
+                ahead = self.scheduler.next_moves
+                side = (self._nbrs[cells] == ahead[:, None]) & (ahead[:, None] >= 0)
+                d = side.argmax(axis=1)
+                turn_to = (act == 4) & side.any(axis=1) & (d != heading)
+                act[turn_to] = 5 + d[turn_to]  # turn towards d, staying
             act = self._turn_actions(cells, nxt, act, heading)
         return dict(zip(names, act.tolist(), strict=True))
 

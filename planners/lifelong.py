@@ -299,6 +299,21 @@ def _hold_cells(view, cells, t):
 
 
 @numba.njit(cache=True)
+def _next_moves(path, t0, length, kind, cells, t):
+    """Each robot's next cell other than its own in its plan from step ``t`` on (-1: none)."""
+    n = cells.shape[0]
+    out = np.full(n, -1, dtype=np.int64)
+    for i in range(n):
+        if kind[i] != _PATH:
+            continue
+        for k in range(max(0, t - t0[i]), length[i]):
+            if path[i, k] != cells[i]:
+                out[i] = path[i, k]
+                break
+    return out
+
+
+@numba.njit(cache=True)
 def _advance_flow(flow, nbr, path, t0, length, kind, t):
     """This step's planned moves are done: no longer to come."""
     for i in range(path.shape[0]):
@@ -392,6 +407,8 @@ class LifelongScheduler:
             raise SchedulerError(f"motion must be 'grid' or 'turn', got {motion!r}")
         self.motion = motion
         self._headings = np.zeros(0, dtype=np.int64)  # the robots' headings (turn model), given to step
+        #: the turn model: after each step, each robot's next cell other than its own in its plan (-1: none)
+        self.next_moves = np.zeros(0, dtype=np.int64)
         #: the turn model: the route table over (cell, heading), whose costs count turns, for the searches
         self.turn_table = RouteTable(warehouse, memory=getattr(table, "memory", DEFAULT_MEMORY), motion="turn") \
             if motion == "turn" else None
@@ -596,6 +613,8 @@ class LifelongScheduler:
         t_pibt = time.perf_counter()
         nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie)
         t_moved = time.perf_counter()
+        if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
+            self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)
         _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
         # (busy and idle robots count as making progress: they are not in a jam)
         stuck = int(np.count_nonzero(t - self._progress >= self.stuck_window))

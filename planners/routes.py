@@ -242,6 +242,8 @@ def _learn_batch(nxt, indptr, pred, goals, out, big, group) -> int:
             return k
         row = out[k]
         for s in range(n):
+            if length[s] >= big:
+                return -2 - k  # longer than the storage type holds
             row[s] = big if length[s] < 0 else length[s]
     return -1
 
@@ -304,7 +306,10 @@ class RouteTable:
         n = self.n_states = w.n_cells * self.group
         if w.n_cells < 2:
             raise FleetError(f"{w.name}: a map needs at least two passable cells to learn routes")
-        self.dtype = np.dtype(np.uint16 if n < 65535 else np.uint32)
+        # uint16 while no route can be 65,535 steps long: a grid route has fewer
+        # steps than the map has cells; a turn-model one at most about twice
+        # that, and far fewer on real maps (checked as each slice is learned)
+        self.dtype = np.dtype(np.uint16 if w.n_cells < 65535 else np.uint32)
         self.unreachable = int(np.iinfo(self.dtype).max)
         self.row_bytes = n * self.dtype.itemsize
         self.max_slots = self.memory // self.row_bytes
@@ -430,6 +435,9 @@ class RouteTable:
             if bad >= 0:  # pragma: no cover - exact sweeps always pass; the check is the guarantee
                 raise RouteError(f"the learned routes to {self.warehouse.cell(int(batch[bad]))} fail the "
                                  "optimality certificate")
+            if bad < -1:  # pragma: no cover - a turn-model route of 65,535 steps or more
+                raise RouteError(f"a route to {self.warehouse.cell(int(batch[-2 - bad]))} is {big} steps or longer, "
+                                 f"more than this table's {self.dtype} lengths hold")
             for k, g in enumerate(batch.tolist()):
                 slot = self._slot(keep)
                 self._pool[slot] = out[k]
