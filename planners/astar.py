@@ -195,22 +195,20 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             return -1
         nt = t + 1
         for a in range(4 if turn else 5):
+            # the direction of a move (-1: the robot stays), and the heading after it
             nh = h
+            way = a if a < 4 else -1
             if turn:  # 0 forward, 1 clockwise, 2 counter-clockwise, 3 wait
-                if a == 0:
-                    v = nbr[cell, h]
-                    if v == n or v == cell:
-                        continue
-                    g = g_here + 1.0 + weight * flow[v * 4 + (h + 2) % 4]
-                else:
-                    v = cell
-                    nh = (h + 1) % 4 if a == 1 else ((h + 3) % 4 if a == 2 else h)
-                    g = g_here + 1.0
-            elif a < 4:
-                v = nbr[cell, a]
+                way = h if a == 0 else -1
+                if a == 1:
+                    nh = (h + 1) % 4
+                elif a == 2:
+                    nh = (h + 3) % 4
+            if way >= 0:
+                v = nbr[cell, way]
                 if v == n or v == cell:
                     continue
-                g = g_here + 1.0 + weight * flow[v * 4 + (a + 2) % 4]
+                g = g_here + 1.0 + weight * flow[v * 4 + (way + 2) % 4]
             else:
                 v = cell
                 g = g_here + 1.0
