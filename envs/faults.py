@@ -46,7 +46,7 @@ import numpy as np
 
 from envs.errors import EnvError
 
-__all__ = ["FaultModel", "Faults", "mean_delay", "parse_closure", "parse_steps"]
+__all__ = ["FaultModel", "Faults", "parse_closure", "parse_steps"]
 
 DELAY_MODELS = ("bernoulli", "poisson")
 DURATION_MODELS = ("uniform", "gaussian")
@@ -251,12 +251,12 @@ class Faults:
                 self.closed[cell] = False
                 events.append(("reopened", cell, 0))
         random = m.until is None or t < m.until
+        alive = set(live.tolist())
         # breakdowns
         up = live[self.stop_left[live] == 0]
         broken = list(self._planned.get(t, []))
         if m.breakdown_mtbf and up.size and random:
             broken += up[self.rng.random(up.size) < 1.0 / m.breakdown_mtbf].tolist()
-        alive = set(live.tolist())
         for i in dict.fromkeys(broken):
             if self.stop_left[i] > 0 or i not in alive:
                 continue
@@ -265,7 +265,6 @@ class Faults:
             self.breakdowns += 1
             events.append(("breakdown", int(i), -1 if m.repair_steps is None else m.repair_steps))
         # delays
-        alive = set(live.tolist())
         for i, steps in self._scripted.get(t, []):
             if i in alive and self.stop_left[i] == 0 and self.delay_left[i] == 0:
                 self.delay_left[i] = steps
@@ -285,10 +284,3 @@ class Faults:
                 events += [("delay", int(i), int(s)) for i, s in zip(hit.tolist(), d.tolist(), strict=True)]
         self.lost += int(np.count_nonzero(self.frozen[live]))
         return events
-
-
-def mean_delay(model: FaultModel) -> float:
-    """Mean steps of one delay under ``model`` (for the summary)."""
-    lo, hi = model.delay_steps
-    return (lo + hi) / 2 if model.delay_durations == "uniform" else lo + model.gauss_mean * (hi - lo)
-
