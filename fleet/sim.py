@@ -549,9 +549,7 @@ class _RecordingObserver(_Observer):
         """The cells closed for the coming step, when that changed (for /map)."""
         if not any(kind in ("closed", "reopened") for kind, _, _ in o.fault_events):
             return None
-        ids = [who for kind, who, _ in o.fault_events if kind == "closed"]
-        opened = {who for kind, who, _ in o.fault_events if kind == "reopened"}
-        return sorted({self.cell_rc[c] for c in (set(o.closed_next) | set(ids)) - opened})
+        return sorted(self.cell_rc[c] for c in o.closed_next)
 
     def end(self) -> None:
         self.recorder.congestion(self.metrics.waits)  # the metrics' count, by the same definition of waiting
@@ -654,7 +652,8 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
             if t == step - 1 and kind in ("deadlock", "jam"):
                 new.append(Event("warning", "", "deadlock", text))
             elif t == step - 1 and kind == "unreachable":
-                new.append(Event("warning", text.split()[1] and f"robot_{text.split()[1]}", "unreachable", text))
+                robot = int(text.split()[1])  # the scheduler's message: "robot {index} cannot reach ..."
+                new.append(Event("warning", names[robot], "unreachable", text))
         out.extend(reversed(new))
     return out
 
