@@ -664,6 +664,8 @@ class LifelongScheduler:
         if not hasattr(self.table, "set_closed"):
             raise SchedulerError("closing cells needs a route table learned on demand (planners.routes.RouteTable)")
         self.table.set_closed(ids)
+        if self.turn_table is not None:  # the searches' routes over headings too
+            self.turn_table.set_closed(ids)
         nbr = np.array(self.w.neighbors, dtype=np.int32)  # a copy: the map's own is read-only
         if ids.size:
             shut = np.isin(nbr, ids)

@@ -279,3 +279,26 @@ def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
         assert steps == bfs_to_cell(g, goal)[(*start, "E")], (start, goal)
     with pytest.raises(SchedulerError, match="needs one heading per robot"):
         LifelongScheduler(w, RouteTable(w), motion="turn").step([0], [5])
+
+
+def test_turning_robots_route_round_closed_cells():
+    from envs.maps import parse_map
+    from fleet.sim import simulate
+
+    w = parse_map(SMALL)
+    door = w.cell_id((2, 4))
+    r = simulate(w, 6, 150, seed=1, tasks="endpoints", starts="random", motion="turn",
+                 faults=FaultModel(closures=((door, 0, None),)))  # the loop checks nobody enters it
+    assert r.collisions == 0 and r.tasks_completed > 5
+
+
+def test_the_turn_table_closes_with_the_grid_table():
+    from envs.maps import parse_map
+    from planners.lifelong import LifelongScheduler
+    from planners.routes import RouteTable
+
+    w = parse_map(SMALL)
+    sched = LifelongScheduler(w, RouteTable(w), motion="turn")
+    closed = [w.cell_id((2, 4))]
+    sched.set_closed(closed)
+    assert sched.turn_table.closed.tolist() == closed == sched.table.closed.tolist()
