@@ -496,14 +496,14 @@ class LifelongScheduler:
                 raise SchedulerError(f"robots {int(first[cells[j]])} and {j} are both on {self.w.cell(int(cells[j]))}")
         return cells, goals, busy
 
-    def _rows(self, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """The route table's rows for the goals in use: ``(pool, row of each
-        robot (-1 without a goal), the pool's "no route" value)``."""
+    def _rows(self, goals: np.ndarray, table=None) -> tuple[np.ndarray, np.ndarray, int]:
+        """``table``'s (default: the route table's) rows for the goals in use:
+        ``(pool, row of each robot (-1 without a goal), the pool's "no route" value)``."""
         rows = np.full(len(goals), -1, dtype=np.int64)
         has = goals >= 0
         wanted, inverse = np.unique(goals[has], return_inverse=True)
         try:
-            pool, got = self.table.rows(wanted)
+            pool, got = (table or self.table).rows(wanted)
         except FleetError as exc:
             raise SchedulerError(f"the route table has no routes for a goal: {exc}") from None
         rows[has] = np.asarray(got, dtype=np.int64)[inverse]
@@ -682,11 +682,7 @@ class LifelongScheduler:
         """The turn model's route rows for the goals in use (the searches' costs); empty in the grid model."""
         if self.motion != "turn":
             return pool[:0], np.zeros(len(goals), dtype=np.int64)
-        rows = np.full(len(goals), -1, dtype=np.int64)
-        has = goals >= 0
-        wanted, inverse = np.unique(goals[has], return_inverse=True)
-        tpool, got = self.turn_table.rows(wanted)
-        rows[has] = np.asarray(got, dtype=np.int64)[inverse]
+        tpool, rows, _ = self._rows(goals, self.turn_table)
         return tpool, rows
 
     def replan_all(self) -> None:
