@@ -157,6 +157,15 @@ def remove(view, c, a, robot):
 
 
 @numba.njit(cache=True)
+def _run_end(path, k):
+    """The last index of the run of one cell that starts at ``path[k]``."""
+    e = k
+    while e + 1 < path.shape[0] and path[e + 1] == path[k]:
+        e += 1
+    return e
+
+
+@numba.njit(cache=True)
 def reserve_path(view, path, t0, robot, park, skip):
     """Hold every run of one cell in ``path`` (cell ids from ``t0``), the last
     run for ever with ``park``, skipping the first ``skip`` runs (done by an
@@ -166,9 +175,7 @@ def reserve_path(view, path, t0, robot, park, skip):
     k = 0
     n = path.shape[0]
     while k < n:
-        e = k
-        while e + 1 < n and path[e + 1] == path[k]:
-            e += 1
+        e = _run_end(path, k)
         if runs >= skip:
             b = FOREVER if park and e == n - 1 else t0 + e
             if not add(view, path[k], t0 + k, b, robot):
@@ -184,9 +191,7 @@ def release_path(view, path, t0, robot):
     k = 0
     n = path.shape[0]
     while k < n:
-        e = k
-        while e + 1 < n and path[e + 1] == path[k]:
-            e += 1
+        e = _run_end(path, k)
         remove(view, path[k], t0 + k, robot)
         k = e + 1
 
