@@ -17,7 +17,7 @@ from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT
 from envs.errors import EnvError
 from envs.faults import FaultModel
 from envs.warehouse_v0 import parallel_env
-from tests.oracle import SHELF_LETTERS, grid_rows
+from tests.oracle import SHELF_LETTERS, grid_rows, passable_cells
 from tests.test_env import _quiet
 
 STEP = {"N": (-1, 0), "E": (0, 1), "S": (1, 0), "W": (0, -1)}
@@ -118,18 +118,14 @@ def test_the_grid_model_keeps_its_spaces():
 def heading_graph(text: str) -> nx.DiGraph:
     """The turn model's state graph from the map text alone: nodes (row, col,
     heading), an edge for each forward drive and each turn."""
-    rows = grid_rows(text)
+    free = set(passable_cells(text))
     g = nx.DiGraph()
-    for r, line in enumerate(rows):
-        for c, ch in enumerate(line):
-            if ch in SHELF_LETTERS:
-                continue
-            for h, (dr, dc) in STEP.items():
-                g.add_edge((r, c, h), (r, c, CW[h]))
-                g.add_edge((r, c, h), (r, c, CCW[h]))
-                rr, cc = r + dr, c + dc
-                if 0 <= rr < len(rows) and 0 <= cc < len(line) and rows[rr][cc] not in SHELF_LETTERS:
-                    g.add_edge((r, c, h), (rr, cc, h))
+    for r, c in free:
+        for h, (dr, dc) in STEP.items():
+            g.add_edge((r, c, h), (r, c, CW[h]))
+            g.add_edge((r, c, h), (r, c, CCW[h]))
+            if (r + dr, c + dc) in free:
+                g.add_edge((r, c, h), (r + dr, c + dc, h))
     return g
 
 
