@@ -22,6 +22,7 @@ import functools
 import gc
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -194,7 +195,7 @@ def simulate(
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
     policy = SchedulerPolicy(w, scheduler, names, fault_response, motion)
-    policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
+    policy.faults(env.fault_events, env.state)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
     if scheduler.turn_table is not None:  # and the turn model's routes over headings
@@ -240,7 +241,7 @@ def simulate(
             old_infos, closed = infos, policy.closed
             obs, rewards, _, _, infos = env.step(actions)
             step += 1
-            policy.faults(env.fault_events, env.state() if env.fault_model is not None else None)
+            policy.faults(env.fault_events, env.state)
             outcome = StepOutcome(step, names, before, policy.cells_of(obs), old_infos, infos, rewards, planned,
                                   scheduler, env.fault_events, closed, policy.closed)
             for o in observers:
@@ -317,14 +318,13 @@ class SchedulerPolicy:
         self.response = fault_response
         self.closed = frozenset()  # cell ids closed now
 
-    def faults(self, events: list, state: np.ndarray | None) -> None:
+    def faults(self, events: list, state: Callable[[], np.ndarray]) -> None:
         """The faults the env reported for the coming step: closed cells
-        (from the global state's closed-cell layer) go to the scheduler; under
-        ``replan`` any new fault makes the scheduler plan everybody afresh."""
-        if state is None:
-            return
+        (from the global state's closed-cell layer; ``state`` is the env's
+        ``state``, read only when a cell closes or opens) go to the scheduler;
+        under ``replan`` any new fault makes the scheduler plan everybody afresh."""
         if any(kind in ("closed", "reopened") for kind, _, _ in events):
-            rows, cols = np.nonzero(state[4])
+            rows, cols = np.nonzero(state()[4])
             ids = self.index[rows, cols]
             self.scheduler.set_closed(ids)
             self.closed = frozenset(ids.tolist())

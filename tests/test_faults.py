@@ -137,7 +137,7 @@ def run_loop(w, n, steps, faults, seed=0, tasks="endpoints", response="robust"):
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
     policy = SchedulerPolicy(w, LifelongScheduler(w, goal_table(w, tasks), seed=seed), names, response)
-    policy.faults(env.fault_events, env.state())
+    policy.faults(env.fault_events, env.state)
     paths = {a: [tuple(obs[a]["cell"])] for a in names}
     finished = collisions = 0
     live = set(env.agents)
@@ -145,7 +145,7 @@ def run_loop(w, n, steps, faults, seed=0, tasks="endpoints", response="robust"):
         state, old = env.state(), infos
         actions = policy({a: obs[a] for a in env.agents}, infos)  # the robots still in the run
         obs, rewards, _, _, infos = env.step(actions)
-        policy.faults(env.fault_events, env.state())
+        policy.faults(env.fault_events, env.state)
         moves = {}
         for a in names:
             if a not in live:
