@@ -64,7 +64,8 @@ def progress(step, total):
     if step == 1:
         first.append(time.perf_counter() - t0)
 r = simulate(problem.warehouse, problem.team_size, int(sys.argv[2]), tasks=LoRRTasks(problem),
-             starts=problem.start_cells, record=None, progress=progress)
+             starts=problem.start_cells, record=None, progress=progress, motion=sys.argv[3],
+             route_memory=sys.argv[4])
 print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_completed, "throughput": r.throughput,
                   "ms_per_step": r.ms_per_step, "ms_per_step_max": r.metrics["ms_per_step_max"],
                   "collisions": r.collisions, "deadlocks": r.deadlocks_broken, "first_step_s": first[0],
@@ -73,11 +74,12 @@ print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_complet
 """
 
 
-def run(name: str, steps: int, timeout: float) -> dict:
+def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "1G") -> dict:
     """One problem in a child process; its figures, or its error."""
     path = LORR / f"{name}.json"
     try:
-        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps)], cwd=ROOT, capture_output=True,
+        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps), motion, memory], cwd=ROOT,
+                              capture_output=True,
                               text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"name": name, "error": f"stopped after {timeout:g} s"}
@@ -92,14 +94,19 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=STEPS, help=f"steps per run (default {STEPS})")
     ap.add_argument("--jobs", type=int, default=1, help="runs at a time (default 1)")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds before a run is stopped")
+    ap.add_argument("--motion", choices=("grid", "turn"), default="grid",
+                    help="grid moves (default) or the competition's turning robots")
+    ap.add_argument("--route-memory", default="1G",
+                    help="the route table's memory cap (default 1G; turn mode at 8,000 robots needs 2G)")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
     args = ap.parse_args()
     if not LORR.exists():
         print(f"skipped: {LORR} is absent (the LoRR problems live in ../shared/lorr)")
         return 0
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        runs = list(pool.map(lambda n: run(n, args.steps, args.timeout), args.problems))
-    res = {"steps": args.steps, "jobs": args.jobs, "runs": runs}
+        runs = list(pool.map(lambda n: run(n, args.steps, args.timeout, args.motion, args.route_memory),
+                             args.problems))
+    res = {"steps": args.steps, "jobs": args.jobs, "motion": args.motion, "runs": runs}
     targets = []
     for r in runs:
         if "error" in r:
@@ -118,8 +125,8 @@ def main() -> int:
                  f"{r['peak_gb']:.2f}"] for r in res["runs"]]
         print_columns(["problem", "robots", "tasks/step", "ms/step", "longest ms", "collisions", "deadlocks",
                        "first step s", "peak GB"], rows)
-        print(f"\n{res['steps']} steps each, {res['jobs']} run(s) at a time; peer: the competition's limit of "
-              f"{MS_LIMIT:g} ms per step")
+        print(f"\n{res['steps']} steps each, {res['motion']} moves, {res['jobs']} run(s) at a time; "
+              f"peer: the competition's limit of {MS_LIMIT:g} ms per step")
         print_verdicts(targets)
 
     finish(res, targets, table, args.json)

@@ -27,6 +27,7 @@ __all__ = [
     "move",
     "resolve",
     "resolve_targets",
+    "resolve_ticks",
     "reward",
     "turn_move",
 ]
@@ -189,3 +190,85 @@ def resolve_targets(
         collided |= bad
         target[bad] = cells[bad]
         live_target = target[active]
+
+
+def resolve_ticks(
+    warehouse: Warehouse, cells: np.ndarray, headings: np.ndarray, count: np.ndarray, forward: np.ndarray,
+    ticks: int, moving: np.ndarray, closed: np.ndarray | None = None,
+) -> np.ndarray:
+    """One execution tick of forward drives that take ``ticks`` ticks (LoRR 2026's ``agentCounter``).
+
+    A robot driving forward is a unit square between its cell and the next
+    one, ``count / ticks`` of the way; its cell changes on the tick that
+    completes the drive. Which drives may advance this tick, so that no two
+    squares overlap (the Start-Kit's swept-square model with ``agentSize``
+    1, which touching squares pass):
+
+    - the next cell must be passable (and not ``closed``), and no other robot
+      may be driving into it: a drive under way keeps the cell (even while
+      its robot is paused), and of those starting this tick the lowest index
+      gets it;
+    - a robot standing in the next cell must be driving out of it the same
+      way, and stay at least as far along as the robot behind it (a follower
+      never closes the gap below one cell); a robot that waits, turns, or
+      drives out any other way blocks the cell until it has left. A refusal
+      propagates down a chain of followers.
+
+    Args:
+        warehouse: the map.
+        cells, headings: ``(n,)`` each robot's cell id and heading (0 N, 1 E, 2 S, 3 W).
+        count: ``(n,)`` ticks already done of each robot's drive (0: none under way).
+        forward: ``(n,)`` bool, the robots whose action is a forward drive (under way or starting).
+        ticks: ticks per drive (at least 1).
+        moving: ``(n,)`` bool, the drives that ask to advance this tick (a
+            paused one, say a delayed robot, does not).
+        closed: optional ``(n_cells,)`` bool, cells nobody may enter.
+
+    Returns:
+        ``(n,)`` bool: the drives that advance.
+
+    >>> from envs.maps import parse_map
+    >>> w = parse_map("....")
+    >>> go = np.array([True, True])
+    >>> resolve_ticks(w, np.array([0, 1]), np.array([1, 1]), np.array([0, 0]), go, 3, go).tolist()  # following
+    [True, True]
+    >>> resolve_ticks(w, np.array([0, 1]), np.array([1, 1]), np.array([0, 0]), go, 3,
+    ...               np.array([True, False])).tolist()  # the one in front is paused
+    [False, False]
+    >>> resolve_ticks(w, np.array([0, 1]), np.array([1, 1]), np.array([0, 1]), go, 3,
+    ...               np.array([True, False])).tolist()  # ... a third of the way on: the gap may close to a cell
+    [True, False]
+    """
+    cells = np.asarray(cells, dtype=np.intp)
+    n = len(cells)
+    headings = np.asarray(headings, dtype=np.intp)
+    count = np.asarray(count, dtype=np.int64)
+    forward = np.asarray(forward, dtype=bool)
+    target = warehouse.neighbors[cells, headings]
+    ok = np.asarray(moving, dtype=bool) & forward & (target != warehouse.shelf) & (target != cells)
+    if closed is not None:
+        ok &= ~np.asarray(closed, dtype=bool)[np.minimum(target, warehouse.n_cells - 1)] | (target == warehouse.shelf)
+    if n == 0 or not ok.any():
+        return ok
+    robots = np.arange(n)
+    # who may drive into each cell: a drive under way first, then the lowest index
+    claim = forward & (target != warehouse.shelf) & ((count > 0) | ok)
+    who = robots[claim]
+    key = np.where(count[who] > 0, -1, who)
+    order = np.lexsort((key, target[who]))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = target[who][order][1:] != target[who][order][:-1]
+    owner = np.full(warehouse.n_cells + 1, -1, dtype=np.intp)
+    owner[target[who][order][first]] = who[order][first]
+    ok &= owner[np.where(ok, target, warehouse.shelf)] == robots
+    occupant = np.full(warehouse.n_cells + 1, -1, dtype=np.intp)
+    occupant[cells] = robots
+    while True:
+        after = count + ok  # how far along each robot is after this tick
+        o = occupant[np.where(ok, target, warehouse.shelf)]
+        has = ok & (o >= 0)
+        oo = np.where(has, o, 0)
+        bad = has & ~(forward[oo] & (headings[oo] == headings) & (after[oo] >= after))
+        if not bad.any():
+            return ok
+        ok &= ~bad

@@ -193,6 +193,8 @@ class Faults:
         self.delays = 0  # delay events so far
         self.breakdowns = 0
         self.lost = 0  # robot-steps spent delayed or stopped
+        #: every delay so far, ``(robot, first step, steps)``
+        self.delay_log: list[tuple[int, int, int]] = []
         for cell, _, _ in self.model.closures:
             if not 0 <= cell < self.n_cells:
                 raise EnvError(f"closure of cell id {cell}: not a passable cell of the map")
@@ -270,6 +272,7 @@ class Faults:
                 self.delay_left[i] = steps
                 self.delays += 1
                 events.append(("delay", i, steps))
+                self.delay_log.append((i, t, steps))
         if m.delay_p > 0 and random:
             free = live[(self.stop_left[live] == 0) & (self.delay_left[live] == 0)]
             if m.delay_model == "bernoulli":
@@ -281,6 +284,8 @@ class Faults:
                 d = self._durations(hit.size)
                 self.delay_left[hit] = d
                 self.delays += int(hit.size)
-                events += [("delay", int(i), int(s)) for i, s in zip(hit.tolist(), d.tolist(), strict=True)]
+                drawn = [(int(i), int(s)) for i, s in zip(hit.tolist(), d.tolist(), strict=True)]
+                events += [("delay", i, s) for i, s in drawn]
+                self.delay_log += [(i, t, s) for i, s in drawn]
         self.lost += int(np.count_nonzero(self.frozen[live]))
         return events

@@ -26,6 +26,8 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions, wrappers
 
 from envs.dynamics import (
+    CLOCKWISE,
+    COUNTER,
     CRASH_REWARD,
     FORWARD,
     GOAL_REWARD,
@@ -35,6 +37,7 @@ from envs.dynamics import (
     WAIT,
     resolve,
     resolve_targets,
+    resolve_ticks,
     turn_move,
 )
 from envs.errors import EnvError, FleetError
@@ -48,6 +51,7 @@ DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.
 _HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
 _HELD_TURN = np.array([0, 0, 0, 1], dtype=np.int8)  # the same in the turn model
 MOTIONS = ("grid", "turn")
+_DOING = {FORWARD: "forward", CLOCKWISE: "clockwise", COUNTER: "counter"}  # an action under way, in infos
 _ARROWS = "^>v<"  # a robot's heading in ansi renders of the turn model
 _CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
     Kind.AISLE: (245, 245, 245),
@@ -198,6 +202,8 @@ class WarehouseEnv(ParallelEnv):
         render_mode: str | None = None,
         faults: FaultModel | None = None,
         motion: str = "grid",
+        agent_counter: int = 1,
+        max_ticks: int | None = None,
     ) -> None:
         super().__init__()
         self.warehouse = w = load_map(map, stations=stations)
@@ -213,6 +219,10 @@ class WarehouseEnv(ParallelEnv):
         if motion not in MOTIONS:
             raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
         self.motion = motion
+        self.agent_counter = _positive_int(agent_counter, "agent_counter")
+        if self.agent_counter > 1 and motion != "turn":
+            raise EnvError(f"agent_counter={agent_counter} (ticks per action) needs motion='turn', got {motion!r}")
+        self.max_ticks = None if max_ticks is None else _positive_int(max_ticks, "max_ticks")
         self.collisions, self.shelves, self.render_mode = collisions, shelves, render_mode
         self.collision_reward = float(collision_reward)
         self.tasks = make_tasks(tasks)
@@ -234,6 +244,7 @@ class WarehouseEnv(ParallelEnv):
                 "cell": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
                 "goal": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
                 **({"heading": gymnasium.spaces.Discrete(4)} if turn else {}),
+                **({"counter": gymnasium.spaces.Discrete(self.agent_counter)} if self.agent_counter > 1 else {}),
                 "window": gymnasium.spaces.Box(0, 1, shape=(4, d, d), dtype=np.uint8),
             })
             for a in self.possible_agents
@@ -325,7 +336,15 @@ class WarehouseEnv(ParallelEnv):
         self._done_tasks = np.zeros(n, dtype=np.int64)
         self._collided = np.zeros(n, dtype=bool)
         self._busy = np.zeros(n, dtype=np.int64)
+        self._count = np.zeros(n, dtype=np.int64)  # ticks done of the action under way (agent_counter > 1)
+        self._doing = np.full(n, -1, dtype=np.intp)  # that action (-1: none)
+        self._started = np.zeros(n, dtype=bool)  # this step's command has begun
+        #: ``(ticks, n_robots)`` int8: what each robot did in each tick of the last step (the turn
+        #: model's action codes; a paused, refused or idle tick is a wait), and what it tried to do
+        #: (the same but for a refused drive that no delayed or stopped robot explains: a collision)
+        self.tick_actions = self.tick_commands = np.zeros((0, n), dtype=np.int8)
         self._t = 0
+        self.ticks = 0  # execution ticks so far (agent_counter per step)
         self._dwell = getattr(self.tasks, "dwell", None)
         self._tick = getattr(self.tasks, "tick", None)
         self._dispatch = getattr(self.tasks, "dispatch", None)
@@ -392,6 +411,8 @@ class WarehouseEnv(ParallelEnv):
         held = self._busy[live] > 0  # at work: stays put whatever it was told
         act[live[held]] = wait
         f = self._faults
+        if self.agent_counter > 1:
+            return self._step_ticks(live, act, held)
         if f is not None:
             act[live[f.frozen[live]]] = wait  # delayed or stopped: does not move
             way = self._heading[live] if turn else np.minimum(act[live], 3)
@@ -430,13 +451,105 @@ class WarehouseEnv(ParallelEnv):
             self._phase[live[collided]] = COLLIDED
             self._goal[live[collided]] = -1
         arrived = moved & (nxt == self._goal[live]) & ~terminated & ~held
-        for j in np.flatnonzero(held):  # work goes on (not on a broken robot); when it is done, the next task
+        self._work(live, held, terminated)
+        self._arrive(live, arrived, collided, reward, terminated)
+        return self._finish(live, reward, terminated)
+
+    def _step_ticks(self, live: np.ndarray, act: np.ndarray, held: np.ndarray):
+        """A step of ``agent_counter`` execution ticks (the LoRR 2026 model).
+
+        Each robot's command (``act``) begins at the first tick it can (not
+        while delayed or stopped, not while an earlier action is still under
+        way) and takes ``agent_counter`` ticks; the robot's cell or heading
+        changes on the last. A delayed or stopped robot pauses, its action's
+        progress kept, and goes on when it can: so a robot may be part way
+        through an action when a step ends, and it then goes on with it
+        whatever it is told next. Drives advance tick by tick as
+        ``envs.dynamics.resolve_ticks`` allows; a refused drive waits and
+        tries again next tick, and one that has not begun when the step ends
+        is dropped. A drive refused for a reason other than a delayed or
+        stopped robot in the way (one that would have been refused with
+        nobody paused) is a collision. Goals are checked after every tick.
+        """
+        w, k_ticks, f = self.warehouse, self.agent_counter, self._faults
+        n_live = len(live)
+        cnt, doing, started = self._count, self._doing, self._started
+        started[live] = False
+        cmd = act[live]
+        ticks = np.full((k_ticks, self.n_robots), TURN_WAIT, dtype=np.int8)
+        asked = ticks.copy()
+        collided = np.zeros(n_live, dtype=bool)
+        terminated = np.zeros(n_live, dtype=bool)
+        reward = np.full(n_live, STEP_REWARD)
+        self._t += 1
+        self._work(live, held, terminated)
+        events: list[tuple[str, int, int]] = []
+        none = np.zeros(n_live, dtype=bool)
+        ran = 0
+        for k in range(k_ticks):
+            if self.max_ticks is not None and self.ticks >= self.max_ticks:
+                break
+            self.ticks += 1
+            ran += 1
+            frozen = f.frozen[live] if f is not None else none
+            begin = (doing[live] < 0) & ~started[live] & (cmd != TURN_WAIT) & ~frozen & ~terminated
+            doing[live[begin]] = cmd[begin]
+            started[live[begin]] = True
+            d = doing[live]
+            fw = d == FORWARD
+            pos, head, c = self._pos[live], self._heading[live], cnt[live]
+            closed = f.closed if f is not None and f.closed.any() else None
+            go = resolve_ticks(w, pos, head, c, fw, k_ticks, fw & ~frozen, closed)
+            would = resolve_ticks(w, pos, head, c, fw, k_ticks, fw, closed) if frozen.any() else go
+            into = w.neighbors[pos, head]
+            open_ = (into != w.shelf) & (into != pos)
+            if closed is not None:
+                open_ &= ~closed[np.minimum(into, w.n_cells - 1)]
+            collided |= fw & ~frozen & ~would & open_
+            turning = ((d == CLOCKWISE) | (d == COUNTER)) & ~frozen
+            adv = go | turning
+            cnt[live[adv]] += 1
+            ticks[k, live[adv]] = d[adv]
+            tried = (d >= 0) & ~frozen & ~(fw & ~go & would)  # what it tried: held back by a fault, a wait
+            asked[k, live[tried]] = d[tried]
+            done = adv & (cnt[live] >= k_ticks)
+            moved = done & fw
+            self._pos[live[moved]] = into[moved]
+            self._rc[live[moved]] = w.cells[into[moved]]
+            turned = done & turning
+            self._heading[live[turned]] = (head[turned] + np.where(d[turned] == CLOCKWISE, 1, 3)) % 4
+            cnt[live[done]] = 0
+            doing[live[done]] = -1
+            if self._tick is not None:
+                self._tick(self.ticks, self._rng)
+            arrived = (self._pos[live] == self._goal[live]) & ~terminated & (self._busy[live] == 0)
+            self._arrive(live, arrived, none, reward, terminated)
+            if f is not None:  # the faults of the next tick
+                events += f.advance(self.ticks + 1, live[~terminated])
+        waiting = (doing[live] >= 0) & (cnt[live] == 0)  # never began: dropped
+        doing[live[waiting]] = -1
+        self.tick_actions, self.tick_commands = ticks[:ran], asked[:ran]
+        self._collided[:] = False
+        self._collided[live] = collided
+        reward[collided] += self.collision_reward
+        if f is not None:
+            self.fault_events = events
+        return self._finish(live, reward, terminated)
+
+    def _work(self, live: np.ndarray, held: np.ndarray, terminated: np.ndarray) -> None:
+        """Work goes on (not on a broken robot); when it is done, the next task."""
+        f = self._faults
+        for j in np.flatnonzero(held):
             i = int(live[j])
             if f is not None and f.stop_left[i] > 0:
                 continue
             self._busy[i] -= 1
             if self._busy[i] == 0 and not self._assign(i):
                 terminated[j] = True
+
+    def _arrive(self, live: np.ndarray, arrived: np.ndarray, collided: np.ndarray, reward: np.ndarray,
+                terminated: np.ndarray) -> None:
+        """The robots ``live[arrived]`` reached their goals: reward, work or the next task."""
         for j in np.flatnonzero(arrived):
             i = int(live[j])
             reward[j] = GOAL_REWARD + (self.collision_reward if collided[j] else 0.0)
@@ -447,15 +560,21 @@ class WarehouseEnv(ParallelEnv):
                 self._phase[i] = PICKING if self._phase[i] == TO_PICK else DROPPING
             elif not self._assign(i):
                 terminated[j] = True
+
+    def _finish(self, live: np.ndarray, reward: np.ndarray, terminated: np.ndarray):
+        """The end of a step: new work for idle robots, truncation, the faults
+        of the next step, and the step's returns."""
+        f = self._faults
         if self._dispatch is not None:
             self._give_orders(live[~terminated])
         else:
             for j in np.flatnonzero(self._phase[live] == IDLE):  # nothing to do: is there now?
                 if not terminated[j] and not self._assign(int(live[j])):
                     terminated[j] = True
-        truncated = (self._t >= self.max_cycles) & ~terminated
+        last = self._t >= self.max_cycles or (self.max_ticks is not None and self.ticks >= self.max_ticks)
+        truncated = last & ~terminated
         self._alive[live[terminated | truncated]] = False
-        if f is not None:  # the faults of the next step, reported now
+        if f is not None and self.agent_counter == 1:  # the faults of the next step, reported now
             self.fault_events = f.advance(self._t + 1, np.flatnonzero(self._alive))
 
         obs, infos = self._observations(live), self._infos(live)
@@ -493,6 +612,13 @@ class WarehouseEnv(ParallelEnv):
         off = np.clip(goal_rc - rc, -k, k) + k
         windows[:, 3] = 0
         windows[np.arange(len(idx)), 3, off[:, 0], off[:, 1]] = 1
+        if self.agent_counter > 1:
+            heads, counts = self._heading[idx].tolist(), self._count[idx].tolist()
+            return {
+                self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j],
+                                          "counter": counts[j], "window": windows[j]}
+                for j, i in enumerate(idx.tolist())
+            }
         if self.motion == "turn":
             heads = self._heading[idx].tolist()
             return {
@@ -553,6 +679,11 @@ class WarehouseEnv(ParallelEnv):
             for name, h in zip((self.possible_agents[i] for i in idx.tolist()), self._heading[idx].tolist(),
                                strict=True):
                 out[name]["heading"] = HEADINGS[h]
+        if self.agent_counter > 1:
+            doing, counts = self._doing[idx].tolist(), self._count[idx].tolist()
+            for name, a, c in zip((self.possible_agents[i] for i in idx.tolist()), doing, counts, strict=True):
+                out[name]["doing"] = _DOING[a] if c > 0 else None
+                out[name]["counter"] = c
         return out
 
     def state(self) -> np.ndarray:

@@ -41,6 +41,8 @@ from planners.validate import PlanError, StepValidator
 
 __all__ = ["SchedulerPolicy", "SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
+_DOING_CODE = {None: -1, "forward": FORWARD, "clockwise": CLOCKWISE, "counter": COUNTER}  # infos' "doing"
+
 #: The largest dense table (goals x cells) ``--learn-congestion`` takes on; its
 #: working arrays hold several numbers per (goal, cell, action). For scale:
 #: kiva-33x46's 480 endpoints are 0.6 million pairs, warehouse-10-20-10-2-1's 2,776
@@ -138,6 +140,10 @@ def simulate(
     faults: FaultModel | None = None,
     fault_response: str = "robust",
     motion: str = "grid",
+    agent_counter: int = 1,
+    ticks: int | None = None,
+    lorr_output: str | Path | None = None,
+    time_limit: float = 1.0,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -189,12 +195,14 @@ def simulate(
         source = order_source(pick_time, drop_time, order_rate, backlog, step_seconds)
     elif order_rate is not None or backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {tasks!r}")
+    if ticks is not None:
+        steps = -(-int(ticks) // max(1, int(agent_counter)))
     env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block",
-                       faults=faults, motion=motion)
+                       faults=faults, motion=motion, agent_counter=agent_counter, max_ticks=ticks)
     scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed, motion=motion)
     obs, infos = env.reset(seed=seed)
     names = list(env.possible_agents)
-    policy = SchedulerPolicy(w, scheduler, names, fault_response, motion)
+    policy = SchedulerPolicy(w, scheduler, names, fault_response, motion, ticks=agent_counter)
     policy.faults(env.fault_events, env.state)
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
         table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
@@ -207,7 +215,7 @@ def simulate(
     if validate:
         observers.append(_ValidationObserver(w, names))
         if env.fault_model is not None:
-            observers.append(_FaultCheckObserver(w, names))
+            observers.append(_FaultCheckObserver(w, names, agent_counter))
     recorder = None
     if record is not None:
         from logs import Recorder
@@ -220,6 +228,19 @@ def simulate(
                 "learn_congestion": bool(learn_congestion)}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
         observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics))
+    lorr = None
+    if lorr_output is not None:
+        if motion != "turn":
+            raise EnvError("the LoRR output is of turning robots (its MAPF_T model): run with motion='turn' "
+                           "(--motion turn)")
+        if not hasattr(source, "reveal_log"):
+            raise EnvError("the LoRR output needs the tasks of a LoRR problem (--problem FILE.json)")
+        from logs.lorr import LoRROutput
+
+        lorr = LoRROutput(lorr_output, [obs[a]["cell"] for a in names],
+                          [obs[a]["heading"] for a in names], agent_counter, time_limit,
+                          "2026 LoRR" if getattr(source.problem, "edition", 2023) == 2026 else "2023 LoRR")
+        observers.append(_LoRRObserver(lorr, env, names))
     if retable is not None:
         observers.append(_RelearningObserver(retable, metrics, scheduler))
     closed = policy.closed
@@ -257,11 +278,16 @@ def simulate(
             metrics.add_orders(source.orders, source.waiting)
         if recorder is not None:
             recorder.close()
+        if lorr is not None:
+            _write_lorr(lorr, source, env)
     seconds = time.perf_counter() - t0
     stats = dict(scheduler.stats)
     if retable is not None and hasattr(retable, "history"):
         stats["relearned"] = len(retable.history)
     summary = metrics.summary()
+    if hasattr(source, "finished"):  # a task pool (LoRR 2026): tasks of several errands
+        summary["pool"] = {"tasks_finished": source.finished, "errands": len(source.events), "ticks": env.ticks,
+                           "ticks_per_action": agent_counter}
     if env.fault_model is not None:
         f = env._faults
         summary["faults"] = {"delays": f.delays, "breakdowns": f.breakdowns, "robot_steps_lost": f.lost,
@@ -307,7 +333,7 @@ class SchedulerPolicy:
     """
 
     def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str],
-                 fault_response: str = "robust", motion: str = "grid") -> None:
+                 fault_response: str = "robust", motion: str = "grid", ticks: int = 1) -> None:
         if fault_response not in FAULT_RESPONSES:
             raise EnvError(f"fault response must be one of {', '.join(FAULT_RESPONSES)}, got {fault_response!r}")
         if motion not in ("grid", "turn"):
@@ -317,6 +343,7 @@ class SchedulerPolicy:
         self._nbrs = warehouse.neighbors  # action a leads from cell c to neighbors[c, a]
         self.response = fault_response
         self.closed = frozenset()  # cell ids closed now
+        self.ticks = int(ticks)  # execution ticks per action (the env's agent_counter)
 
     def faults(self, events: list, state: Callable[[], np.ndarray]) -> None:
         """The faults the env reported for the coming step: closed cells
@@ -351,8 +378,21 @@ class SchedulerPolicy:
         turn = self.motion == "turn"
         if frozen.any() and self.response == "wait":  # lockstep: nobody moves, the plans wait too
             return dict.fromkeys(names, TURN_WAIT if turn else 4)
-        busy = np.maximum(busy, np.maximum(late, stop))
         heading = np.array([obs[a]["heading"] for a in names], dtype=np.int64) if turn else None
+        ticks = self.ticks
+        if ticks > 1:  # the env counts delays in ticks; a robot part way through an action goes on with it
+            late = -(-late // ticks)
+            stop = np.where(stop >= FOREVER, FOREVER, -(-stop // ticks))
+            env_cells, env_heading = cells.copy(), heading.copy()
+            doing = np.array([_DOING_CODE[infos[a].get("doing")] for a in names], dtype=np.int64)
+            driving = doing == FORWARD
+            cells[driving] = self._nbrs[cells[driving], heading[driving]]  # planned from where it will be
+            turning = (doing == CLOCKWISE) | (doing == COUNTER)
+            heading[turning] = (heading[turning] + np.where(doing[turning] == CLOCKWISE, 1, 3)) % 4
+            busy = np.where(doing >= 0, np.maximum(busy, 1), busy)
+            if len(np.unique(cells)) < len(cells):  # (never expected) two robots on one cell: as they stand
+                cells[:] = env_cells
+        busy = np.maximum(busy, np.maximum(late, stop))
         if turn and self.scheduler.motion == "turn":
             nxt = np.asarray(self.scheduler.step(cells, goals, busy, heading), dtype=np.int64)
         else:
@@ -369,7 +409,34 @@ class SchedulerPolicy:
                 turn_to = (act == 4) & side.any(axis=1) & (d != heading)
                 act[turn_to] = 5 + d[turn_to]  # turn towards d, staying
             act = self._turn_actions(cells, nxt, act, heading)
+            if ticks > 1:
+                act = self._tick_safe(env_cells, env_heading, driving, act)
         return dict(zip(names, act.tolist(), strict=True))
+
+    def _tick_safe(self, cells, heading, driving, act) -> np.ndarray:
+        """With actions that take several ticks, a drive may begin only into
+        a free cell nobody else is driving into, or behind a robot driving
+        out of it the same way (``envs.dynamics.resolve_ticks``): other
+        drives wait, and so do the robots behind them, down the chain."""
+        w = self.warehouse
+        n = len(cells)
+        fw = act == FORWARD
+        into = self._nbrs[cells, heading]
+        occupant = np.full(w.n_cells + 1, -1, dtype=np.int64)
+        occupant[cells] = np.arange(n)
+        owner = np.zeros(w.n_cells + 1, dtype=bool)
+        owner[into[driving]] = True  # claimed by a drive under way
+        while True:
+            o = occupant[np.where(fw, into, w.shelf)]
+            oo = np.maximum(o, 0)
+            leaving = (fw[oo] | driving[oo]) & (heading[oo] == heading)
+            bad = fw & (((o >= 0) & ~leaving) | owner[np.where(fw, into, w.shelf)])
+            if not bad.any():
+                break
+            fw &= ~bad
+        act = act.copy()
+        act[(act == FORWARD) & ~fw] = TURN_WAIT
+        return act
 
     def _turn_actions(self, cells, nxt, way, heading) -> np.ndarray:
         """The turn model's actions for moves ``cells -> nxt`` in directions ``way`` (4: none)."""
@@ -467,10 +534,12 @@ class _FaultCheckObserver(_Observer):
     """Faults kept, checked from the env's infos and the closed cells alone:
     no robot reported delayed or stopped before a step moves in it, and no
     robot enters a cell closed during the step (a ``PlanError`` naming the
-    robot, the step and the cell otherwise)."""
+    robot, the step and the cell otherwise). With ``ticks`` per step (the
+    env's ``agent_counter``) delays count ticks, and a robot delayed for
+    fewer than a step's ticks may finish a drive before the step ends."""
 
-    def __init__(self, warehouse: Warehouse, names: list[str]) -> None:
-        self.index, self.names = warehouse.index, names
+    def __init__(self, warehouse: Warehouse, names: list[str], ticks: int = 1) -> None:
+        self.index, self.names, self.ticks = warehouse.index, names, ticks
 
     def step(self, o: StepOutcome) -> None:
         for k, a in enumerate(self.names):
@@ -478,10 +547,50 @@ class _FaultCheckObserver(_Observer):
             if b == c:
                 continue
             info = o.old_infos[a]
-            if info.get("delayed", 0) or info.get("stopped", 0):
+            late, stop = info.get("delayed", 0), info.get("stopped", 0)
+            if late >= self.ticks or stop < 0 or stop >= self.ticks:
                 raise PlanError(f"step {o.step}: {a} moved from {b} to {c} while delayed or stopped")
             if int(self.index[c]) in o.closed:
                 raise PlanError(f"step {o.step}: {a} entered the closed cell {c}")
+
+
+class _LoRRObserver(_Observer):
+    """The ticks of each step, for the LoRR output (``logs.lorr``): from the
+    env's tick record, or, with one tick per action, from each robot's
+    action and how its cell and heading changed."""
+
+    def __init__(self, out, env, names: list[str]) -> None:
+        self.out, self.env, self.names = out, env, names
+        self.heading = np.array([h for h in env._heading], dtype=np.int64)
+
+    def step(self, o: StepOutcome) -> None:
+        env = self.env
+        busy = np.array([o.old_infos[a]["goal"] is not None for a in self.names], dtype=bool)
+        if env.agent_counter > 1:
+            self.out.step(env.tick_actions, env.tick_commands, busy, o.planner_seconds)
+            return
+        heading = env._heading.astype(np.int64)
+        moved = np.array([b != c for b, c in zip(o.before, o.after, strict=True)], dtype=bool)
+        turn = (heading - self.heading) % 4
+        actual = np.full(len(self.names), TURN_WAIT, dtype=np.int8)
+        actual[turn == 1] = CLOCKWISE
+        actual[turn == 3] = COUNTER
+        actual[moved] = FORWARD
+        collided = np.array([o.infos[a]["collided"] if a in o.infos else False for a in self.names], dtype=bool)
+        asked = actual.copy()
+        asked[collided] = FORWARD
+        self.heading = heading
+        self.out.step(actual[None], asked[None], busy, o.planner_seconds)
+
+
+def _write_lorr(out, source, env) -> None:
+    """Write the LoRR output of the run so far (tasks, events, delays from the source and the env)."""
+    p = source.problem
+    cells = env.warehouse.cells
+    tasks = [(k, t, [tuple(int(v) for v in cells[c]) for c in p.task_cells(line)]) for k, t, line in source.reveal_log]
+    f = env._faults
+    out.write(tasks_finished=source.finished, events=source.events, tasks=tasks,
+              delays=f.delay_log if f is not None else [], schedule=source.schedule_log)
 
 
 class _RelearningObserver(_Observer):

@@ -135,11 +135,21 @@ ERRORS = [
     ("strategy number", _with(taskAssignmentStrategy=1), r"unknown taskAssignmentStrategy 1"),
     ("reveal zero", _with(numTasksReveal=0), r"line 6: numTasksReveal must be an integer of at least 1, got 0"),
     ("reveal text", _with(numTasksReveal="1"), r"numTasksReveal must be an integer of at least 1, got '1'"),
-    ("reveal fraction", _with(numTasksReveal=1.5), r"line 6: numTasksReveal 1\.5 is fractional.*not supported yet"),
-    ("2026 keys", _with(agentCounter=3, delayConfig={"seed": 0}),
-     r"p\.json: line 8: 'agentCounter', 'delayConfig': a LoRR 2026 problem; the LoRR 2026 edition \(tasks of "
-     r"several errands, multi-tick turning and moving, execution delays\) is not supported yet"),
-    ("2026 version", _with(version="2026 LoRR"), r"line 8: 'version': a LoRR 2026 problem"),
+    ("reveal fraction", _with(numTasksReveal=1.5), r"line 6: numTasksReveal 1\.5 is fractional, the 2026 "
+     r"edition's task-pool multiplier, but the problem has none of the 2026 keys"),
+    ("2026 reveal", _with(agentCounter=3, numTasksReveal=0), r"line 6: numTasksReveal must be a number above 0"),
+    ("2026 counter", _with(agentCounter=0), r"line 8: agentCounter must be an integer from 1 to 1000 .*got 0"),
+    ("2026 size", _with(agentSize=1.5), r"line 8: agentSize must be a number above 0 and at most 1.*got 1\.5"),
+    ("2026 delay object", _with(delayConfig=[1]), r"line 8: delayConfig must be an object .*got \[1\]"),
+    ("2026 delay key", _with(delayConfig={"pDelays": 0.1}), r"line 8: unknown delayConfig key 'pDelays'"),
+    ("2026 delay p", _with(delayConfig={"pDelay": 2}), r"line 8: delayConfig pDelay must be a number from 0 to 1, "
+     r"got 2"),
+    ("2026 delay model", _with(delayConfig={"eventModel": "gauss"}), r"eventModel must be 'bernoulli' or "
+     r"'poisson', got 'gauss'"),
+    ("2026 delay range", _with(delayConfig={"minDelay": 5, "maxDelay": 2}), r"maxDelay 2 is below minDelay 5"),
+    ("2026 errands blank", _with(tasks="3\n2,8\n\n14\n", agentCounter=3),
+     r"p\.tasks: line 3: expected one task \(its errands' linear cell indices, comma-separated\), got a blank line"),
+    ("2026 errands count", _with(tasks="3\n2,8\n14\n", agentCounter=3), r"says 3 tasks, but 2 follow"),
     ("bad map", _with(map_text=".@x\n"), r"p\.map: line 1, column 3: unknown cell 'x'.*\(the mapFile of .*p\.json\)"),
     ("team larger", _with(teamSize=3), r"p\.agents: line 1: 2 robots, fewer than teamSize 3 \(.*p\.json: line 4\)"),
     ("count over", _with(agents="3\n0\n4\n"), r"p\.agents: line 1: says 3 robots, but 2 follow \(lines 2 to 3\)"),
@@ -176,9 +186,7 @@ ERRORS = [
     ("same start", _with(agents=counted([0, 4, 3, 4]), teamSize=4),
      r"p\.agents: line 5: robot 3 starts on 4 \(row, col\) = \(0, 4\), where robot 1 \(line 3\) starts too"),
     ("errands", _with(tasks="3\n2\n8,9\n14\n"),
-     r"p\.tasks: line 3: '8,9' is a task of several errands; the LoRR 2026 edition .* not supported yet"),
-    ("2026 header", _with(tasks="# version for LoRR 2026\n1\n2\n"),
-     r"p\.tasks: line 1: '# version for LoRR 2026': the LoRR 2026 edition"),
+     r"p\.tasks: line 3: '8,9' is a task of several errands, which only a LoRR 2026 problem has"),
 ]
 
 
@@ -205,7 +213,8 @@ def test_a_bad_line_deep_in_a_big_file_is_named(tmp_path):
 
 def test_problem_checks_its_fields():
     w = parse_map("...")
-    with pytest.raises(EnvError, match="strategy must be one of greedy, roundrobin, roundrobin-fixed, got 'fifo'"):
+    with pytest.raises(EnvError, match=r"strategy must be one of greedy, roundrobin, roundrobin-fixed \(2023\) "
+                                       r"or 'pool' \(2026\), got 'fifo'"):
         Problem(w, [0], [1], "fifo", 1, 1, Path("p.json"))
     with pytest.raises(EnvError, match="2 starts for team_size 1"):
         Problem(w, [0, 1], [1], "greedy", 1, 1, Path("p.json"))
@@ -373,11 +382,28 @@ def test_every_2023_problem_reads_and_matches_its_text():
         assert [divmod(int(v), width) for v in starts[:5]] == list(p.start_cells[:5])
 
 
-def test_the_2026_problem_is_refused_clearly():
+def test_the_2026_problem_reads_and_matches_its_text():
     path = _shared("2026", "fulfill-example_2500.json")
-    with pytest.raises(EnvError, match=r"fulfill-example_2500\.json: line \d+: 'agentCounter', 'agentSize', "
-                                       r"'delayConfig': a LoRR 2026 problem; .* is not supported yet"):
-        read_problem(path)
+    data = json.loads(path.read_text())
+    p = read_problem(path)
+    assert (p.edition, p.strategy, p.team_size, p.agent_counter, p.agent_size, p.tasks_reveal) == \
+        (2026, "pool", data["teamSize"], data["agentCounter"], data["agentSize"], data["numTasksReveal"])
+    d = data["delayConfig"]
+    assert (p.delay.seed, p.delay.min_delay, p.delay.max_delay, p.delay.event_model, p.delay.p_delay,
+            p.delay.duration_model, p.delay.gauss_mean_ratio, p.delay.gauss_std_ratio) == \
+        (d["seed"], d["minDelay"], d["maxDelay"], d["eventModel"], d["pDelay"], d["durationModel"],
+         d["gaussMeanRatio"], d["gaussStdRatio"])
+    width, passable, ids = _map_oracle(path.parent / data["mapFile"])
+    lines = [ln for ln in (path.parent / data["taskFile"]).read_text().split("\n") if ln and not ln.startswith("#")]
+    tasks = [[int(x) for x in ln.split(",")] for ln in lines[1:]]
+    assert int(lines[0]) == len(tasks) == p.n_tasks
+    for k in (0, 1, len(tasks) // 2, len(tasks) - 1):
+        assert p.task_cells(k).tolist() == [int(ids[v]) for v in tasks[k]]
+    assert np.diff(p.errands).tolist() == [len(t) for t in tasks]
+    agents = [int(ln) for ln in (path.parent / data["agentFile"]).read_text().split("\n")
+              if ln and not ln.startswith("#")][1:]
+    assert p.starts.tolist() == [int(ids[v]) for v in agents[: p.team_size]]
+    assert all(passable[v] for t in tasks for v in t)
 
 
 def test_warehouse_small_10_in_the_env():

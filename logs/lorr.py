@@ -1,0 +1,192 @@
+"""A run written in the League of Robot Runners Start-Kit's output format (JSON).
+
+``LoRROutput`` takes what each robot did in each execution tick (the turn
+model's actions: forward, turn clockwise, turn counter-clockwise, wait) and
+writes, when the run ends, the file the Start-Kit v3.1.0 (the 2026 edition)
+writes with ``--outputScreen 1``: the keys of its ``Input_Output_Format.md``,
+in its order. Where that code and its format description disagree, the code's
+form is written, so that the competition's own tools read fleet's files as
+they read the Start-Kit's:
+
+- ``start``: ``[row, col, heading letter]``; headings as the Start-Kit
+  numbers them, 0 east, 1 south, 2 west, 3 north (fleet's 0 is north).
+- ``actualPaths``, ``plannerPaths``: per robot, segments of 100 ticks,
+  ``[(t,row,col,ori,counter):(A d,A d,...)]`` with ``A`` one of ``F``, ``R``
+  (clockwise), ``C``, ``W`` and ``d`` a number of ticks. Each segment's
+  snapshot is the robot's true state at the segment's first tick (the
+  Start-Kit v3.1.0 repeats its first segment's snapshot in every segment).
+  ``plannerPaths`` are the actions fleet asked for: a drive the world
+  refused is an ``F`` there and a ``W`` in ``actualPaths``; a robot held by
+  a delay (its own, or the robot in front of it) asked for nothing.
+- ``errors``: ``[robot, -1, tick, message]`` for every refused drive (the
+  Start-Kit's four fields; it keeps only the last tick's).
+- ``events``: ``[tick, robot, task id, errands done]``; ``tasks``: ``[task id,
+  tick revealed, [row1, col1, row2, col2, ...]]``; ``delayIntervals``: per
+  robot, ``[start, end]`` ticks (delayed in ``start .. end - 1``).
+- ``sumOfCost`` (the Start-Kit writes none): robot-ticks spent with a task;
+  ``makespan``: ticks simulated, as the Start-Kit's (its ``--simulationTime``);
+  ``plannerTimes``: seconds of each planning call (the Start-Kit's is always
+  empty); ``numEntryTimeouts``: calls longer than the time limit.
+
+The file is written whole, to a temporary name first and then renamed, so a
+run that stops part way leaves either the previous file or a complete one
+with the ticks done so far.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from logs._types import RecordingError
+
+__all__ = ["LETTERS", "LoRROutput"]
+
+#: The Start-Kit's action letters, by the turn model's action codes (forward, clockwise, counter, wait).
+LETTERS = "FRCW"
+_SK_HEADING = "ESWN"  # the Start-Kit's orientation letters, 0 east .. 3 north
+_OFFSETS = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)], dtype=np.int64)  # fleet's headings N, E, S, W
+SEGMENT = 100  # ticks per path segment (the Start-Kit's hard-coded chunk)
+
+
+def _sk(heading):
+    """fleet's heading (0 N, 1 E, 2 S, 3 W) as the Start-Kit's (0 E, 1 S, 2 W, 3 N)."""
+    return (np.asarray(heading) + 3) % 4
+
+
+class LoRROutput:
+    """Collects a run tick by tick and writes it in the Start-Kit's format.
+
+    Args:
+        path: the JSON file to write.
+        starts: ``(n, 2)`` the robots' ``(row, col)`` at the start.
+        headings: ``(n,)`` their headings at the start (fleet's numbering).
+        ticks_per_action: ticks a forward drive or a turn takes (``agentCounter``).
+        time_limit: seconds a planning call may take (``planCommTimeLimit``).
+        version: the edition, written as the Start-Kit writes it.
+    """
+
+    def __init__(self, path: str | Path, starts, headings, ticks_per_action: int, time_limit: float = 1.0,
+                 version: str = "2026 LoRR") -> None:
+        self.path = Path(path)
+        if self.path.is_dir():
+            raise RecordingError(f"{self.path}: is a folder (expected the LoRR output file to write)")
+        if not self.path.parent.is_dir():
+            raise RecordingError(f"{self.path}: no such folder {self.path.parent} (for the LoRR output)")
+        self.starts = np.asarray(starts, dtype=np.int64).reshape(-1, 2)
+        self.headings = np.asarray(headings, dtype=np.int64)
+        self.k = int(ticks_per_action)
+        self.time_limit = float(time_limit)
+        self.version = version
+        self._actual: list[np.ndarray] = []
+        self._asked: list[np.ndarray] = []
+        self.planner_times: list[float] = []
+        self.busy_ticks = np.zeros(len(self.starts), dtype=np.int64)
+
+    @property
+    def ticks(self) -> int:
+        return int(sum(len(a) for a in self._actual))
+
+    def step(self, actual: np.ndarray, asked: np.ndarray, busy: np.ndarray, planner_seconds: float) -> None:
+        """One step: ``(ticks, n)`` actions done and asked for, which robots had a task."""
+        self._actual.append(np.asarray(actual, dtype=np.int8))
+        self._asked.append(np.asarray(asked, dtype=np.int8))
+        self.busy_ticks += np.asarray(busy, dtype=np.int64) * len(actual)
+        self.planner_times.append(float(planner_seconds))
+
+    def states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Replay the actions from the starts: ``(rc, heading, counter)`` after
+        the last tick, and the ``(segments, n, 4)`` snapshots ``(row, col,
+        heading, counter)`` at every segment's first tick."""
+        actual = np.concatenate(self._actual) if self._actual else np.zeros((0, len(self.starts)), np.int8)
+        rc, head = self.starts.copy(), self.headings.copy()
+        count = np.zeros(len(rc), dtype=np.int64)
+        snaps = []
+        for t, a in enumerate(actual):
+            if t % SEGMENT == 0:
+                snaps.append(np.column_stack([rc, head, count]))
+            go = a != 3
+            count[go] += 1
+            done = go & (count >= self.k)
+            fw = done & (a == 0)
+            rc[fw] += _OFFSETS[head[fw]]
+            head[done & (a == 1)] = (head[done & (a == 1)] + 1) % 4
+            head[done & (a == 2)] = (head[done & (a == 2)] + 3) % 4
+            count[done] = 0
+        return rc, head, count, np.array(snaps, dtype=np.int64).reshape(-1, len(rc), 4)
+
+    def _paths(self, actions: np.ndarray, snaps: np.ndarray) -> list[str]:
+        n = actions.shape[1]
+        out = [[] for _ in range(n)]
+        for s in range(len(snaps)):
+            seg = actions[s * SEGMENT:(s + 1) * SEGMENT]
+            t0 = s * SEGMENT
+            change = np.ones((len(seg), n), dtype=bool)
+            change[1:] = seg[1:] != seg[:-1]
+            for i in range(n):
+                col = seg[:, i]
+                at = np.flatnonzero(change[:, i])
+                lens = np.diff(np.append(at, len(col)))
+                runs = ",".join(f"{LETTERS[col[j]]} {m}" for j, m in zip(at.tolist(), lens.tolist(), strict=True))
+                r, c, h, k = snaps[s, i].tolist()
+                out[i].append(f"[({t0},{r},{c},{int(_sk(h))},{k}):({runs})]")
+        return ["".join(p) for p in out]
+
+    def write(self, *, tasks_finished: int, events, tasks, delays, schedule, errors=()) -> dict:
+        """Write the file: the run so far. ``tasks``: ``(id, tick revealed,
+        [(row, col), ...])``; ``delays``: ``(robot, first tick, ticks)``
+        (ticks counted from 1, as fleet counts them); ``schedule``: ``(tick,
+        robot, task id)`` assignments. Returns the summary written."""
+        n = len(self.starts)
+        actual = np.concatenate(self._actual) if self._actual else np.zeros((0, n), np.int8)
+        asked = np.concatenate(self._asked) if self._asked else np.zeros((0, n), np.int8)
+        _, _, _, snaps = self.states()
+        refused = np.argwhere((asked == 0) & (actual != 0))
+        errs = [[int(i), -1, int(t) + 1, "Agent waits instead of F: the cell ahead is not free"] for t, i in refused]
+        errs += [list(e) for e in errors]
+        intervals = [[] for _ in range(n)]
+        for robot, first, ticks in delays:
+            intervals[robot].append([int(first) - 1, int(first) - 1 + int(ticks)])
+        sched = [[] for _ in range(n)]
+        for tick, robot, task in schedule:
+            sched[robot].append(f"{tick}:{task}")
+        sched = [",".join(s) for s in sched]
+        timeouts = sum(1 for s in self.planner_times if s > self.time_limit)
+        data = {
+            "actionModel": "MAPF_T",
+            "version": self.version,
+            "teamSize": n,
+            "numTaskFinished": int(tasks_finished),
+            "sumOfCost": int(self.busy_ticks.sum()),
+            "makespan": int(len(actual)),
+            "numPlannerErrors": len(errs),
+            "numScheduleErrors": 0,
+            "numEntryTimeouts": timeouts,
+            "agentMaxCounter": self.k,
+            "outputSegmentSize": SEGMENT,
+            "delayIntervals": intervals,
+            "start": [[int(r), int(c), _SK_HEADING[int(_sk(h))]] for (r, c), h in zip(self.starts.tolist(),
+                                                                                     self.headings.tolist(),
+                                                                                     strict=True)],
+            "actualPaths": self._paths(actual, snaps),
+            "events": [[int(t), int(r), int(k), int(q)] for t, r, k, q in events],
+            "tasks": [[int(k), int(t), [int(v) for rc in cells for v in rc]] for k, t, cells in tasks],
+            "plannerPaths": self._paths(asked, snaps),
+            "plannerTimes": [round(s, 6) for s in self.planner_times],
+            "errors": errs,
+            "actualSchedule": sched,
+            "plannerSchedule": sched,
+            "scheduleErrors": [],
+        }
+        tmp = self.path.with_name(self.path.name + ".part")
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                json.dump(data, f, separators=(",", ":"))
+            os.replace(tmp, self.path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise RecordingError(f"{self.path}: cannot write the LoRR output ({exc.strerror or exc})") from None
+        return {k: data[k] for k in ("numTaskFinished", "makespan", "numPlannerErrors", "numEntryTimeouts")}
