@@ -62,6 +62,7 @@ from pathlib import Path
 import numpy as np
 
 from envs.errors import EnvError, FleetError
+from envs.faults import FaultModel
 from envs.maps import Cell, Warehouse, read_map
 from envs.tasks import IDLE, TO_PICK
 
@@ -183,6 +184,20 @@ strategy='greedy', tasks_reveal=1)
             if ids.size and (ids.min() < 0 or ids.max() >= self.warehouse.n_cells):
                 raise EnvError(f"{name} must be cell ids of the map (0 to {self.warehouse.n_cells - 1})")
         object.__setattr__(self, "source", Path(self.source))
+
+    def fault_model(self, **more) -> FaultModel | None:
+        """The ``delayConfig`` as an ``envs.faults.FaultModel`` whose steps are
+        execution ticks (None for a problem without delays); ``more`` adds
+        other faults (breakdowns, closures). The draws are fleet's, from
+        the run's seed and the config's: the same model, not the Start-Kit's
+        generator (to replay its very delays, pass its ``delayIntervals`` as
+        ``delays``)."""
+        d = self.delay
+        if d is None or d.p_delay == 0:
+            return FaultModel(**more) if more else None
+        return FaultModel(delay_p=d.p_delay, delay_model=d.event_model, delay_steps=(d.min_delay, d.max_delay),
+                          delay_durations=d.duration_model, gauss_mean=d.gauss_mean_ratio,
+                          gauss_std=d.gauss_std_ratio, seed_offset=0xFA17 + d.seed, **more)
 
     @property
     def n_tasks(self) -> int:

@@ -336,6 +336,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         warehouse, args.robots, args.tasks = problem.warehouse, problem.team_size, "problem"
     else:
         warehouse = _load(args)
+        for option in _given(args, "--ticks", "--lorr-output"):
+            raise FleetError(f"{option} is for League of Robot Runners problems: give one with --problem FILE.json")
+    if args.motion is None:  # a LoRR problem's robots turn; the others move in four directions
+        args.motion = "turn" if problem else "grid"
+    if args.lorr_output and args.motion != "turn":
+        raise FleetError("--lorr-output writes the Start-Kit's output, of turning robots: leave out --motion grid")
+    ticks_per_action = problem.agent_counter if problem is not None and args.motion == "turn" else 1
+    if args.ticks is not None:
+        if args.ticks < 1:
+            raise FleetError(f"--ticks must be at least 1, got {args.ticks}")
+        if _given(args, "--steps"):
+            raise FleetError("--ticks and --steps both say how long to run: give one")
     if args.robots < 1:
         raise FleetError(f"--robots must be at least 1, got {args.robots}")
     if args.steps < 1:
@@ -345,6 +357,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
     _check_orders(args)
     faults = _fault_model(args, warehouse)
+    if problem is not None and problem.delay is not None and problem.delay.p_delay > 0:
+        mine = _given(args, "--delay-p", "--delay-model", "--delay-steps", "--delay-durations")
+        if mine:
+            raise FleetError(f"{', '.join(mine)}: the delays come from the problem's delayConfig "
+                             f"({args.problem}); leave {'it' if len(mine) == 1 else 'them'} out")
+        more = {} if faults is None else {"breakdown_mtbf": faults.breakdown_mtbf, "breakdowns": faults.breakdowns,
+                                          "repair_steps": faults.repair_steps, "closures": faults.closures}
+        faults = problem.fault_model(**more)
     if faults is not None and args.learn_congestion:
         raise FleetError("--learn-congestion and faults (--delay-p, --breakdown-mtbf, --close) do not go together yet")
     table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion)
@@ -357,11 +377,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     try:
         orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
                   "backlog": args.backlog} if args.tasks == "pickpack" else {}
-        tasks, starts = (LoRRTasks(problem), problem.start_cells) if problem else (args.tasks, args.starts)
+        if problem is None:
+            tasks, starts = args.tasks, args.starts
+        else:
+            from envs.lorr import LoRRPool
+
+            tasks = LoRRPool(problem) if problem.edition == 2026 else LoRRTasks(problem)
+            starts = problem.start_cells
+        ticks = args.ticks if args.ticks is not None else (args.steps * ticks_per_action if ticks_per_action > 1
+                                                           else None)
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress,
                           learn_congestion=args.learn_congestion, faults=faults,
-                          fault_response=args.fault_response, motion=args.motion, **orders)
+                          fault_response=args.fault_response, motion=args.motion, agent_counter=ticks_per_action,
+                          ticks=ticks, lorr_output=args.lorr_output, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -375,7 +404,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         out["record"] = str(record) if record else None
         print(json.dumps(out))
     else:
-        what = (f"{problem.name} (LoRR 2023, {problem.strategy} tasks)" if problem
+        what = (f"{problem.name} (LoRR {problem.edition}, {problem.strategy} tasks)" if problem
                 else f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks")
         if args.motion == "turn":
             what += ", turning robots"
@@ -385,7 +414,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"{what}, {result.steps} steps, seed {args.seed}")
         m = result.metrics
         shares = m["robot_shares"]
-        print(f"  tasks completed  {result.tasks_completed}  ({result.throughput:.3f} per step, "
+        if "pool" in m:
+            pool = m["pool"]
+            print(f"  tasks finished   {pool['tasks_finished']} in {pool['ticks']} ticks ({pool['ticks_per_action']} "
+                  f"per forward or turn), {pool['errands']} errands reached")
+        print(f"  {'errands reached' if 'pool' in m else 'tasks completed'}  {result.tasks_completed}  "
+              f"({result.throughput:.3f} per step, "
               f"{m['throughput_per_hour']:.0f} per hour at {args.step_seconds:g} s per step)")
         if m["task_time_median"] is not None:
             print(f"  task time        median {m['task_time_median']:.0f} steps, 95th percentile "
@@ -405,7 +439,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if "faults" in m:
             f = m["faults"]
             print(f"  faults           {f['delays']} delays, {f['breakdowns']} breakdowns: {f['robot_steps_lost']} "
-                  f"robot-steps lost ({f['robot_steps_lost_share']:.1%}); goals cut off by closed cells: "
+                  f"robot-{f.get('unit', 'step')}s lost ({f['robot_steps_lost_share']:.1%}); goals cut off by closed "
+                  "cells: "
                   f"{f['unreachable_goals']} ({f['response']} response)")
         print(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms)")
         if args.learn_congestion:
@@ -414,6 +449,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                   "(--learn-congestion)")
         if record:
             print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
+        if args.lorr_output:
+            print(f"  LoRR output      {args.lorr_output}  (the Start-Kit's output format)")
     return 0
 
 
@@ -690,12 +727,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", choices=SIMULATE_CHOICES["starts"], default="random",
                    help="where robots start (default random)")
     p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
-    p.add_argument("--motion", choices=("grid", "turn"), default="grid",
-                   help="grid: moves in four directions (default); turn: robots with headings drive forward and "
-                        "turn in place (the League of Robot Runners' model)")
+    p.add_argument("--motion", choices=("grid", "turn"), default=None,
+                   help="grid: moves in four directions (the default, but with --problem); turn: robots with "
+                        "headings drive forward and turn in place (the League of Robot Runners' model, the "
+                        "default with --problem)")
     order_args(p)
     p.add_argument("--problem", metavar="FILE.json",
-                   help="a League of Robot Runners 2023 problem: its map, robots, starts and tasks (grid moves)")
+                   help="a League of Robot Runners problem (2023 or 2026 edition): its map, robots, starts, tasks, "
+                        "ticks per action and delays")
+    p.add_argument("--ticks", type=int, metavar="N",
+                   help="with a 2026 problem: execution ticks to simulate, as the Start-Kit's --simulationTime "
+                        "(default: --steps times its agentCounter)")
+    p.add_argument("--lorr-output", metavar="FILE.json",
+                   help="with --problem: also write the run in the Start-Kit's output format")
     p.add_argument("--backlog", type=int, metavar="N",
                    help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
     p.add_argument("--record", metavar="RUN.mcap",

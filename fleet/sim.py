@@ -290,8 +290,10 @@ def simulate(
                            "ticks_per_action": agent_counter}
     if env.fault_model is not None:
         f = env._faults
+        span = env.ticks if agent_counter > 1 else metrics.steps  # with ticks per action, faults count ticks
         summary["faults"] = {"delays": f.delays, "breakdowns": f.breakdowns, "robot_steps_lost": f.lost,
-                             "robot_steps_lost_share": f.lost / max(1, metrics.steps * robots),
+                             "robot_steps_lost_share": f.lost / max(1, span * robots),
+                             "unit": "tick" if agent_counter > 1 else "step",
                              "unreachable_goals": scheduler.stats["unreachable"], "response": fault_response}
     return SimResult(
         robots=robots,
