@@ -428,6 +428,7 @@ class WarehouseEnv(ParallelEnv):
         else:
             nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
         self._t += 1
+        self.ticks += 1
         if self._tick is not None:
             self._tick(self._t, self._rng)
         self._collided[:] = False

@@ -285,7 +285,7 @@ def simulate(
     if retable is not None and hasattr(retable, "history"):
         stats["relearned"] = len(retable.history)
     summary = metrics.summary()
-    if hasattr(source, "finished"):  # a task pool (LoRR 2026): tasks of several errands
+    if getattr(getattr(source, "problem", None), "edition", None) == 2026:  # the task pool: tasks of several errands
         summary["pool"] = {"tasks_finished": source.finished, "errands": len(source.events), "ticks": env.ticks,
                            "ticks_per_action": agent_counter}
     if env.fault_model is not None:

@@ -259,6 +259,9 @@ def test_simulate_a_lorr_problem(capsys, tmp_path):
     data = json.loads(out)
     assert code == 0 and data["robots"] == 2 and data["collisions"] == 0 and data["tasks_completed"] > 4
     code, out, _ = run(capsys, "simulate", "--problem", str(problem), "--steps", "10", "--record", "none")
+    assert code == 0 and out.startswith("t (LoRR 2023, roundrobin tasks), turning robots: 2 robots on t, 10 steps")
+    code, out, _ = run(capsys, "simulate", "--problem", str(problem), "--steps", "10", "--record", "none",
+                       "--motion", "grid")
     assert code == 0 and out.startswith("t (LoRR 2023, roundrobin tasks): 2 robots on t, 10 steps")
     # The problem fixes the map, robots, starts and tasks; naming one of them too is a mistake.
     code, _, err = run(capsys, "simulate", "--problem", str(problem), "--robots=3")
