@@ -38,8 +38,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import resource
 import subprocess
 import sys
+import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -88,6 +92,134 @@ def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str
     return {"name": name, **json.loads(done.stdout.strip().splitlines()[-1])}
 
 
+# ------------------------------------------------- 2026, beside the Start-Kit
+LORR26 = ROOT.parent / "shared" / "lorr" / "2026"
+START_KIT = Path(os.environ.get("FLEET_STARTKIT", "/work/peers/startkit/build/lifelong"))
+DECODER = Path(os.environ.get("FLEET_STARTKIT_DECODER", "/work/peers/startkit_paths.py"))
+RATIO = 1.25  # the issue's target: fleet finishes at least 1.25 times the Start-Kit's tasks
+CALL_LIMIT_MS = 1000.0  # the Start-Kit's planCommTimeLimit (its default)
+BUILD = """The Start-Kit (github.com/MAPF-Competition/Start-Kit, tag v3.1.0, MIT) is not built at {path}.
+Build it outside the project (set FLEET_STARTKIT to its lifelong binary if elsewhere):
+    git clone https://github.com/MAPF-Competition/Start-Kit /work/peers/startkit   (or the fetch tool's snapshot)
+    apt-get install -y libboost-program-options-dev libboost-system-dev libboost-filesystem-dev libboost-log-dev
+    python -m venv /work/peers/venv && /work/peers/venv/bin/pip install pybind11
+    cd /work/peers/startkit && cmake -B build . -DCMAKE_BUILD_TYPE=Release \\
+        -Dpybind11_DIR=$(/work/peers/venv/bin/python -c 'import pybind11; print(pybind11.get_cmake_dir())') \\
+        -DPYTHON_EXECUTABLE=/work/peers/venv/bin/python
+    make -C build -j2 lifelong"""
+
+_RUN26 = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+from envs.faults import FaultModel
+from envs.lorr import LoRRPool, read_problem
+from fleet.sim import simulate
+problem = read_problem(sys.argv[1])
+ticks, out, sk = int(sys.argv[2]), sys.argv[3], sys.argv[4]
+if sk:  # the Start-Kit's very delays: [start, end) ticks from 0, fleet's ticks count from 1
+    intervals = json.load(open(sk))["delayIntervals"]
+    faults = FaultModel(delays=tuple((i, s + 1, e - s) for i, iv in enumerate(intervals) for s, e in iv))
+else:
+    faults = problem.fault_model()
+r = simulate(problem.warehouse, problem.team_size, 0, tasks=LoRRPool(problem), starts=problem.start_cells,
+             record=None, motion="turn", agent_counter=problem.agent_counter, ticks=ticks, faults=faults,
+             lorr_output=out, route_memory=sys.argv[5])
+o = json.load(open(out))
+times = [1000 * x for x in o["plannerTimes"]]
+print(json.dumps({"tasks": o["numTaskFinished"], "errors": o["numPlannerErrors"], "calls": len(times),
+                  "call_ms_mean": sum(times) / len(times), "call_ms_max": max(times),
+                  "calls_over_limit": sum(t > 1000 for t in times), "collisions": r.collisions,
+                  "deadlocks": r.deadlocks_broken, "delays": r.metrics["faults"]["delays"],
+                  "wall_s": time.perf_counter() - t0,
+                  "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9}))
+"""
+
+
+def start_kit(problem: Path, ticks: int, out: Path, timeout: float) -> dict:
+    """The Start-Kit's default planner on the problem: ``lifelong -i P -o OUT -s TICKS -c 2``."""
+    t0 = time.perf_counter()
+    try:
+        done = subprocess.run([str(START_KIT), "-i", str(problem), "-o", str(out), "-s", str(ticks), "-c", "2"],
+                              cwd=START_KIT.parent.parent, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"error": f"stopped after {timeout:g} s"}
+    wall = time.perf_counter() - t0
+    if done.returncode != 0 or not out.exists():
+        return {"error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
+    o = json.loads(out.read_text())
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024 / 1e9
+    return {"tasks": o["numTaskFinished"], "errors": o.get("numPlannerErrors", 0), "wall_s": wall,
+            "delays": sum(len(v) for v in o.get("delayIntervals", [])), "peak_gb": peak,
+            "calls": done.stdout.count("planner returns")}
+
+
+def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) -> int:
+    """fleet beside the Start-Kit's default planner on a 2026 problem: same ticks, same delays."""
+    problem = LORR26 / f"{name}.json"
+    if not problem.exists():
+        print(f"skipped: {problem} is absent (the LoRR problems live in ../shared/lorr)")
+        return 0
+    scratch = Path(tempfile.mkdtemp(prefix="fleet-lorr-"))
+    sk_out, fleet_out = scratch / "start-kit.json", scratch / "fleet.json"
+    if START_KIT.exists():
+        sk = start_kit(problem, ticks, sk_out, timeout)
+    else:
+        print(BUILD.format(path=START_KIT))
+        sk = {"error": "not built"}
+    same = "error" not in sk
+    done = subprocess.run([sys.executable, "-c", _RUN26, str(problem), str(ticks), str(fleet_out),
+                           str(sk_out) if same else "", memory], cwd=ROOT, capture_output=True, text=True,
+                          timeout=timeout)
+    if done.returncode != 0:
+        fl = {"error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
+    else:
+        fl = json.loads(done.stdout.strip().splitlines()[-1])
+    check = None
+    if "error" not in fl and DECODER.exists():  # the Start-Kit's rules, read from its source: events, delays
+        c = subprocess.run([sys.executable, str(DECODER), str(fleet_out)], capture_output=True, text=True)
+        check = c.stdout.strip().splitlines()[-3:] if c.returncode == 0 else [c.stderr.strip()[-200:]]
+    res = {"problem": name, "ticks": ticks, "start_kit": sk, "fleet": fl, "same_delays": same,
+           "output": str(fleet_out), "output_check": check}
+    targets = []
+    if "error" in fl:
+        targets.append(("fleet runs", False, fl["error"]))
+    else:
+        targets.append(("zero errors, zero collisions, no stall", fl["errors"] == 0 and fl["collisions"] == 0
+                        and fl["deadlocks"] == 0, f"{fl['errors']} errors, {fl['collisions']} collisions, "
+                        f"{fl['deadlocks']} deadlock breaks"))
+        targets.append((f"every planning call <= {CALL_LIMIT_MS:g} ms", fl["calls_over_limit"] == 0,
+                        f"{fl['calls']} calls, mean {fl['call_ms_mean']:.0f} ms, longest {fl['call_ms_max']:.0f} ms"))
+        if same:
+            ratio = fl["tasks"] / max(1, sk["tasks"])
+            res["ratio"] = ratio
+            targets.append((f"tasks >= {RATIO:g} x the Start-Kit's", ratio >= RATIO,
+                            f"{fl['tasks']} vs {sk['tasks']}: {ratio:.2f} x"))
+
+    def table(res: dict) -> None:
+        rows = []
+        for who, r in (("Start-Kit default", res["start_kit"]), ("fleet", res["fleet"])):
+            if "error" in r:
+                rows.append([who, "error: " + r["error"], "", "", "", "", ""])
+            else:
+                calls = (f"{r['calls']} (mean {r['call_ms_mean']:.0f} ms, longest {r['call_ms_max']:.0f})"
+                         if "call_ms_mean" in r else str(r.get("calls", "")))
+                rows.append([who, str(r["tasks"]), str(r["errors"]), str(r["delays"]), calls,
+                             f"{r['wall_s']:.0f}", f"{r['peak_gb']:.1f}"])
+        print_columns(["planner", "tasks finished", "errors", "delays", "planning calls", "wall s", "peak GB"], rows)
+        delays = "the Start-Kit run's own, replayed" if res["same_delays"] else "fleet's draw of the delayConfig"
+        print(f"\n{res['problem']}, {res['ticks']} ticks; delays: {delays}; fleet's output: {res['output']}")
+        if res["output_check"]:
+            print("fleet's output, checked by the Start-Kit's rules (" + str(DECODER) + "):")
+            for line in res["output_check"]:
+                print("    " + line)
+        print("the Start-Kit v3.1.0 cannot read an output back: its --evaluationMode was removed (not listed by "
+              "--help, refused as an unknown option)")
+        print_verdicts(targets)
+
+    finish(res, targets, table, as_json)
+    return 0 if "error" not in fl else 1
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--problems", nargs="+", default=list(PROBLEMS), help="problem names (the JSON files' stems)")
@@ -98,8 +230,15 @@ def main() -> int:
                     help="grid moves (default) or the competition's turning robots")
     ap.add_argument("--route-memory", default="1G",
                     help="the route table's memory cap (default 1G; turn mode at 8,000 robots needs 2G)")
+    ap.add_argument("--start-kit", nargs="?", const="fulfill-example_2500", metavar="PROBLEM",
+                    help="instead: a 2026 problem (default fulfill-example_2500) beside the Start-Kit's default "
+                         "planner, same ticks and delays")
+    ap.add_argument("--ticks", type=int, default=1500, help="with --start-kit: execution ticks (default 1500)")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
     args = ap.parse_args()
+    if args.start_kit:
+        return versus(args.start_kit, args.ticks, args.timeout, args.route_memory if args.route_memory != "1G"
+                      else "2G", args.json)
     if not LORR.exists():
         print(f"skipped: {LORR} is absent (the LoRR problems live in ../shared/lorr)")
         return 0
