@@ -774,3 +774,16 @@ class LoRRPool:
     def task_ids(self) -> np.ndarray:
         """``(n_robots,)`` int64: the id of each robot's task, ``-1`` for none."""
         return self.task_of.copy()
+
+    def errands_now(self) -> list[tuple[int, int, int] | None]:
+        """Each robot's ``(task id, the errand it is on counting from 1, errands
+        in the task)``, ``None`` for a robot without a task."""
+        e = self.problem.errands
+        out: list[tuple[int, int, int] | None] = []
+        for robot, task in enumerate(self.task_of.tolist()):
+            if task < 0:
+                out.append(None)
+            else:
+                line = self.reveal_log[task][2]
+                out.append((task, int(self.errand[robot]) + 1, int(e[line + 1] - e[line])))
+        return out

@@ -227,7 +227,8 @@ def simulate(
                               "stuck_window": scheduler.stuck_window},
                 "learn_congestion": bool(learn_congestion)}
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
-        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics))
+        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics,
+                                            getattr(source, "errands_now", None)))
     lorr = None
     if lorr_output is not None:
         if motion != "turn":
@@ -612,8 +613,9 @@ class _RecordingObserver(_Observer):
     """The recorder's view of each step: robots, metrics, events, routes."""
 
     def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None,
-                 metrics: FleetMetrics) -> None:
+                 metrics: FleetMetrics, errands=None) -> None:
         self.recorder, self.names, self.metrics = recorder, names, metrics
+        self.errands = errands  # each robot's (task, errand, errands), for tasks of several errands
         self.cell_rc = [(int(r), int(c)) for r, c in warehouse.cells]
         self.orders = _OrderLog(orders, names, warehouse) if orders is not None else None
         self.done = self.collisions = 0
@@ -621,8 +623,8 @@ class _RecordingObserver(_Observer):
     def start(self, first: StepOutcome) -> None:
         events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
         events += self._faults(first)
-        self.recorder.step(0, _states(self.names, first.after, first.infos), self._metrics(0, 0), events,
-                           closed=self._closed(first))
+        self.recorder.step(0, _states(self.names, first.after, first.infos, errands=self._errands()),
+                           self._metrics(0, 0), events, closed=self._closed(first))
 
     def step(self, o: StepOutcome) -> None:
         self.done += len(o.finished)
@@ -633,9 +635,12 @@ class _RecordingObserver(_Observer):
         if self.orders is not None:
             events += self.orders.events(o.step)
         events += self._faults(o)
-        states = _states(self.names, o.after, o.infos, o.waiting)
+        states = _states(self.names, o.after, o.infos, o.waiting, self._errands())
         self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
                            closed=self._closed(o))
+
+    def _errands(self):
+        return self.errands() if self.errands is not None else None
 
     def _faults(self, o: StepOutcome) -> list:
         """The env's fault events for the coming step, for /fleet/events."""
@@ -674,9 +679,9 @@ class _RecordingObserver(_Observer):
         return out
 
 
-def _states(names, cells, infos, waiting=None):
+def _states(names, cells, infos, waiting=None, errands=None):
     """The robots as the recorder sees them, a waiting robot (``StepOutcome.waiting``)
-    drawn as ``waiting``."""
+    drawn as ``waiting``; ``errands``: each robot's errand (tasks of several errands)."""
     from logs import RobotState
 
     out = []
@@ -689,7 +694,8 @@ def _states(names, cells, infos, waiting=None):
             phase = "delayed"
         else:
             phase = "waiting" if waiting is not None and waiting[k] else info["phase"]
-        out.append(RobotState(a, r, c, phase, info["goal"], info.get("heading")))
+        out.append(RobotState(a, r, c, phase, info["goal"], info.get("heading"),
+                              errands[k] if errands is not None else None))
     return out
 
 

@@ -41,6 +41,10 @@ ROBOT_STATES_SCHEMA: dict = {
                     "goal": {"oneOf": [_CELL, {"type": "null"}]},
                     "heading": {"type": "string", "enum": ["N", "E", "S", "W"],
                                 "description": "where the robot faces (turn model only)"},
+                    "errand": {"type": "array", "items": {"type": "integer", "minimum": 0}, "minItems": 3,
+                               "maxItems": 3,
+                               "description": "tasks of several errands (LoRR 2026): [task id, the errand it is "
+                                              "on (1 = the first), errands in the task]"},
                 },
                 "required": ["id", "row", "col", "phase", "goal"],
                 "additionalProperties": False,

@@ -41,10 +41,12 @@ class RobotState(NamedTuple):
 
     ``phase`` is one of ``PHASES``; ``goal`` is the ``(row, col)`` it is heading
     for, or ``None``; ``heading``, for robots of the turn model, is where it
-    faces: ``"N"``, ``"E"``, ``"S"`` or ``"W"`` (``None`` in the grid model).
+    faces: ``"N"``, ``"E"``, ``"S"`` or ``"W"`` (``None`` in the grid model);
+    ``errand``, for tasks of several errands (LoRR 2026), is ``(task id, the
+    errand it is on counting from 1, errands in the task)``.
 
     >>> RobotState("robot_0", 3, 9, "to_pick", (0, 5))
-    RobotState(id='robot_0', row=3, col=9, phase='to_pick', goal=(0, 5), heading=None)
+    RobotState(id='robot_0', row=3, col=9, phase='to_pick', goal=(0, 5), heading=None, errand=None)
     """
 
     id: str
@@ -53,6 +55,7 @@ class RobotState(NamedTuple):
     phase: str
     goal: Cell | None
     heading: str | None = None
+    errand: tuple[int, int, int] | None = None
 
 
 class Event(NamedTuple):

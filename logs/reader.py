@@ -281,7 +281,7 @@ def _robot_states(data: bytes) -> tuple[int, tuple[RobotState, ...]]:
     msg = json.loads(data)
     robots = tuple(
         RobotState(r["id"], r["row"], r["col"], r["phase"], tuple(r["goal"]) if r["goal"] is not None else None,
-                   r.get("heading"))
+                   r.get("heading"), tuple(r["errand"]) if "errand" in r else None)
         for r in msg["robots"]
     )
     return msg["step"], robots

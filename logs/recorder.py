@@ -575,6 +575,16 @@ class Recorder:
                 raise RecordingError(f"{self.path}: step {step}: {rid} has heading {heading!r} (expected N, E, S or W)")
             state[rid] = (r, c, phase, PHASES[phase], heading)
             extra = "" if heading is None else f',"heading":"{heading}"'
+            errand = getattr(robot, "errand", None)
+            if errand is not None:
+                try:
+                    task, k, m = (index(v) for v in errand)
+                except (TypeError, ValueError):
+                    task = k = m = -1
+                if task < 0 or not 1 <= k <= m:
+                    raise RecordingError(f"{self.path}: step {step}: {rid} has errand {errand!r} (expected "
+                                         "(task id, errand from 1, errands in the task))")
+                extra += f',"errand":[{task},{k},{m}]'
             parts.append(f"{head}{r},\"col\":{c}{tail}{g}{extra}}}")
         return state, f'{{"step":{step},"robots":[{",".join(parts)}]}}'.encode()
 

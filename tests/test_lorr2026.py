@@ -357,3 +357,30 @@ def test_cli_ticks_needs_a_problem(tmp_path):
     done = subprocess.run([sys.executable, "-m", "fleet", "simulate", "--ticks", "9", "--record", "none"],
                           cwd=tmp_path, capture_output=True, text=True)
     assert done.returncode == 2 and "--ticks is for League of Robot Runners problems" in done.stderr
+
+
+def test_the_recording_shows_headings_and_errands(tmp_path):
+    """/fleet/robots, read with the mcap library itself: every robot has a
+    heading and, while it has a task, its errand, which agrees with the
+    output's events (an errand reached moves the count on by one)."""
+    from mcap.reader import make_reader
+
+    path = _write_tiny(tmp_path, p_delay=0.0)
+    p = read_problem(path)
+    simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=tmp_path / "r.mcap",
+             motion="turn", agent_counter=3, ticks=150, lorr_output=tmp_path / "o.json")
+    out = json.loads((tmp_path / "o.json").read_text())
+    sizes = {t[0]: len(t[2]) // 2 for t in out["tasks"]}
+    seen = {}
+    with open(tmp_path / "r.mcap", "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/fleet/robots"]):
+            for r in json.loads(message.data)["robots"]:
+                assert r["heading"] in "NESW"
+                if "errand" in r:
+                    task, k, m = r["errand"]
+                    assert m == sizes[task] and 1 <= k <= m
+                    seen[(int(r["id"].split("_")[1]), task, k)] = True
+    reached = {(robot, task, seq) for _, robot, task, seq in out["events"]}
+    # a robot on errand k of a task has reached errands 1 .. k-1 of it
+    assert all((robot, task, k - 1) in reached for robot, task, k in seen if k > 1)
+    assert any(k > 1 for _, _, k in seen)
