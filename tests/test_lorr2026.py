@@ -373,7 +373,7 @@ def test_the_recording_shows_headings_and_errands(tmp_path):
     sizes = {t[0]: len(t[2]) // 2 for t in out["tasks"]}
     seen = {}
     with open(tmp_path / "r.mcap", "rb") as f:
-        for _, channel, message in make_reader(f).iter_messages(topics=["/fleet/robots"]):
+        for _, _, message in make_reader(f).iter_messages(topics=["/fleet/robots"]):
             for r in json.loads(message.data)["robots"]:
                 assert r["heading"] in "NESW"
                 if "errand" in r:
