@@ -1,16 +1,21 @@
-"""League of Robot Runners (LoRR) 2023 problems: the reader and their task source.
+"""League of Robot Runners (LoRR) problems, both editions: the reader and their task sources.
 
 A LoRR problem is a JSON file naming a MovingAI map, an agents file and a
-tasks file (paths relative to the JSON file), with ``teamSize``,
-``numTasksReveal`` and ``taskAssignmentStrategy``. The agents file is a count
-line ``n`` and then ``n`` lines of one linear cell index ``row * width + col``
-each (a robot's start); the tasks file is a count line ``m`` and ``m`` such
-lines (a task's location). Lines starting with ``#`` are skipped, as the
+tasks file (paths relative to the JSON file), with ``teamSize`` and
+``numTasksReveal``. The agents file is a count line ``n`` and then ``n``
+lines of one linear cell index ``row * width + col`` each (a robot's start);
+the tasks file is a count line ``m`` and ``m`` lines of a task: one index in
+the 2023 edition, one or more separated by commas (the task's errands, done
+in order) in the 2026 one. Lines starting with ``#`` are skipped, as the
 Start-Kit's reader skips them. ``read_problem`` turns linear indices into the
 project's cell ids at this edge; nothing past it sees a linear index.
 
-The rules followed, from the 2023 ``Input_Output_Format.md`` and, where it is
-silent, the Start-Kit's code (tag ``2023-archive``):
+The edition is told by the JSON: a problem with ``agentCounter``,
+``agentSize``, ``delayConfig`` or a ``version`` naming 2026 is a 2026 one.
+
+2023 (``taskAssignmentStrategy``; ``LoRRTasks``), from its
+``Input_Output_Format.md`` and, where it is silent, the Start-Kit's code (tag
+``2023-archive``):
 
 - ``numTasksReveal`` defaults to 1 and ``taskAssignmentStrategy`` to
   ``roundrobin`` (the format doc's ``Int (=1)`` and ``String (=roundrobin)``);
@@ -33,12 +38,18 @@ silent, the Start-Kit's code (tag ``2023-archive``):
   ``roundrobin``, a counter in the order tasks are revealed (robots in index
   order); ``roundrobin-fixed``, robot 0's tasks first, then robot 1's, ...
 
-The 2026 edition (tasks of several errands, a task pool, turning and moving
-actions that take several ticks, execution delays) is recognised and refused
-with an ``EnvError``, not misread. Note that the 2023 Start-Kit's robots turn
-too (its ``MAPF_T`` model: forward, turn either way, wait), while fleet's move
-in four directions: fleet runs a 2023 problem's maps, starts and tasks, not its
-action model.
+2026 (a pool of tasks that fleet's dispatcher assigns; ``LoRRPool``), from
+its ``Input_Output_Format.md`` and the Start-Kit v3.1.0's code:
+``numTasksReveal`` (a number, 1 by default) times ``teamSize`` tasks are
+revealed at a time; ``agentCounter`` (default 10) is the execution ticks a
+forward drive or a turn takes (the env's ``agent_counter``); ``agentSize``
+(default 1, at most 1 here) the side of a robot's safety square, which fleet
+takes as 1 (a smaller square only allows more); ``delayConfig`` the random
+delays (``DelayConfig``, and ``Problem.fault_model`` for the env).
+
+Both editions' robots turn (the Start-Kit's ``MAPF_T`` model: forward, turn
+either way, wait); ``fleet simulate --problem`` runs them so unless told
+``--motion grid``.
 
 >>> import tempfile
 >>> folder = Path(tempfile.mkdtemp())
@@ -74,8 +85,6 @@ _SPELLINGS = {"greedy": "greedy", "roundrobin": "roundrobin", "roundrobin-fixed"
               "roundrobin_fixed": "roundrobin-fixed"}
 #: Keys that only a 2026-edition problem has.
 _KEYS_2026 = ("agentCounter", "agentSize", "delayConfig")
-_NOT_YET = ("the LoRR 2026 edition (tasks of several errands, multi-tick turning and moving, execution delays) "
-            "is not supported yet; fleet reads LoRR 2023 problems")
 
 # Byte classes of an agents or tasks file, looked up for the whole file at once.
 _DIGIT, _MINUS, _BLANK, _NEWLINE, _OTHER = range(5)

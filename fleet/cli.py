@@ -143,8 +143,8 @@ def _add_training_args(p: argparse.ArgumentParser) -> None:
 
 def route_memory_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--route-memory", metavar="SIZE",
-                   help="cap on the memory of the learned routes, e.g. 512M or 2G (default 1G); beyond it the least "
-                        "recently used goal's routes are dropped and learned again when needed")
+                   help="cap on the memory of the learned routes, e.g. 512M or 2G (default 1G, 2G for turning robots); "
+                        "beyond it the least recently used goal's routes are dropped and learned again when needed")
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
@@ -367,7 +367,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         faults = problem.fault_model(**more)
     if faults is not None and args.learn_congestion:
         raise FleetError("--learn-congestion and faults (--delay-p, --breakdown-mtbf, --close) do not go together yet")
-    table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion)
+    table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion, motion=args.motion)
     if args.record is None:  # the default: runs/<map or problem name>.mcap
         args.record = f"runs/{problem.name if problem else warehouse.name}.mcap"
     record = None if args.record in ("", "none") else Path(args.record)

@@ -75,18 +75,23 @@ class SimResult:
         return asdict(self)
 
 
-def goal_table(warehouse: Warehouse, tasks: str, memory: int | str | None = None, dense: bool = False):
+def goal_table(warehouse: Warehouse, tasks: str, memory: int | str | None = None, dense: bool = False,
+               motion: str = "grid"):
     """The shared route table for a task mode: a ``RouteTable`` that learns
     each goal's routes the first time a robot is sent there, under the memory
     cap ``memory`` (bytes, or ``"512M"``, ``"2G"``; default
-    ``planners.routes.DEFAULT_MEMORY``, 1 GiB). With ``dense`` the dense
+    ``planners.routes.DEFAULT_MEMORY``, 1 GiB, and ``TURN_MEMORY``, 2 GiB, for
+    turning robots, whose scheduler's table over headings takes the same
+    cap). With ``dense`` the dense
     ``QTable`` over every pick endpoint (and the packaging stations, where
     tasks visit them), learned ahead by synchronous sweeps: what
     ``--learn-congestion`` learns again from."""
     if not dense:
-        from planners.routes import DEFAULT_MEMORY, RouteTable
+        from planners.routes import DEFAULT_MEMORY, TURN_MEMORY, RouteTable
 
-        return RouteTable(warehouse, memory=DEFAULT_MEMORY if memory is None else memory)
+        if memory is None:
+            memory = TURN_MEMORY if motion == "turn" else DEFAULT_MEMORY
+        return RouteTable(warehouse, memory=memory)
     goals = [int(g) for g in warehouse.endpoint_ids]
     if tasks in ("pickpack", "single"):
         goals += [int(s) for s in warehouse.require_stations() if int(s) not in set(goals)]
@@ -185,7 +190,7 @@ def simulate(
     ``SchedulerPolicy`` turns them into actions.
     """
     w = load_map(map)
-    table = table or goal_table(w, tasks, route_memory, dense=learn_congestion)
+    table = table or goal_table(w, tasks, route_memory, dense=learn_congestion, motion=motion)
     if learn_congestion and retable is None:
         from planners.congestion import CongestionLearner
 

@@ -76,6 +76,10 @@ __all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "pa
 #: Default memory cap of a route table, bytes: about 13,900 goals of the
 #: 38,586-cell LoRR ``warehouse_large``, or 23,700 of ``warehouse-20-40-10-2-1``.
 DEFAULT_MEMORY = 1 << 30
+#: the default cap for turning robots (``motion="turn"``): a goal's routes over
+#: (cell, heading) take four times a grid goal's, and 8,000 LoRR robots ask
+#: for about 4,000 goals at once (1.2 GiB of them)
+TURN_MEMORY = 2 << 30
 _BATCH = 64  # goals learned per compiled call (amortises the call's overhead)
 
 
