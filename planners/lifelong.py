@@ -611,7 +611,15 @@ class LifelongScheduler:
         preferred[idle] = np.where(self._on_station[cells[idle]], -1, cells[idle])
         tie = self.rng.random(self.n_cells + 1)
         t_pibt = time.perf_counter()
-        nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie)
+        if self.motion == "turn":  # PIBT's costs count the turns: a robot pushed aside goes ahead if it can
+            tpool, trows = self._turn_rows(goals, pool)
+            trows = np.where(goals < 0, -1, trows)
+            tbig = int(np.iinfo(tpool.dtype).max) if np.issubdtype(tpool.dtype, np.integer) else 1 << 62
+            heads = self._headings
+        else:
+            tpool, trows, tbig, heads = pool[:0], rows, big, np.zeros(0, dtype=np.int64)
+        nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie, heads, tpool,
+                    trows, tbig)
         t_moved = time.perf_counter()
         if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
             self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)

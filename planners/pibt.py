@@ -43,18 +43,42 @@ def _cost(pool, rows, free_cost, big, i, cell):
 
 
 @numba.njit(cache=True)
-def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out):
+def _turn_cost(tpool, trows, free_cost, big, heads, i, v, d, here):
+    """The turn model's cost of robot ``i`` going for cell ``v`` the way ``d``
+    (``d`` = -1: staying): the cost-to-go over headings from ``v`` facing
+    ``d``, plus the turns it takes to face ``d`` first (a robot that must turn
+    stays this step, so a move straight ahead is worth the most)."""
+    h = heads[i]
+    if d < 0:
+        d, turns = h, 0
+    else:
+        turns = (d - h) % 4
+        turns = 1 if turns == 3 else turns
+    r = trows[i]
+    if r < 0:
+        return float(free_cost[v] + turns)
+    c = np.int64(tpool[r, v * 4 + d])
+    return float(c + turns if c < big else 1 << 30)
+
+
+@numba.njit(cache=True)
+def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out, heads, tpool, trows, tbig):
     """Robot ``i``'s candidates into ``out``: the preferred cell first, then the
-    others by cost-to-go plus ``tie``; returns how many."""
+    others by cost-to-go plus ``tie``; returns how many. With ``heads`` (the
+    turn model) the cost-to-go counts the turns (``_turn_cost``)."""
     n_cells = nbr.shape[0]
     here = cells[i]
     keys = np.empty(5, dtype=np.float64)
+    turn = heads.shape[0] > 0
     m = 0
     for a in range(5):
         v = nbr[here, a] if a < 4 else here
         if a < 4 and (v == n_cells or v == here):
             continue
-        k = _cost(pool, rows, free_cost, big, i, v) + tie[v]
+        if turn:
+            k = _turn_cost(tpool, trows, free_cost, tbig, heads, i, v, a if a < 4 else -1, here) + tie[v]
+        else:
+            k = _cost(pool, rows, free_cost, big, i, v) + tie[v]
         j = m  # insertion sort, stable like list.sort
         while j > 0 and keys[j - 1] > k:
             keys[j] = keys[j - 1]
@@ -75,7 +99,7 @@ def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out):
 
 
 @numba.njit(cache=True)
-def _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie):
+def _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, heads, tpool, trows, tbig):
     n_cells = nbr.shape[0]
     n = cells.shape[0]
     to = np.full(n, _NIL, dtype=np.int64)
@@ -97,7 +121,8 @@ def _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie):
             continue
         sp = 0
         f_robot[0] = i0
-        f_count[0] = _candidates(i0, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[0])
+        f_count[0] = _candidates(i0, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[0], heads,
+                                 tpool, trows, tbig)
         f_next[0] = 0
         result = _NIL  # the answer of the frame just left: 1 found a move, 0 did not
         while sp >= 0:
@@ -121,7 +146,8 @@ def _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie):
                 if j != _NIL and j != i and to[j] == _NIL:  # it inherits the priority
                     sp += 1
                     f_robot[sp] = j
-                    f_count[sp] = _candidates(j, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[sp])
+                    f_count[sp] = _candidates(j, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[sp],
+                                              heads, tpool, trows, tbig)
                     f_next[sp] = 0
                     pushed = True
                 else:
@@ -184,4 +210,5 @@ def pibt_step(
     if n and (cells.min() < 0 or cells.max() >= n_cells or np.unique(cells).size != n):
         raise ValueError("cells must be distinct cell ids of the map")
     big = int(np.iinfo(pool.dtype).max) if np.issubdtype(pool.dtype, np.integer) else 1 << 62
-    return _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie)
+    none = np.zeros(0, dtype=np.int64)
+    return _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, none, pool[:0], rows, big)
