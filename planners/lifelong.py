@@ -74,6 +74,12 @@ _EXPANSIONS = 100
 #: scratch is planned over two steps (a quarter cost throughput at 3,000 robots
 #: on warehouse-20-40-10-2-1, where more than that many searches a step are common).
 _BUDGET = 0.5
+# Turning robots leave their plans far more often (a robot that must turn
+# first holds up the robots planned behind it), and with half the fleet's
+# searches a step the robots left without a plan grew to half the fleet on
+# warehouse_small_400 by step 600: 3.94 tasks per step over 1000 steps with
+# 0.5, 4.85 with 1.0, in the same time per step (68 ms).
+_BUDGET_TURN = 1.0
 #: Replan at once the robots planned through the cell of a robot that is newly
 #: held (at work, delayed, stopped), instead of when their plans break.
 BUMP_HELD = True
@@ -582,7 +588,7 @@ class LifelongScheduler:
         # At most ``budget`` searches a step; plans ``replan`` steps old are made
         # afresh, the oldest first, up to ``ceil(n / replan)`` a step and only
         # while the budget lasts after the robots that need a plan.
-        budget = max(1, int(np.ceil(n * _BUDGET)))
+        budget = max(1, int(np.ceil(n * (_BUDGET_TURN if self.motion == "turn" else _BUDGET))))
         if self._from_scratch:
             todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
