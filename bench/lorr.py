@@ -1,24 +1,38 @@
-"""Benchmark: the League of Robot Runners 2023 warehouse problems, lifelong, at scale.
+"""Benchmark: the League of Robot Runners problems, lifelong, at scale, and beside the Start-Kit.
 
-What it measures: each problem of ``../shared/lorr/2023/`` named below is run
-as ``fleet simulate --problem FILE.json --steps 1000 --record none --json``
-does it (``fleet.sim.simulate`` with the problem's map, starts and
-round-robin tasks, ``envs.lorr.LoRRTasks``; grid moves, not the
-competition's turning robots), each run in a child process of its own so
-that its peak memory (``ru_maxrss``) is its own. Figures per run: tasks
-finished per step, the scheduler's time per step (mean, and the longest
-step: the competition's limit is 1 s per step), collisions (from the env),
-deadlock breaks (the scheduler's "more than half the fleet without progress
-for 20 steps"), the time to the first step and the peak memory. Every
-trajectory is checked step by step by ``planners.validate`` (no code shared
-with the scheduler) inside the run; a broken one fails the run, and the
-script exits 1.
+What it measures, by default: each problem of ``../shared/lorr/2023/`` named
+below is run as ``fleet simulate --problem FILE.json --steps 1000 --record
+none --json`` does it (``fleet.sim.simulate`` with the problem's map, starts
+and round-robin tasks, ``envs.lorr.LoRRTasks``; ``--motion grid`` (the
+default here) or ``turn``, the competition's turning robots), each run in a
+child process of its own so that its peak memory (``ru_maxrss``) is its own.
+Figures per run: tasks finished per step, the scheduler's time per step
+(mean, and the longest step: the competition's limit is 1 s per step),
+collisions (from the env), deadlock breaks (the scheduler's "more than half
+the fleet without progress for 20 steps"), the time to the first step and
+the peak memory. Every trajectory is checked step by step by
+``planners.validate`` (no code shared with the scheduler) inside the run; a
+broken one fails the run, and the script exits 1.
 
-Targets (the issue's): ``warehouse_large`` with 2,000, 4,000 and 8,000 robots
-and ``sortation_large`` with 2,000 and 8,000, 1000 steps each: at most 1 s per
-step at 8,000 robots (the competition's own limit per step, here on 2 cores;
-checked on the mean and reported beside the longest step), zero collisions,
-no stall; tasks finished per step reported for each.
+Targets (the issues'): ``warehouse_large`` with 2,000, 4,000 and 8,000 robots
+and ``sortation_large`` with 2,000 and 8,000 (and, turning, ``warehouse_small``
+100, 400 and 800), 1000 steps each: at most 1 s per step at 8,000 robots (the
+competition's own limit per step, here on 2 cores; checked on the mean and
+reported beside the longest step), zero collisions, no stall; tasks finished
+per step reported for each.
+
+``--start-kit [PROBLEM]`` instead runs a 2026 problem (default
+``fulfill-example_2500``) for ``--ticks`` execution ticks (default 1500) with
+the Start-Kit's default planner (its ``lifelong -i P -o OUT -s TICKS -c 2``;
+C++, built outside the project, see ``BUILD`` below; the script says how and
+runs fleet alone where it is not built) and then with fleet, the Start-Kit
+run's own delays replayed (its ``delayIntervals``, as scripted delays), and
+prints tasks finished by each, fleet's planning calls (the Start-Kit's limit
+per call is its ``planCommTimeLimit``, 1 s), errors and collisions. fleet's
+output file (``--lorr-output``) is checked by ``/work/peers/startkit_paths.py``
+where it exists (a decoder written from the Start-Kit's source: events on
+their errand cells, delayed ticks waits). Target: at least 1.25 times the
+Start-Kit's tasks, zero errors, every call inside 1 s.
 
 ``--jobs 2`` runs two problems at a time (each run is single-threaded, so two
 share this 2-core machine about fairly, but memory bandwidth is shared: the
@@ -29,9 +43,11 @@ so and exits 0).
 
 Run from the repository root::
 
-    python bench/lorr.py                                   # the five runs of the issue (about 30-60 minutes)
+    python bench/lorr.py                                   # the five grid runs of issue 10 (about 30-60 minutes)
+    python bench/lorr.py --motion turn --problems warehouse_small_100 warehouse_small_400 warehouse_small_800 \\
+        warehouse_large_2000 warehouse_large_8000 sortation_large_2000 sortation_large_8000 --jobs 2
+    python bench/lorr.py --start-kit                       # fulfill-example_2500, 1500 ticks (about 5 minutes)
     python bench/lorr.py --problems warehouse_small_200 --steps 200   # a quick one
-    python bench/lorr.py --json
 """
 
 from __future__ import annotations
@@ -69,7 +85,7 @@ def progress(step, total):
         first.append(time.perf_counter() - t0)
 r = simulate(problem.warehouse, problem.team_size, int(sys.argv[2]), tasks=LoRRTasks(problem),
              starts=problem.start_cells, record=None, progress=progress, motion=sys.argv[3],
-             route_memory=sys.argv[4])
+             route_memory=sys.argv[4] or None)
 print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_completed, "throughput": r.throughput,
                   "ms_per_step": r.ms_per_step, "ms_per_step_max": r.metrics["ms_per_step_max"],
                   "collisions": r.collisions, "deadlocks": r.deadlocks_broken, "first_step_s": first[0],
@@ -78,7 +94,7 @@ print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_complet
 """
 
 
-def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "1G") -> dict:
+def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "") -> dict:
     """One problem in a child process; its figures, or its error."""
     path = LORR / f"{name}.json"
     try:
@@ -123,7 +139,7 @@ else:
     faults = problem.fault_model()
 r = simulate(problem.warehouse, problem.team_size, 0, tasks=LoRRPool(problem), starts=problem.start_cells,
              record=None, motion="turn", agent_counter=problem.agent_counter, ticks=ticks, faults=faults,
-             lorr_output=out, route_memory=sys.argv[5])
+             lorr_output=out, route_memory=sys.argv[5] or None)
 o = json.load(open(out))
 times = [1000 * x for x in o["plannerTimes"]]
 print(json.dumps({"tasks": o["numTaskFinished"], "errors": o["numPlannerErrors"], "calls": len(times),
@@ -228,8 +244,8 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds before a run is stopped")
     ap.add_argument("--motion", choices=("grid", "turn"), default="grid",
                     help="grid moves (default) or the competition's turning robots")
-    ap.add_argument("--route-memory", default="1G",
-                    help="the route table's memory cap (default 1G; turn mode at 8,000 robots needs 2G)")
+    ap.add_argument("--route-memory", default="",
+                    help="the route table's memory cap (default: fleet's, 1G for grid moves, 2G for turning robots)")
     ap.add_argument("--start-kit", nargs="?", const="fulfill-example_2500", metavar="PROBLEM",
                     help="instead: a 2026 problem (default fulfill-example_2500) beside the Start-Kit's default "
                          "planner, same ticks and delays")
@@ -237,8 +253,7 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
     args = ap.parse_args()
     if args.start_kit:
-        return versus(args.start_kit, args.ticks, args.timeout, args.route_memory if args.route_memory != "1G"
-                      else "2G", args.json)
+        return versus(args.start_kit, args.ticks, args.timeout, args.route_memory, args.json)
     if not LORR.exists():
         print(f"skipped: {LORR} is absent (the LoRR problems live in ../shared/lorr)")
         return 0
