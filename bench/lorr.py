@@ -85,7 +85,7 @@ def progress(step, total):
         first.append(time.perf_counter() - t0)
 r = simulate(problem.warehouse, problem.team_size, int(sys.argv[2]), tasks=LoRRTasks(problem),
              starts=problem.start_cells, record=None, progress=progress, motion=sys.argv[3],
-             route_memory=sys.argv[4] or None)
+             route_memory=sys.argv[4] or None, lorr_output=sys.argv[5] or None)
 print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_completed, "throughput": r.throughput,
                   "ms_per_step": r.ms_per_step, "ms_per_step_max": r.metrics["ms_per_step_max"],
                   "collisions": r.collisions, "deadlocks": r.deadlocks_broken, "first_step_s": first[0],
@@ -94,18 +94,54 @@ print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_complet
 """
 
 
-def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "") -> dict:
-    """One problem in a child process; its figures, or its error."""
+def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "", replay: bool = False) -> dict:
+    """One problem in a child process; its figures, or its error; with
+    ``replay``, fleet's output replayed by the 2023 Start-Kit too."""
     path = LORR / f"{name}.json"
+    out = Path(tempfile.mkdtemp(prefix="fleet-lorr-")) / f"{name}.json" if replay else None
     try:
-        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps), motion, memory], cwd=ROOT,
-                              capture_output=True,
-                              text=True, timeout=timeout)
+        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps), motion, memory, str(out or "")],
+                              cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"name": name, "error": f"stopped after {timeout:g} s"}
     if done.returncode != 0:
         return {"name": name, "error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "failed"}
-    return {"name": name, **json.loads(done.stdout.strip().splitlines()[-1])}
+    res = {"name": name, **json.loads(done.stdout.strip().splitlines()[-1])}
+    if out is not None:
+        res["replay"] = replay_2023(path, out, steps, timeout)
+    return res
+
+
+REPLAY_2023 = Path(os.environ.get("FLEET_STARTKIT2023", "/work/peers/startkit2023-replay/build/lifelong"))
+
+
+def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
+    """fleet's output of a 2023 problem re-simulated by the 2023 Start-Kit
+    (``lifelong -i P -o OUT --evaluationMode true``): the fields that differ.
+
+    The Start-Kit v1.1.5's evaluation mode checks nothing as shipped: its
+    ``DummyPlanner`` reads the key "Planner Paths" (the output has
+    "plannerPaths") and its ``plan(int)`` does not override the simulator's
+    ``plan(int, std::vector<Action>&)``, so the kit's own A* runs instead
+    and nothing is written. Built with those two fixed (the override, the
+    key) and an ``--evaluationOutput`` option that saves the replay with the
+    kit's own ``saveResults``, it replays the file's plannerPaths through the
+    kit's unchanged simulator (point ``FLEET_STARTKIT2023`` at that binary)."""
+    if not REPLAY_2023.exists():
+        return {"error": f"not built ({REPLAY_2023})"}
+    again = out.with_name(out.stem + ".replayed.json")
+    try:
+        subprocess.run([str(REPLAY_2023), "-i", str(problem), "-o", str(out), "--evaluationMode", "true",
+                        "--simulationTime", str(steps), "--evaluationOutput", str(again)], capture_output=True,
+                       timeout=timeout, cwd=REPLAY_2023.parent)
+    except subprocess.TimeoutExpired:
+        return {"error": f"stopped after {timeout:g} s"}
+    if not again.exists():
+        return {"error": "the replay wrote nothing"}
+    a, b = json.loads(again.read_text()), json.loads(out.read_text())
+    differ = [k for k in a if k != "plannerTimes" and a.get(k) != b.get(k)]
+    return {"differ": differ, "AllValid": a.get("AllValid"), "numTaskFinished": a.get("numTaskFinished"),
+            "fleet_numTaskFinished": b.get("numTaskFinished")}
 
 
 # ------------------------------------------------- 2026, beside the Start-Kit
@@ -246,6 +282,8 @@ def main() -> int:
                     help="grid moves (default) or the competition's turning robots")
     ap.add_argument("--route-memory", default="",
                     help="the route table's memory cap (default: fleet's, 1G for grid moves, 2G for turning robots)")
+    ap.add_argument("--replay", action="store_true",
+                    help="turning robots: write each run's LoRR output and have the 2023 Start-Kit replay it")
     ap.add_argument("--start-kit", nargs="?", const="fulfill-example_2500", metavar="PROBLEM",
                     help="instead: a 2026 problem (default fulfill-example_2500) beside the Start-Kit's default "
                          "planner, same ticks and delays")
@@ -258,8 +296,8 @@ def main() -> int:
         print(f"skipped: {LORR} is absent (the LoRR problems live in ../shared/lorr)")
         return 0
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        runs = list(pool.map(lambda n: run(n, args.steps, args.timeout, args.motion, args.route_memory),
-                             args.problems))
+        runs = list(pool.map(lambda n: run(n, args.steps, args.timeout, args.motion, args.route_memory,
+                                           args.replay), args.problems))
     res = {"steps": args.steps, "jobs": args.jobs, "motion": args.motion, "runs": runs}
     targets = []
     for r in runs:
@@ -268,6 +306,12 @@ def main() -> int:
             continue
         targets.append((f"{r['name']}: zero collisions, no stall", r["collisions"] == 0 and r["deadlocks"] == 0,
                         f"{r['collisions']} collisions, {r['deadlocks']} deadlock breaks"))
+        rp = r.get("replay")
+        if rp is not None:
+            ok = "error" not in rp and not rp["differ"] and rp["AllValid"] == "Yes"
+            targets.append((f"{r['name']}: the 2023 Start-Kit replays fleet's output", ok, rp.get("error") or
+                            f"AllValid {rp['AllValid']}, numTaskFinished {rp['numTaskFinished']} (fleet's "
+                            f"{rp['fleet_numTaskFinished']}), fields that differ: {', '.join(rp['differ']) or 'none'}"))
         if r["robots"] >= LIMIT_ROBOTS:
             targets.append((f"{r['name']}: <= {MS_LIMIT:g} ms per step", r["ms_per_step"] <= MS_LIMIT,
                             f"{r['ms_per_step']:.0f} ms mean, longest {r['ms_per_step_max']:.0f} ms"))

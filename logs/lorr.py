@@ -181,6 +181,8 @@ class LoRROutput:
             "plannerSchedule": sched,
             "scheduleErrors": [],
         }
+        if self.version.startswith("2023"):
+            data = self._edition_2023(data, actual, asked, events, tasks, schedule)
         tmp = self.path.with_name(self.path.name + ".part")
         try:
             with open(tmp, "w", encoding="utf-8") as f:
@@ -189,4 +191,35 @@ class LoRROutput:
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             raise RecordingError(f"{self.path}: cannot write the LoRR output ({exc.strerror or exc})") from None
-        return {k: data[k] for k in ("numTaskFinished", "makespan", "numPlannerErrors", "numEntryTimeouts")}
+        return {k: data.get(k, 0) for k in ("numTaskFinished", "makespan", "numPlannerErrors", "numEntryTimeouts")}
+
+    def _edition_2023(self, data: dict, actual, asked, events, tasks, schedule) -> dict:
+        """The 2023 Start-Kit's layout (v1.1.5, ``saveResults``), for a 2023
+        problem: one action a step, ``actualPaths`` and ``plannerPaths`` as
+        comma-separated letters, ``events`` per robot ``[task id, step,
+        "assigned" | "finished"]``, ``tasks`` ``[task id, row, col]`` in the
+        order assigned, ``sumOfCost`` the robot-steps begun with a task and
+        ``makespan`` the most of one robot's."""
+        n = len(self.starts)
+        per_robot = [[] for _ in range(n)]
+        for tick, robot, task in schedule:
+            per_robot[robot].append((int(tick), 1, [int(task), int(tick), "assigned"]))
+        for tick, robot, task, _ in events:
+            per_robot[robot].append((int(tick), 0, [int(task), int(tick), "finished"]))
+        cells = {int(k): rc[0] for k, _, rc in tasks}
+        order = sorted((tick, task) for tick, _, task in schedule)
+        return {
+            "actionModel": "MAPF_T",
+            "AllValid": "Yes" if not data["errors"] else "No",
+            "teamSize": n,
+            "start": data["start"],
+            "numTaskFinished": data["numTaskFinished"],
+            "sumOfCost": int(self.busy_ticks.sum()),
+            "makespan": int(self.busy_ticks.max()) if n else 0,
+            "actualPaths": [",".join(LETTERS[a] for a in col) for col in actual.T.tolist()],
+            "plannerPaths": [",".join(LETTERS[a] for a in col) for col in asked.T.tolist()],
+            "plannerTimes": data["plannerTimes"],
+            "errors": [[e[0], e[1], e[2], "vertex conflict"] for e in data["errors"]],
+            "events": [[e for _, _, e in sorted(evs, key=lambda x: (x[0], x[1]))] for evs in per_robot],
+            "tasks": [[task, int(cells[task][0]), int(cells[task][1])] for _, task in order],
+        }

@@ -384,3 +384,48 @@ def test_the_recording_shows_headings_and_errands(tmp_path):
     # a robot on errand k of a task has reached errands 1 .. k-1 of it
     assert all((robot, task, k - 1) in reached for robot, task, k in seen if k > 1)
     assert any(k > 1 for _, _, k in seen)
+
+
+def test_a_2023_run_writes_the_2023_start_kit_layout(tmp_path):
+    """A 2023 problem's output has the 2023 Start-Kit's keys and forms; its
+    actualPaths, replayed here by the 2023 rules (one action a step), keep
+    robots apart and put every robot on its task when it is finished."""
+    text = "type octile\nheight 3\nwidth 5\nmap\n.....\n.@.@.\n.....\n"
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "m.map").write_text(text)
+    (tmp_path / "a.agents").write_text("2\n0\n4\n")
+    (tmp_path / "t.tasks").write_text("4\n14\n10\n2\n12\n")
+    (tmp_path / "p.json").write_text(json.dumps({"mapFile": "maps/m.map", "agentFile": "a.agents", "teamSize": 2,
+                                                 "taskFile": "t.tasks", "taskAssignmentStrategy": "roundrobin"}))
+    done = subprocess.run([sys.executable, "-m", "fleet", "simulate", "--problem", str(tmp_path / "p.json"),
+                           "--steps", "60", "--record", "none", "--lorr-output", str(tmp_path / "o.json")],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    out = json.loads((tmp_path / "o.json").read_text())
+    assert list(out) == ["actionModel", "AllValid", "teamSize", "start", "numTaskFinished", "sumOfCost", "makespan",
+                         "actualPaths", "plannerPaths", "plannerTimes", "errors", "events", "tasks"]
+    assert out["AllValid"] == "Yes" and out["sumOfCost"] == 120 and out["makespan"] == 60
+    cells = {task: (r, c) for task, r, c in out["tasks"]}
+    at = [(s[0], s[1], "ESWN".index(s[2])) for s in out["start"]]
+    paths = [p.split(",") for p in out["actualPaths"]]
+    assert all(len(p) == 60 for p in paths)
+    finished = {(t, robot, task) for robot, evs in enumerate(out["events"]) for task, t, what in evs
+                if what == "finished"}
+    for t in range(60):
+        before = [(r, c) for r, c, _ in at]
+        nxt = []
+        for (r, c, h), letter in zip(at, (p[t] for p in paths), strict=True):
+            if letter == "F":
+                r, c = r + SK_MOVES[h][0], c + SK_MOVES[h][1]
+            elif letter in "RC":
+                h = (h + (1 if letter == "R" else 3)) % 4
+            assert grid_rows(text)[r][c] != "@"
+            nxt.append((r, c, h))
+        at = nxt
+        now = [(r, c) for r, c, _ in at]
+        assert len(set(now)) == len(now)
+        assert not any(now[i] == before[j] and now[j] == before[i] for i in range(2) for j in range(i))
+        for step, robot, task in finished:
+            if step == t + 1:
+                assert now[robot] == cells[task]
+    assert len(finished) == out["numTaskFinished"] > 5
