@@ -157,7 +157,27 @@ class WarehouseEnv(ParallelEnv):
     (default -10); ``view_radius`` (default 5); ``stations``: cells to add as
     packaging stations; ``render_mode``: ``None``, ``ansi``, ``rgb_array``,
     ``human`` (needs matplotlib); ``faults``: an ``envs.faults.FaultModel``;
-    ``motion``: ``grid`` (default) or ``turn`` (headings, see Action Space).
+    ``motion``: ``grid`` (default) or ``turn`` (headings, see Action Space);
+    ``agent_counter`` (turn model only, default 1): execution ticks a forward
+    drive or a turn takes, the League of Robot Runners 2026 model (see
+    Ticks); ``max_ticks``: truncate after that many ticks.
+
+    ## Ticks
+    With ``agent_counter`` k > 1 a step is k ticks. Each robot's action
+    begins at the first tick it can and takes k ticks; a drive moves the
+    robot's square a k-th of a cell a tick and changes its cell on the last,
+    and advances only as ``envs.dynamics.resolve_ticks`` allows (into a free
+    cell nobody else is driving into, or behind a robot driving out the same
+    way, never closing the gap below a cell); a refused drive waits and
+    tries again next tick, and one not begun when the step ends is dropped.
+    Faults count ticks: a delayed robot pauses part way through its action
+    and goes on when the delay ends, so a robot may be part way through an
+    action when a step ends (``counter`` in its observation, ``doing`` and
+    ``counter`` in its infos); it then goes on whatever it is told. A drive
+    refused for any reason but a delayed or stopped robot in the way is a
+    collision. ``tick_actions`` and ``tick_commands`` hold what each robot
+    did and tried in each tick of the last step; goals are checked after
+    every tick, and the task source's ``tick`` is called every tick.
 
     ## Collision rules
     Moves are resolved simultaneously (``envs.dynamics.resolve``):
