@@ -512,6 +512,17 @@ def _distinct(warehouse: Warehouse, starts: np.ndarray, lines: np.ndarray, path:
 
 
 # ------------------------------------------------------------- task source
+def _check_env(p: Problem, warehouse: Warehouse, n_robots: int) -> None:
+    """The environment a task source is reset in must have the problem's map and team."""
+    if n_robots != p.team_size:
+        raise EnvError(f"{p.source}: the problem has teamSize {p.team_size} but the environment has "
+                       f"n_robots={n_robots}")
+    if warehouse is not p.warehouse and not (warehouse.shape == p.warehouse.shape
+                                             and np.array_equal(warehouse.index, p.warehouse.index)):
+        raise EnvError(f"{p.source}: the environment's map {warehouse!r} is not the problem's "
+                       f"{p.warehouse!r} (cell ids would disagree)")
+
+
 class LoRRTasks:
     """The tasks of a LoRR problem, handed out as its ``taskAssignmentStrategy`` says.
 
@@ -549,13 +560,7 @@ class LoRRTasks:
         Start-Kit does before step 0). The map and number of robots must be
         the problem's."""
         p = self.problem
-        if n_robots != p.team_size:
-            raise EnvError(f"{p.source}: the problem has teamSize {p.team_size} but the environment has "
-                           f"n_robots={n_robots}")
-        if warehouse is not p.warehouse and not (warehouse.shape == p.warehouse.shape
-                                                 and np.array_equal(warehouse.index, p.warehouse.index)):
-            raise EnvError(f"{p.source}: the environment's map {warehouse!r} is not the problem's "
-                           f"{p.warehouse!r} (cell ids would disagree)")
+        _check_env(p, warehouse, n_robots)
         m, n = len(self._cells), n_robots
         self._counter = [0] * n  # tasks revealed to each robot so far (the doc's n_i)
         self._next_id = 0  # roundrobin: ids in order of revealing
@@ -698,13 +703,7 @@ class LoRRPool:
     def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
         """Start again: reveal the first ``int(numTasksReveal * n_robots)`` tasks."""
         p = self.problem
-        if n_robots != p.team_size:
-            raise EnvError(f"{p.source}: the problem has teamSize {p.team_size} but the environment has "
-                           f"n_robots={n_robots}")
-        if warehouse is not p.warehouse and not (warehouse.shape == p.warehouse.shape
-                                                 and np.array_equal(warehouse.index, p.warehouse.index)):
-            raise EnvError(f"{p.source}: the environment's map {warehouse!r} is not the problem's "
-                           f"{p.warehouse!r} (cell ids would disagree)")
+        _check_env(p, warehouse, n_robots)
         self.size = max(1, int(p.tasks_reveal * n_robots))
         self.now = 0
         self.finished = 0
