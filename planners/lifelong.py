@@ -78,8 +78,10 @@ _BUDGET = 0.5
 # first holds up the robots planned behind it), and with half the fleet's
 # searches a step the robots left without a plan grew to half the fleet on
 # warehouse_small_400 by step 600: 3.94 tasks per step over 1000 steps with
-# 0.5, 4.85 with 1.0, in the same time per step (68 ms).
-_BUDGET_TURN = 1.0
+# 0.5, 4.85 with every robot, in the same time per step (68 ms). At 8,000
+# robots searches for all made the longest step 1.39 s (0.76 s with half):
+# every robot up to _TURN_SEARCHES, half the fleet beyond.
+_TURN_SEARCHES = 2000
 #: Replan at once the robots planned through the cell of a robot that is newly
 #: held (at work, delayed, stopped), instead of when their plans break.
 BUMP_HELD = True
@@ -588,7 +590,9 @@ class LifelongScheduler:
         # At most ``budget`` searches a step; plans ``replan`` steps old are made
         # afresh, the oldest first, up to ``ceil(n / replan)`` a step and only
         # while the budget lasts after the robots that need a plan.
-        budget = max(1, int(np.ceil(n * (_BUDGET_TURN if self.motion == "turn" else _BUDGET))))
+        budget = max(1, int(np.ceil(n * _BUDGET)))
+        if self.motion == "turn":
+            budget = max(budget, min(n, _TURN_SEARCHES))
         if self._from_scratch:
             todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
