@@ -78,10 +78,13 @@ _BUDGET = 0.5
 # first holds up the robots planned behind it), and with half the fleet's
 # searches a step the robots left without a plan grew to half the fleet on
 # warehouse_small_400 by step 600: 3.94 tasks per step over 1000 steps with
-# 0.5, 4.85 with every robot, in the same time per step (68 ms). At 8,000
-# robots searches for all made the longest step 1.39 s (0.76 s with half):
-# every robot up to _TURN_SEARCHES, half the fleet beyond.
+# 0.5, 4.85 with every robot, 4.83 with three quarters, in about the same time
+# per step. Three quarters, not all: on kiva-33x46 (100 robots) all made
+# turning 2.25 times grid's time per step, three quarters 1.88 times. At
+# 8,000 robots searches for all made the longest step 1.39 s (0.76 s with
+# half): three quarters of the fleet up to _TURN_SEARCHES, half beyond.
 _TURN_SEARCHES = 2000
+_TURN_SHARE = 0.75
 #: Replan at once the robots planned through the cell of a robot that is newly
 #: held (at work, delayed, stopped), instead of when their plans break.
 BUMP_HELD = True
@@ -592,7 +595,7 @@ class LifelongScheduler:
         # while the budget lasts after the robots that need a plan.
         budget = max(1, int(np.ceil(n * _BUDGET)))
         if self.motion == "turn":
-            budget = max(budget, min(n, _TURN_SEARCHES))
+            budget = max(budget, min(int(np.ceil(n * _TURN_SHARE)), _TURN_SEARCHES))
         if self._from_scratch:
             todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
