@@ -789,7 +789,7 @@ class WarehouseEnv(ParallelEnv):
             import matplotlib.pyplot as plt
         except ImportError:
             raise FleetError(
-                "render_mode='human' needs matplotlib: pip install matplotlib (or pip install 'fleet[render]')"
+                "render_mode='human' needs matplotlib: pip install matplotlib (or pip install 'fleet-planner[render]')"
             ) from None
         if self._fig is None:
             self._fig, ax = plt.subplots()

@@ -179,7 +179,7 @@ def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | No
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return f"matplotlib is not installed: no {path} (pip install 'fleet[render]')"
+        return f"matplotlib is not installed: no {path} (pip install 'fleet-planner[render]')"
     from envs.maps import Kind
 
     grid = np.asarray(waits, dtype=float)

@@ -171,7 +171,7 @@ def run_sweep(
         try:
             import ray
         except ImportError:
-            raise FleetError("--engine ray needs Ray: pip install 'fleet[ray]' (or pip install ray)") from None
+            raise FleetError("--engine ray needs Ray: pip install 'fleet-planner[ray]' (or pip install ray)") from None
         started = not ray.is_initialized()
         if started:
             ray.init(address=address, include_dashboard=False, log_to_driver=False,
@@ -257,7 +257,7 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return ["matplotlib is not installed: no throughput.png (pip install 'fleet[render]')"]
+        return ["matplotlib is not installed: no throughput.png (pip install 'fleet-planner[render]')"]
     sizes = [p for p in summary["sizes"] if p["throughput_median"] is not None]
     if not sizes:
         return ["no successful run: no throughput.png"]
