@@ -560,8 +560,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
+        written = [f for f in ("results.csv", "summary.json", "throughput.png") if (Path(args.out) / f).exists()]
         print(f"{len(robots) * len(seeds) * len(rates)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
-              f"results in {args.out}/results.csv, summary.json, throughput.png")
+              f"results in {args.out}/{', '.join(written)}")
         orders = any("orders_per_hour_median" in p for p in summary["sizes"])
         head = ("robots" + (f"  {axis:>14}" if axis else "") + "  throughput (median, min..max)  free-flow  waiting"
                 + ("  robot-steps lost" if spec.faults else ""))

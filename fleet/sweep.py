@@ -257,9 +257,11 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
+        (out / "throughput.png").unlink(missing_ok=True)  # an earlier sweep's plot is not this one's
         return ["matplotlib is not installed: no throughput.png (pip install 'fleet-planner[render]')"]
     sizes = [p for p in summary["sizes"] if p["throughput_median"] is not None]
     if not sizes:
+        (out / "throughput.png").unlink(missing_ok=True)
         return ["no successful run: no throughput.png"]
     if meta.get("fault_axis"):
         _plot_faults(plt, out, sizes, meta)

@@ -88,3 +88,19 @@ def test_pickpack_sweep_reports_orders_and_its_free_flow_bound(tmp_path, capsys)
     g = grid_graph(w.to_text())
     trips = [min(nx.shortest_path_length(g, e, s) for s in w.stations) for e in w.endpoints]
     assert sizes[2]["free_flow"] == pytest.approx(2 / (sum(trips) / len(trips) + (2 + 3) / 2))
+
+
+def test_a_sweep_without_matplotlib_lists_only_what_it_wrote(tmp_path, capsys, monkeypatch):
+    """Without matplotlib there is no plot: the summary says so and does not
+    list throughput.png, and an earlier sweep's plot in the folder goes."""
+    import sys
+
+    (tmp_path / "throughput.png").write_bytes(b"old")
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib now fails
+    code = main(["sweep", "--map", "seed", "--robots", "2", "--seeds", "0", "--steps", "20", "--starts", "random",
+                 "--out", str(tmp_path)])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert f"results in {tmp_path}/results.csv, summary.json\n" in out
+    assert "matplotlib is not installed: no throughput.png" in out + err
+    assert not (tmp_path / "throughput.png").exists()
