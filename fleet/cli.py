@@ -627,6 +627,13 @@ def _cmd_map_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _subcommand(sub, name: str, summary: str, examples: list[str]) -> argparse.ArgumentParser:
+    """A subcommand with its one-line description and examples in its ``--help``."""
+    return sub.add_parser(name, help=summary, description=summary[0].upper() + summary[1:] + ".",
+                          epilog="examples:\n" + "".join(f"  {e}\n" for e in examples),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="fleet", description="Multi-robot warehouse fleet planner.")
     parser.add_argument("--version", action="version", version=f"fleet {__version__}")
@@ -673,7 +680,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="keep learning the shared Q-table from where robots wait, so routes avoid hot spots "
                             "(+3.6%% tasks per step at 200 robots on kiva-33x46, nothing at 60 or 100)")
 
-    p = sub.add_parser("train", help="learn a shared Q-table and save it (.npz)")
+    p = _subcommand(sub, "train", "learn a shared Q-table and save it (.npz)",
+                    ["fleet train --map seed --until-optimal --out q.npz"])
     map_args(p)
     p.add_argument("--goals", choices=("stations", "endpoints"), default="stations",
                    help="goal cells of the table (default stations)")
@@ -686,7 +694,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("route", help="print learned routes to (or from) the packaging stations")
+    p = _subcommand(sub, "route", "print learned routes to (or from) the packaging stations",
+                    ["fleet route --map seed --from 3,9", "fleet route --map seed --from 3,9 --from-station --json"])
     map_args(p)
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--from", dest="start", metavar="R,C", help="the route from this cell")
@@ -700,7 +709,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_cmd_route)
 
-    p = sub.add_parser("plan", help="plan a MovingAI scenario: conflict-free paths for every robot")
+    p = _subcommand(sub, "plan", "plan a MovingAI scenario: conflict-free paths for every robot",
+                    ["fleet plan --map MAP.map --scen MAP-random-1.scen --agents 100 --time-limit 30"])
     map_args(p)
     p.add_argument("--scen", required=True, metavar="SCEN", help="a MovingAI .scen file")
     p.add_argument("--agents", type=int, metavar="N", help="the first N agents (default: all)")
@@ -713,12 +723,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON with every path")
     p.set_defaults(func=_cmd_plan)
 
-    p = sub.add_parser("regress", help="run scheduler regression scenarios against their baselines")
+    p = _subcommand(sub, "regress", "run scheduler regression scenarios against their baselines",
+                    ["fleet regress tests/scenarios"])
     p.add_argument("dir", metavar="DIR", help="a folder of *.toml scenarios")
     p.add_argument("--update", action="store_true", help="rewrite the baselines with this run's figures")
     p.set_defaults(func=_cmd_regress)
 
-    p = sub.add_parser("simulate", help="run the lifelong fleet simulation (and record it for Foxglove)")
+    p = _subcommand(sub, "simulate", "run the lifelong fleet simulation (and record it for Foxglove)",
+                    ["fleet simulate --robots 8 --steps 1000 --record runs/seed.mcap",
+                     "fleet simulate --problem ../shared/lorr/2026/fulfill-example_2500.json --lorr-output out.json"])
     map_args(p)
     p.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
     p.add_argument("--steps", type=int, default=500, help="steps to simulate (default 500)")
@@ -754,7 +767,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_simulate)
     _SIM_DEFAULTS.update({a.dest: a.default for a in p._actions})
 
-    p = sub.add_parser("sweep", help="simulate many fleet sizes and seeds in parallel (local or Ray)")
+    p = _subcommand(sub, "sweep", "simulate many fleet sizes and seeds in parallel (local or Ray)",
+                    ["fleet sweep --map seed --robots 2,4,6 --seeds 0-4 --starts random --out sweep/"])
     map_args(p)
     p.add_argument("--robots", default="20,40,...,200", help="fleet sizes, e.g. 20,40,...,200 (default)")
     p.add_argument("--seeds", default="0-9", help="seeds, e.g. 0-9 (default)")
@@ -772,13 +786,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_sweep)
 
-    p = sub.add_parser("inspect", help="summarise and check a recording (or recover a truncated one)")
+    p = _subcommand(sub, "inspect", "summarise and check a recording (or recover a truncated one)",
+                    ["fleet inspect runs/seed.mcap", "fleet inspect broken.mcap --recover fixed.mcap"])
     p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")
     p.add_argument("--recover", metavar="FIXED.mcap", help="copy every complete message of a damaged file here")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=_cmd_inspect)
 
-    p = sub.add_parser("map", help="show or generate warehouse maps")
+    p = _subcommand(sub, "map", "show or generate warehouse maps",
+                    ["fleet map show seed", "fleet map generate --blocks 6x4 > kiva.map"])
     msub = p.add_subparsers(dest="map_command", metavar="ACTION")
     msub.required = True
     s = msub.add_parser("show", help="print a map with its counts of each cell kind")
@@ -801,7 +817,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    if not argv:  # bare ``fleet``: the help, not an error
+        parser.print_help()
+        return 0
+    args = parser.parse_args(argv)
     args.argv = argv
     try:
         return args.func(args)

@@ -277,3 +277,16 @@ def test_learn_congestion_refuses_a_map_too_large_for_its_dense_table(capsys, mo
     monkeypatch.setattr(fleet.sim, "DENSE_PAIRS", 1000)  # the seed map: 56 endpoints and 1 station x 57 cells
     code, _, err = run(capsys, "simulate", "--learn-congestion", "--record", "none", "--steps", "5")
     assert code == 2 and "57 goals x 57 cells of seed is more than it takes (1,000" in err
+
+
+def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_example(capsys):
+    code, out, err = run(capsys)
+    assert code == 0 and out.startswith("usage: fleet") and "simulate" in out and not err
+    for name in ("train", "route", "plan", "regress", "simulate", "sweep", "inspect", "map"):
+        with pytest.raises(SystemExit) as done:
+            main([name, "--help"])
+        assert done.value.code == 0
+        out = capsys.readouterr().out
+        description = out.split("\n\n")[1]
+        assert description.strip().endswith(".") and len(description.strip().splitlines()) == 1, (name, out)
+        assert f"examples:\n  fleet {name}" in out, name
