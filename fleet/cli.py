@@ -535,6 +535,22 @@ def _check_orders(args: argparse.Namespace) -> None:
         raise FleetError(f"--step-seconds must be > 0, got {args.step_seconds}")
 
 
+def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str) -> None:
+    """The map, tasks and starts of a run, checked once, before any worker
+    starts: an environment of the largest fleet is set up and reset (its
+    ``EnvError`` or ``MapError`` is the one line the user sees)."""
+    from envs.warehouse_v0 import parallel_env
+
+    if tasks == "pickpack" and warehouse.station_ids.size == 0:
+        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
+                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
+    hint = " (use --starts random)" if starts == "homes" and len(warehouse.home_ids) == 0 else ""
+    try:
+        parallel_env(map=warehouse, n_robots=robots, tasks=tasks, starts=starts, max_cycles=1).reset(seed=0)
+    except FleetError as exc:
+        raise FleetError(f"{exc}{hint}") from None
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from fleet.sweep import SweepSpec, main_sweep, parse_counts
     from planners.routes import parse_memory
@@ -545,7 +561,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
         raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
+    if args.steps < 1:
+        raise FleetError(f"--steps must be at least 1, got {args.steps}")
     _check_orders(args)
+    _check_world(warehouse, max(robots), args.tasks, args.starts)
     spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
                      pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
                      learn_congestion=args.learn_congestion,
@@ -774,8 +793,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", default="0-9", help="seeds, e.g. 0-9 (default)")
     p.add_argument("--steps", type=int, default=1000, help="steps per run (default 1000)")
     p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="endpoints",
-                   help="task model (default endpoints)")
-    p.add_argument("--starts", choices=("homes", "random"), default="homes", help="where robots start (default homes)")
+                   help="task model (default endpoints: a sweep's defaults are the RHCR throughput protocol, where "
+                        "fleet simulate's are the tutorial's pickpack run)")
+    p.add_argument("--starts", choices=("homes", "random"), default="homes",
+                   help="where robots start (default homes, the RHCR protocol's; maps without 'r' cells, such as "
+                        "the seed map, need --starts random)")
     order_args(p)
     route_memory_arg(p)
     p.add_argument("--engine", choices=("local", "ray"), default="local",

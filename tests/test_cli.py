@@ -290,3 +290,18 @@ def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_ex
         description = out.split("\n\n")[1]
         assert description.strip().endswith(".") and len(description.strip().splitlines()) == 1, (name, out)
         assert f"examples:\n  fleet {name}" in out, name
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    ([], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
+    (["--starts", "random", "--tasks", "pickpack", "--map", "MAP"], "pickpack tasks need packaging stations"),
+    (["--starts", "random", "--steps", "0"], "--steps must be at least 1, got 0"),
+    (["--starts", "random", "--robots", "200"], "n_robots=200 is more than the"),
+])
+def test_sweep_checks_its_settings_once_before_any_run(capsys, tmp_path, argv, message):
+    nostations = tmp_path / "m.map"
+    nostations.write_text("type octile\nheight 2\nwidth 4\nmap\n.e..\n..e.\n")
+    argv = [str(nostations) if a == "MAP" else a for a in argv]
+    code, out, err = run(capsys, "sweep", "--out", str(tmp_path / "out"), "--robots", "2", "--seeds", "0-3", *argv)
+    assert code == 2 and err.count("\n") == 1 and message in err and "failed" not in out, err
+    assert not (tmp_path / "out").exists()
