@@ -1,9 +1,16 @@
 """The ``fleet`` command line.
 
+    fleet simulate                             the lifelong simulation, recorded for Foxglove
+    fleet sweep --map MAP --out DIR            many fleet sizes and seeds, in parallel
     fleet route --map seed --from 3,9          learn the seed map's routes, print one
     fleet train --map MAP --out q.npz          learn a shared Q-table and save it
+    fleet plan --map MAP --scen SCEN           one-shot: conflict-free paths for a scenario
+    fleet regress tests/scenarios              scheduler regression scenarios against baselines
+    fleet inspect RUN.mcap                     summarise and check a recording (or recover one)
     fleet map show MAP                         print a map and its cell counts
     fleet map generate --blocks 4x3 > w.map    write a Kiva-style layout
+
+``fleet COMMAND --help`` describes each with examples.
 
 A user mistake (a bad map, a bad cell, a missing file) prints one line,
 ``fleet: error: ...``, and exits with status 2; no traceback.
@@ -285,8 +292,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         }))
     elif plan.solved:
         ratio = plan.sum_of_costs / plan.lower_bound if plan.lower_bound else 1.0
+        # The bound is the sum of the table's trip lengths: a lower bound only where they are shortest.
+        certified = not hasattr(table, "is_optimal") or table.is_optimal()
+        bound = "lower bound" if certified else "sum of the table's trips (not a lower bound: the table is not optimal)"
         print(f"solved {len(agents)} robots on {warehouse.name}: sum of costs {plan.sum_of_costs} "
-              f"({ratio:.4f} x the BFS lower bound {plan.lower_bound}), makespan {plan.makespan}")
+              f"({ratio:.4f} x the {bound} {plan.lower_bound}), makespan {plan.makespan}")
         print(f"planning {plan.seconds:.2f} s ({plan.stats.get('method')}, {plan.stats.get('repairs', 0)} repairs), "
               f"learning the Q-routes {learned:.2f} s; validated: no collisions")
     else:

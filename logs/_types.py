@@ -71,7 +71,7 @@ class Event(NamedTuple):
 
     level: str  # "info" | "warning" | "error"
     robot: str  # "" for fleet-wide
-    kind: str  # "task_assigned", "task_finished", "replan", "deadlock", "collision", "crash"
+    kind: str  # one of EVENT_KINDS for the loop's own events
     message: str
 
 

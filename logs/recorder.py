@@ -25,6 +25,9 @@ topic                    schema (encoding)            when
 ``/fleet/events``        ``foxglove.Log`` (protobuf)  one message per event; ``name`` is the
                                                       robot (``fleet`` for fleet-wide), the
                                                       text is ``"<kind>: <message>"``
+``/fleet/congestion``    ``foxglove.Grid`` (protobuf) once, at the end (``write_congestion``):
+                                                      where robots waited, per cell, field
+                                                      ``waits``
 ======================== ============================ =========================================
 
 Time is simulation time: the log time, the publish time and every message's

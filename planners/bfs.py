@@ -1,8 +1,10 @@
 """BFS distance tables over a warehouse, for diagnostics and tests.
 
 The router never uses these: routes come from the learned Q-table. They answer
-"how short could this route be?" (``fleet train --json``'s
-``optimal_fraction``, the scheduler's lower bound).
+"how short could this route be?" for ``fleet train --json``'s
+``optimal_fraction`` (with ``--bfs-check``) and for checks against BFS. The
+scheduler's lower bound is not BFS's: it is the sum of the route table's trip
+lengths, shortest because every slice is certified.
 """
 
 from __future__ import annotations

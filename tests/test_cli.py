@@ -305,3 +305,17 @@ def test_sweep_checks_its_settings_once_before_any_run(capsys, tmp_path, argv, m
     code, out, err = run(capsys, "sweep", "--out", str(tmp_path / "out"), "--robots", "2", "--seeds", "0-3", *argv)
     assert code == 2 and err.count("\n") == 1 and message in err and "failed" not in out, err
     assert not (tmp_path / "out").exists()
+
+
+def test_plan_calls_the_bound_a_lower_bound_only_for_a_certified_table(capsys, tmp_path):
+    (tmp_path / "m.map").write_text("type octile\nheight 3\nwidth 6\nmap\n......\n.@@@@.\n......\n")
+    (tmp_path / "m.scen").write_text("version 1\n0\tm.map\t6\t3\t0\t0\t5\t2\t7\n0\tm.map\t6\t3\t5\t0\t0\t2\t7\n")
+    m, scen = str(tmp_path / "m.map"), str(tmp_path / "m.scen")
+    code, out, _ = run(capsys, "plan", "--map", m, "--scen", scen)
+    assert code == 0 and "(1.0000 x the lower bound 14)" in out
+    code, _, _ = run(capsys, "train", "--map", m, "--goal", "2,5", "--goal", "2,0", "--mode", "tutorial",
+                     "--episodes", "100", "--out", str(tmp_path / "q.npz"))
+    assert code == 0
+    code, out, _ = run(capsys, "plan", "--map", m, "--scen", scen, "--table", str(tmp_path / "q.npz"),
+                       "--time-limit", "2")
+    assert code == 0 and "the sum of the table's trips (not a lower bound: the table is not optimal)" in out
