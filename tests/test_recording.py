@@ -687,3 +687,26 @@ def test_recorded_waiting_count_agrees_with_the_robots_drawn_waiting(tmp_path):
     assert sum(working) > 0 and sum(counted) > 0  # the run had both, so the two could have disagreed
     share = r.metrics["robot_shares"]["waiting"]
     assert abs(sum(counted[1:]) / (150 * 6) - share) < 1e-12
+
+
+def test_every_grid_in_the_layout_names_a_field_the_recording_has(tmp_path):
+    """Foxglove's grid renderer picks a colour field (and mode) itself when
+    the layout names none; every grid topic of the layout names one that the
+    recorded grid has, and the map's rgba-fields mode finds the channels it
+    reads by name (red, green, blue, alpha). Checked on a real recording."""
+    from foxglove_schemas_protobuf.Grid_pb2 import Grid
+
+    from fleet.sim import simulate
+
+    path = tmp_path / "run.mcap"
+    simulate("seed", robots=4, steps=20, tasks="endpoints", starts="random", record=path)
+    fields = {}
+    with open(path, "rb") as fp:
+        for _, ch, m in make_reader(fp).iter_messages(topics=["/map", "/fleet/congestion"]):
+            fields[ch.topic] = [f.name for f in Grid.FromString(m.data).fields]
+    layout = json.loads(resources.files("logs").joinpath("foxglove-layout.json").read_text())
+    topics = next(c["topics"] for k, c in layout["configById"].items() if k.startswith("3D"))
+    assert {"red", "green", "blue", "alpha"} <= set(fields["/map"]) and topics["/map"]["colorMode"] == "rgba-fields"
+    for topic in ("/map", "/fleet/congestion"):
+        assert topics[topic]["colorField"] in fields[topic], topic
+    assert topics["/fleet/congestion"]["visible"] is False and topics["/fleet/congestion"]["colorMode"] == "colormap"
