@@ -7,6 +7,7 @@
     fleet plan --map MAP --scen SCEN           one-shot: conflict-free paths for a scenario
     fleet regress tests/scenarios              scheduler regression scenarios against baselines
     fleet inspect RUN.mcap                     summarise and check a recording (or recover one)
+    fleet layout                               write the Foxglove layout for the recordings
     fleet map show MAP                         print a map and its cell counts
     fleet map generate --blocks 4x3 > w.map    write a Kiva-style layout
 
@@ -458,7 +459,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
                   "(--learn-congestion)")
         if record:
-            print(f"  recording        {record}  (open it in Foxglove with logs/foxglove-layout.json)")
+            print(f"  recording        {record}  (open it in Foxglove with the layout fleet layout writes)")
         if args.lorr_output:
             print(f"  LoRR output      {args.lorr_output}  (the Start-Kit's output format)")
     return 0
@@ -614,6 +615,25 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for note in notes:
         print(note, file=sys.stderr)
     return 1 if summary["failed"] else 0
+
+
+def _cmd_layout(args: argparse.Namespace) -> int:
+    """Write the Foxglove layout shipped with the package (it lives inside the
+    installed ``logs`` package, where a user of a wheel cannot see it)."""
+    from importlib import resources
+
+    text = resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
+    out = Path(args.out)
+    if out.is_dir():
+        out = out / "foxglove-layout.json"
+    if not out.parent.is_dir():
+        raise FleetError(f"--out {args.out}: no such folder {out.parent}")
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise FleetError(f"--out {args.out}: cannot write the layout ({exc.strerror or exc})") from None
+    print(f"wrote {out}: in Foxglove, Layouts -> Import from file, then open a recording")
+    return 0
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
@@ -824,6 +844,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--recover", metavar="FIXED.mcap", help="copy every complete message of a damaged file here")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=_cmd_inspect)
+
+    p = _subcommand(sub, "layout", "write the Foxglove layout for fleet's recordings",
+                    ["fleet layout", "fleet layout --out ~/layouts/fleet.json"])
+    p.add_argument("--out", default="foxglove-layout.json", metavar="FILE",
+                   help="where to write it (default foxglove-layout.json here; a folder: that file in it)")
+    p.set_defaults(func=_cmd_layout)
 
     p = _subcommand(sub, "map", "show or generate warehouse maps",
                     ["fleet map show seed", "fleet map generate --blocks 6x4 > kiva.map"])

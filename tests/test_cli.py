@@ -282,7 +282,7 @@ def test_learn_congestion_refuses_a_map_too_large_for_its_dense_table(capsys, mo
 def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_example(capsys):
     code, out, err = run(capsys)
     assert code == 0 and out.startswith("usage: fleet") and "simulate" in out and not err
-    for name in ("train", "route", "plan", "regress", "simulate", "sweep", "inspect", "map"):
+    for name in ("train", "route", "plan", "regress", "simulate", "sweep", "inspect", "layout", "map"):
         with pytest.raises(SystemExit) as done:
             main([name, "--help"])
         assert done.value.code == 0
@@ -319,3 +319,17 @@ def test_plan_calls_the_bound_a_lower_bound_only_for_a_certified_table(capsys, t
     code, out, _ = run(capsys, "plan", "--map", m, "--scen", scen, "--table", str(tmp_path / "q.npz"),
                        "--time-limit", "2")
     assert code == 0 and "the sum of the table's trips (not a lower bound: the table is not optimal)" in out
+
+
+def test_layout_writes_the_shipped_layout(capsys, tmp_path):
+    from importlib import resources
+
+    shipped = resources.files("logs").joinpath("foxglove-layout.json").read_text()
+    code, out, _ = run(capsys, "layout", "--out", str(tmp_path / "l.json"))
+    assert code == 0 and (tmp_path / "l.json").read_text() == shipped and "Import from file" in out
+    code, _, _ = run(capsys, "layout", "--out", str(tmp_path))  # a folder: the file in it
+    assert code == 0 and json.loads((tmp_path / "foxglove-layout.json").read_text()) == json.loads(shipped)
+    code, _, err = run(capsys, "layout", "--out", str(tmp_path / "no" / "l.json"))
+    assert code == 2 and "no such folder" in err
+    code, out, _ = run(capsys, "simulate", "--steps", "3", "--record", str(tmp_path / "r.mcap"))
+    assert code == 0 and "the layout fleet layout writes" in out
