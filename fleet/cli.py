@@ -459,7 +459,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
                   "(--learn-congestion)")
         if record:
-            print(f"  recording        {record}  (open it in Foxglove with the layout fleet layout writes)")
+            fit = "" if warehouse.name == "seed" else f" --map {args.problem and warehouse.source or args.map}"
+            kind = "pickpack" if args.tasks == "pickpack" else "endpoints"
+            print(f"  recording        {record}  (its Foxglove layout: fleet layout{fit} --tasks {kind})")
         if args.lorr_output:
             print(f"  LoRR output      {args.lorr_output}  (the Start-Kit's output format)")
     return 0
@@ -622,7 +624,13 @@ def _cmd_layout(args: argparse.Namespace) -> int:
     installed ``logs`` package, where a user of a wheel cannot see it)."""
     from importlib import resources
 
-    text = resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
+    if args.map is None and args.tasks is None:
+        text = resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
+    else:
+        from logs.layout import layout
+
+        warehouse = load_map(args.map) if args.map is not None else None
+        text = json.dumps(layout(warehouse, args.tasks), indent=2) + "\n"
     out = Path(args.out)
     if out.is_dir():
         out = out / "foxglove-layout.json"
@@ -846,9 +854,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_inspect)
 
     p = _subcommand(sub, "layout", "write the Foxglove layout for fleet's recordings",
-                    ["fleet layout", "fleet layout --out ~/layouts/fleet.json"])
+                    ["fleet layout", "fleet layout --map kiva.map --tasks endpoints --out kiva-layout.json"])
     p.add_argument("--out", default="foxglove-layout.json", metavar="FILE",
                    help="where to write it (default foxglove-layout.json here; a folder: that file in it)")
+    p.add_argument("--map", help="frame this map (a built-in name or a .map file) in the 3D panel")
+    p.add_argument("--tasks", choices=("pickpack", "endpoints"),
+                   help="endpoints: leave out the orders-waiting series, which such runs do not record")
     p.set_defaults(func=_cmd_layout)
 
     p = _subcommand(sub, "map", "show or generate warehouse maps",

@@ -332,4 +332,4 @@ def test_layout_writes_the_shipped_layout(capsys, tmp_path):
     code, _, err = run(capsys, "layout", "--out", str(tmp_path / "no" / "l.json"))
     assert code == 2 and "no such folder" in err
     code, out, _ = run(capsys, "simulate", "--steps", "3", "--record", str(tmp_path / "r.mcap"))
-    assert code == 0 and "the layout fleet layout writes" in out
+    assert code == 0 and "(its Foxglove layout: fleet layout --tasks pickpack)" in out

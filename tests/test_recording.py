@@ -645,9 +645,30 @@ def test_the_foxglove_layout_is_importable_and_uses_the_topics():
     assert {"/map", "/scene", "/routes"} <= {t for t, c in kinds["3D"]["topics"].items() if c["visible"]}
     assert kinds["3D"]["topics"]["/map"]["colorMode"] == "rgba-fields"
     assert kinds["3D"]["followTf"] == "world"
-    assert {p["value"] for p in kinds["Plot"]["paths"]} == {"/fleet/metrics.throughput", "/fleet/metrics.waiting",
-                                                           "/fleet/metrics.orders_waiting"}
+    # throughput (about 6) and waiting robots (about 20) on axes of their own
+    plots = {p: [q["value"] for q in layout["configById"][p]["paths"]] for p in panels if p.startswith("Plot!")}
+    assert plots == {"Plot!fleetthroughput": ["/fleet/metrics.throughput"],
+                     "Plot!fleetwaiting": ["/fleet/metrics.waiting", "/fleet/metrics.orders_waiting"]}
     assert kinds["RosOut"]["topicToRender"] == "/fleet/events"
+
+
+def test_the_layout_frames_the_map_and_fits_the_task_mode(tmp_path):
+    """fleet layout --map M --tasks endpoints: the top-down camera sees the
+    whole map (its visible height, 2 distance tan(fovy / 2), covers the map
+    and its width at the panel's shape), and no series a run of that mode
+    never records."""
+    import math
+
+    from envs.maps import parse_map
+    from logs.layout import camera, layout, plot
+
+    for rows, cols in ((11, 11), (33, 46), (140, 500)):
+        lay = layout(parse_map("\n".join("." * cols for _ in range(rows))), tasks="endpoints")
+        cam = camera(lay)
+        seen = 2 * cam["distance"] * math.tan(math.radians(cam["fovy"]) / 2)
+        assert seen >= rows and seen * 1.6 >= cols and seen <= 1.5 * max(rows, cols / 1.6) + 15, (rows, cols)
+        assert [p["value"] for p in plot(lay, "waiting")["paths"]] == ["/fleet/metrics.waiting"]
+    assert "/fleet/metrics.orders_waiting" in [p["value"] for p in plot(layout(tasks="pickpack"), "waiting")["paths"]]
 
 
 def test_congestion_map_is_written_at_the_last_step(tmp_path):
