@@ -59,20 +59,23 @@ def _load(args: argparse.Namespace) -> Warehouse:
 
 
 class _Progress:
-    """A progress bar on stderr that appears only for work longer than a second."""
+    """A progress bar on stderr (a terminal only) that appears only for work
+    longer than a second, counts its rate and time from when the work began,
+    and leaves the terminal clean when it closes; ``quiet``: none at all."""
 
-    def __init__(self, what: str) -> None:
-        self.what = what
-        self.bar = None
+    def __init__(self, what: str, quiet: bool = False) -> None:
+        from tqdm import tqdm
+
+        self.bar = None if quiet else tqdm(total=None, desc=what, delay=1.0, leave=False, file=sys.stderr,
+                                           disable=None, dynamic_ncols=True)
 
     def __call__(self, done: int, total: int) -> None:
-        if self.bar is None:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, desc=self.what, delay=1.0, leave=False, file=sys.stderr, disable=None)
-        self.bar.total = total
-        self.bar.n = done
-        self.bar.refresh()
+        bar = self.bar
+        if bar is None or bar.disable:
+            return
+        if bar.total != total:
+            bar.total = total
+        bar.update(done - bar.n)  # tqdm's own path: its delay, its rate, and what it drew, which close clears
 
     def close(self) -> None:
         if self.bar is not None:
@@ -90,8 +93,8 @@ def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal:
         small = warehouse.n_cells <= AUTO_TUTORIAL_CELLS and n_goals * warehouse.n_cells <= AUTO_TUTORIAL_PAIRS
         mode = "tutorial" if small else "prioritised"
     if mode == "prioritised":
-        return _learn_routes(warehouse, goals, getattr(args, "route_memory", None))
-    progress = _Progress(f"training ({mode})")
+        return _learn_routes(warehouse, goals, getattr(args, "route_memory", None), getattr(args, "quiet", False))
+    progress = _Progress(f"training ({mode})", getattr(args, "quiet", False))
     try:
         return train(
             warehouse,
@@ -107,7 +110,7 @@ def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal:
         progress.close()
 
 
-def _learn_routes(warehouse: Warehouse, goals, memory):
+def _learn_routes(warehouse: Warehouse, goals, memory, quiet: bool = False):
     """Every goal's routes learned ahead, by prioritised sweeping (``planners.routes``)."""
     from planners.qlearning import goal_ids_of
     from planners.routes import DEFAULT_MEMORY, RouteTable, parse_memory
@@ -120,7 +123,7 @@ def _learn_routes(warehouse: Warehouse, goals, memory):
         raise FleetError(f"the routes to {len(ids)} goals take {need / 2**20:.0f} MiB on {warehouse.name}, more than "
                          f"--route-memory {memory / 2**20:.0f} MiB: raise it (e.g. --route-memory "
                          f"{need / 2**30 + 0.05:.1f}G)")
-    progress = _Progress("learning routes")
+    progress = _Progress("learning routes", quiet)
     try:
         table.learn(progress=progress)
     finally:
@@ -384,7 +387,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     record = None if args.record in ("", "none") else Path(args.record)
     if record is not None and record.parent and not record.parent.exists():
         record.parent.mkdir(parents=True, exist_ok=True)
-    progress = _Progress(f"simulating {args.robots} robots")
+    progress = _Progress(f"simulating {args.robots} robots", getattr(args, "quiet", False))
     try:
         orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
                   "backlog": args.backlog} if args.tasks == "pickpack" else {}
@@ -584,7 +587,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      route_memory=None if args.route_memory is None else parse_memory(args.route_memory),
                      faults=faults if faults.active or axis else None, fault_axis=axis,
                      fault_response=args.fault_response)
-    progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs")
+    progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs", getattr(args, "quiet", False))
     try:
         summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress, rates)
     finally:
@@ -748,6 +751,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bfs-check", action="store_true",
                    help="prioritised mode: also check every route against BFS for optimal_fraction (slow on big maps)")
     p.add_argument("--out", required=True, metavar="Q.npz", help="where to save the table")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=_cmd_train)
 
@@ -821,6 +825,7 @@ def build_parser() -> argparse.ArgumentParser:
     fault_args(p)
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
     _SIM_DEFAULTS.update({a.dest: a.default for a in p._actions})
 
@@ -842,6 +847,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, summary.json, throughput.png")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     fault_args(p, sweep=True)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_cmd_sweep)

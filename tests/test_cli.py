@@ -333,3 +333,50 @@ def test_layout_writes_the_shipped_layout(capsys, tmp_path):
     assert code == 2 and "no such folder" in err
     code, out, _ = run(capsys, "simulate", "--steps", "3", "--record", str(tmp_path / "r.mcap"))
     assert code == 0 and "(its Foxglove layout: fleet layout --tasks pickpack)" in out
+
+
+def _in_a_terminal(argv: list[str], cwd) -> str:
+    """Run ``fleet ARGV`` with a pseudo-terminal as its stdout and stderr; all it wrote."""
+    import os
+    import pty
+    import subprocess
+
+    import fcntl
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))  # 30 rows, 100 columns
+    done = subprocess.Popen([sys.executable, "-m", "fleet", *argv], stdout=follower, stderr=follower, cwd=cwd,
+                            env={**os.environ, "COLUMNS": "100"})
+    os.close(follower)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(leader, 65536)
+        except OSError:  # the child closed its end
+            break
+        if not chunk:
+            break
+        out += chunk
+    done.wait(timeout=120)
+    os.close(leader)
+    return out.decode("utf-8", errors="replace")
+
+
+def _screen(text: str) -> list[str]:
+    """The lines a terminal shows: each line as left after its last carriage return."""
+    return [line.split("\r")[-1].rstrip() for line in text.replace("\r\n", "\n").split("\n")]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="pseudo-terminals are POSIX")
+def test_progress_shows_for_long_work_and_leaves_the_terminal_clean(tmp_path):
+    text = _in_a_terminal(["simulate", "--steps", "6000", "--record", "none"], tmp_path)
+    assert "simulating 4 robots" in text and "it/s" in text  # the bar was drawn (the run takes over a second)
+    shown = _screen(text)
+    assert any(line.startswith("seed: 4 robots, pickpack tasks, 6000 steps") for line in shown), shown
+    assert not any("it/s" in line or "simulating" in line for line in shown), shown
+    quiet = _in_a_terminal(["simulate", "--steps", "6000", "--record", "none", "--quiet"], tmp_path)
+    assert "simulating" not in quiet and "seed: 4 robots" in quiet
+    short = _in_a_terminal(["simulate", "--steps", "20", "--record", "none"], tmp_path)
+    assert "simulating" not in short  # work under a second: no bar at all
