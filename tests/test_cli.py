@@ -337,12 +337,11 @@ def test_layout_writes_the_shipped_layout(capsys, tmp_path):
 
 def _in_a_terminal(argv: list[str], cwd) -> str:
     """Run ``fleet ARGV`` with a pseudo-terminal as its stdout and stderr; all it wrote."""
+    import fcntl
     import os
     import pty
-    import subprocess
-
-    import fcntl
     import struct
+    import subprocess
     import termios
 
     leader, follower = pty.openpty()
