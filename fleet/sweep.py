@@ -168,14 +168,20 @@ def run_sweep(
                 if progress:
                     progress(k, len(jobs))
     elif engine == "ray":
+        if address is not None:
+            check_ray_address(address)
         try:
             import ray
         except ImportError:
             raise FleetError("--engine ray needs Ray: pip install 'fleet-planner[ray]' (or pip install ray)") from None
         started = not ray.is_initialized()
         if started:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                     num_cpus=workers if address is None else None)
+            try:
+                ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                         num_cpus=workers if address is None else None)
+            except (ConnectionError, TimeoutError) as exc:
+                where = f"--address {address}" if address else "a local Ray"
+                raise FleetError(f"{where}: Ray cannot connect ({str(exc).splitlines()[0]})") from None
         try:
             remote = ray.remote(_run_one)
             pending = [remote.remote(spec, n, s, q) for n, s, q in jobs]
@@ -192,6 +198,34 @@ def run_sweep(
     else:
         raise FleetError(f"--engine must be 'local' or 'ray', got {engine!r}")
     return sorted(rows, key=lambda r: (r["robots"], r["fault_rate"] or 0.0, r["seed"]))
+
+
+def check_ray_address(address: str, timeout: float = 5.0) -> None:
+    """A ``FleetError`` naming ``address`` unless something answers there
+    within ``timeout`` seconds (Ray's own connect retries for minutes).
+    ``auto`` and ``local`` are left to Ray; ``ray://HOST:PORT`` is Ray
+    Client's address, ``HOST:PORT`` a head node's GCS.
+
+    >>> check_ray_address("127.0.0.1:9", timeout=1.0)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    envs.errors.FleetError: --address 127.0.0.1:9: no Ray cluster answers there within 1 s (Connection refused); ...
+    """
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    where = address.split("://", 1)[-1]
+    host, _, port = where.rpartition(":")
+    if not host or not port.isdigit():
+        raise FleetError(f"--address {address}: expected HOST:PORT (or ray://HOST:PORT, auto, local)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise FleetError(f"--address {address}: no Ray cluster answers there within {timeout:g} s ({why}); start "
+                         "one with `ray start --head` and give the address it prints, or leave --address out for a "
+                         "local Ray") from None
 
 
 def summarise(rows: list[dict], mean_trip: float) -> dict:

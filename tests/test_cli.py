@@ -379,3 +379,16 @@ def test_progress_shows_for_long_work_and_leaves_the_terminal_clean(tmp_path):
     assert "simulating" not in quiet and "seed: 4 robots" in quiet
     short = _in_a_terminal(["simulate", "--steps", "20", "--record", "none"], tmp_path)
     assert "simulating" not in short  # work under a second: no bar at all
+
+
+def test_sweep_with_a_wrong_ray_address_fails_at_once_naming_it(capsys, tmp_path):
+    import time
+
+    t0 = time.perf_counter()
+    code, _, err = run(capsys, "sweep", "--map", "seed", "--robots", "2", "--seeds", "0", "--steps", "5",
+                       "--starts", "random", "--engine", "ray", "--address", "127.0.0.1:9", "--out", str(tmp_path))
+    assert code == 2 and err.count("\n") == 1 and "--address 127.0.0.1:9: no Ray cluster answers there" in err
+    assert time.perf_counter() - t0 < 10
+    code, _, err = run(capsys, "sweep", "--map", "seed", "--robots", "2", "--seeds", "0", "--starts", "random",
+                       "--engine", "ray", "--address", "nowhere", "--out", str(tmp_path))
+    assert code == 2 and "--address nowhere: expected HOST:PORT" in err
