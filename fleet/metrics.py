@@ -180,6 +180,20 @@ def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | No
         import matplotlib.pyplot as plt
     except ImportError:
         return f"matplotlib is not installed: no {path} (pip install 'fleet-planner[render]')"
+    fig = heatmap_figure(warehouse, waits, title, plt)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return None
+
+
+def heatmap_figure(warehouse: Warehouse, waits, title: str = "", plt=None):
+    """The congestion map over the layout, as a matplotlib figure: shelves
+    dark, packaging stations and robot homes marked (in the legend), and a
+    colour bar as tall as the map."""
+    if plt is None:
+        import matplotlib.pyplot as plt
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
     from envs.maps import Kind
 
     grid = np.asarray(waits, dtype=float)
@@ -189,11 +203,21 @@ def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | No
     ax.imshow(np.where(shelves, 0.25, 0.95), cmap="gray", vmin=0, vmax=1, interpolation="nearest")
     shown = np.ma.masked_where(grid <= 0, grid)
     im = ax.imshow(shown, cmap="YlOrRd", interpolation="nearest", alpha=0.9)
-    fig.colorbar(im, ax=ax, label="robot-steps waiting in the cell")
+    size = max(8.0, 600.0 / max(h, w))
+    for ids, marker, colour, label in ((warehouse.station_ids, "s", "tab:blue", "packaging station"),
+                                       (warehouse.home_ids, "o", "tab:green", "robot home")):
+        if len(ids):
+            rc = warehouse.cells[ids]
+            ax.scatter(rc[:, 1], rc[:, 0], s=size, marker=marker, facecolors="none", edgecolors=colour,
+                       linewidths=1.2, label=label)
+    if len(warehouse.station_ids) or len(warehouse.home_ids):
+        ax.legend(loc="upper left", bbox_to_anchor=(0.0, -0.02), ncol=2, frameon=False, fontsize=8)
+    cax = make_axes_locatable(ax).append_axes("right", size="3%", pad=0.08)  # as tall as the map
+    fig.colorbar(im, cax=cax, label="robot-steps waiting in the cell")
     ax.set_title(title or f"{warehouse.name}: where robots wait")
     ax.set_xticks([])
     ax.set_yticks([])
+    ax.set_xlim(-0.5, w - 0.5)
+    ax.set_ylim(h - 0.5, -0.5)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return None
+    return fig

@@ -67,3 +67,25 @@ def test_station_queue_by_hand():
     assert s["stations"] == [{"cell": [0, 5], "busy": 0.5, "queue_mean": 1.0, "queue_max": 2}]
     assert s["station_queue_mean"] == 1.0 and s["station_queue_max"] == 2
     assert s["robots"][0]["working"] == 0.5 and s["robots"][0]["waiting"] == 0.5
+
+
+def test_the_heatmap_marks_stations_and_homes_and_its_colour_bar_is_the_maps_height():
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from envs.maps import parse_map
+    from fleet.metrics import heatmap_figure
+
+    text = "P....\n.@@@.\n....r\n"  # a station at (0, 0), a home at (2, 4)
+    w = parse_map(text)
+    fig = heatmap_figure(w, np.arange(w.height * w.width, dtype=float).reshape(w.shape))
+    fig.canvas.draw()
+    ax, cax = fig.axes
+    marks = {c.get_label(): c.get_offsets().tolist() for c in ax.collections}
+    assert marks == {"packaging station": [[0.0, 0.0]], "robot home": [[4.0, 2.0]]}  # (x = col, y = row)
+    assert abs(ax.get_position().height - cax.get_position().height) < 1e-9
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["packaging station", "robot home"]
+    plt.close(fig)
