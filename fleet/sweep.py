@@ -300,24 +300,65 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> lis
     if meta.get("fault_axis"):
         _plot_faults(plt, out, sizes, meta)
         return notes
-    xs = [p["robots"] for p in sizes]
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
-    ax1.fill_between(xs, [p["throughput_min"] for p in sizes], [p["throughput_max"] for p in sizes], alpha=0.25,
-                     label="spread over seeds")
-    ax1.plot(xs, [p["throughput_median"] for p in sizes], "o-", label="throughput (median)")
-    ax1.plot(xs, [p["free_flow"] for p in sizes], "--", label="free-flow bound")
-    if summary["knee"] is not None:
-        ax1.axvline(summary["knee"], color="grey", linestyle=":", label=f"knee ({summary['knee']} robots)")
-    ax1.set_ylabel("tasks per step")
-    ax1.legend()
-    ax1.set_title(f"{meta.get('map', '')}: throughput against fleet size")
-    ax2.plot(xs, [100 * p["waiting_share"] for p in sizes], "o-", color="tab:orange")
-    ax2.set_ylabel("waiting robots (% of robot-steps)")
-    ax2.set_xlabel("robots")
-    fig.tight_layout()
+    fig = throughput_figure(plt, sizes, summary, meta)
     fig.savefig(out / "throughput.png", dpi=110)
     plt.close(fig)
     return notes
+
+
+def throughput_figure(plt, sizes: list[dict], summary: dict, meta: dict):
+    """Throughput against fleet size (median, spread over seeds, the
+    free-flow bound, the knee; for pickpack the order rate as the ceiling it
+    is), the waiting share from 0, and for pickpack orders per hour and the
+    95th percentile cycle time; fleet sizes as whole numbers, the run's
+    settings in the title."""
+    from matplotlib.ticker import MaxNLocator
+
+    xs = [p["robots"] for p in sizes]
+    orders = meta.get("tasks") == "pickpack" and any(p.get("orders_per_hour_median") is not None for p in sizes)
+    fig, axes = plt.subplots(3 if orders else 2, 1, figsize=(7, 9.5 if orders else 7), sharex=True)
+    ax1, ax2 = axes[0], axes[1]
+    ax1.fill_between(xs, [p["throughput_min"] for p in sizes], [p["throughput_max"] for p in sizes], alpha=0.25,
+                     color="tab:blue", label="spread over seeds")
+    ax1.plot(xs, [p["throughput_median"] for p in sizes], "o-", color="tab:blue", label="throughput (median)")
+    ax1.plot(xs, [p["free_flow"] for p in sizes], "--", color="tab:green", label="free-flow bound")
+    rate = meta.get("order_rate")
+    if orders and rate:  # every order is two goals (the pick, the drop): the rate caps tasks per step
+        ceiling = 2 * rate / 3600.0 * meta.get("step_seconds", 1.0)
+        ax1.axhline(ceiling, color="tab:red", linestyle="-.", label=f"order rate ({rate:g} an hour)")
+    if summary["knee"] is not None:
+        ax1.axvline(summary["knee"], color="grey", linestyle=":", label=f"knee ({summary['knee']} robots)")
+    ax1.set_ylabel("tasks per step")
+    ax1.set_ylim(bottom=0)
+    ax1.legend()
+    seeds = meta.get("seeds") or []
+    settings = (f"{meta.get('tasks', '')} tasks, {meta.get('starts', '')} starts, {meta.get('steps', '')} steps, "
+                f"{len(seeds)} seed{'' if len(seeds) == 1 else 's'}")
+    ax1.set_title(f"{meta.get('map', '')}: throughput against fleet size\n{settings}")
+    ax2.plot(xs, [100 * p["waiting_share"] for p in sizes], "o-", color="tab:orange")
+    ax2.set_ylabel("waiting robots (% of robot-steps)")
+    ax2.set_ylim(bottom=0)
+    if orders:
+        ax3 = axes[2]
+        ax3.plot(xs, [p.get("orders_per_hour_median") for p in sizes], "o-", color="tab:purple",
+                 label="orders per hour (median)")
+        ax3.set_ylabel("orders per hour")
+        ax3.set_ylim(bottom=0)
+        p95 = [p.get("order_cycle_time_p95_s_median") for p in sizes]
+        if any(v is not None for v in p95):
+            twin = ax3.twinx()
+            twin.plot(xs, [v if v is not None else float("nan") for v in p95], "s--", color="tab:brown",
+                      label="95th percentile cycle time")
+            twin.set_ylabel("cycle time, 95th percentile (s)")
+            twin.set_ylim(bottom=0)
+            lines = ax3.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+            ax3.legend(lines, [ln.get_label() for ln in lines], loc="upper left")
+    axes[-1].set_xlabel("robots")
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    if len(xs) <= 12:
+        axes[-1].set_xticks(xs)
+    fig.tight_layout()
+    return fig
 
 
 def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
@@ -363,7 +404,7 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
     summary = summarise(rows, _mean_trip(spec))
     meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
             "engine": engine, "seeds": list(seeds), "seconds": seconds, "fault_axis": spec.fault_axis,
-            "fault_response": spec.fault_response}
+            "fault_response": spec.fault_response, "order_rate": spec.order_rate}
     notes = write_outputs(out, rows, summary, meta)
     failed = [r for r in rows if r["error"]]
     for r in failed:

@@ -108,3 +108,37 @@ def test_a_sweep_without_matplotlib_lists_only_what_it_wrote(tmp_path, capsys, m
     assert f"results in {tmp_path}/results.csv, summary.json\n" in out
     assert "matplotlib is not installed: no throughput.png" in out + err
     assert not (tmp_path / "throughput.png").exists()
+
+
+def test_the_sweep_plot_reads_as_it_should():
+    """Whole fleet sizes on the axis, the waiting panel from 0, waiting and
+    the bound in colours of their own, the settings in the title; a pickpack
+    sweep draws its order rate as a ceiling and plots orders per hour and the
+    95th percentile cycle time."""
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    from fleet.sweep import throughput_figure
+
+    sizes = [{"robots": n, "throughput_min": 0.1 * n, "throughput_max": 0.2 * n, "throughput_median": 0.15 * n,
+              "free_flow": 0.3 * n, "waiting_share": 0.05 * n, "orders_per_hour_median": 50.0 * n,
+              "order_cycle_time_p95_s_median": 30.0 + n} for n in (2, 4, 6)]
+    meta = {"map": "seed", "tasks": "pickpack", "starts": "random", "steps": 200, "seeds": [0, 1, 2],
+            "order_rate": 720.0}
+    fig = throughput_figure(plt, sizes, {"knee": None}, meta)
+    ax1, ax2, ax3 = fig.axes[:3]
+    assert ax3.get_xticks().tolist() == [2, 4, 6]
+    assert ax2.get_ylim()[0] == 0 and ax1.get_ylim()[0] == 0
+    assert "pickpack tasks, random starts, 200 steps, 3 seeds" in ax1.get_title()
+    colours = {ln.get_label(): mcolors.to_hex(ln.get_color()) for ln in ax1.get_lines()}
+    waiting = mcolors.to_hex(ax2.get_lines()[0].get_color())
+    assert waiting != colours["free-flow bound"] and colours["free-flow bound"] != colours["throughput (median)"]
+    ceiling = [ln for ln in ax1.get_lines() if ln.get_label().startswith("order rate")]
+    assert ceiling and ceiling[0].get_ydata()[0] == pytest.approx(2 * 720 / 3600)
+    assert ax3.get_lines()[0].get_ydata().tolist() == [100.0, 200.0, 300.0]
+    assert fig.axes[3].get_lines()[0].get_ydata().tolist() == [32.0, 34.0, 36.0]  # the cycle time's own axis
+    plt.close(fig)
