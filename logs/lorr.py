@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from envs.maps import OFFSETS
 from logs._types import RecordingError
 
 __all__ = ["LETTERS", "LoRROutput"]
@@ -48,7 +49,7 @@ __all__ = ["LETTERS", "LoRROutput"]
 #: The Start-Kit's action letters, by the turn model's action codes (forward, clockwise, counter, wait).
 LETTERS = "FRCW"
 _SK_HEADING = "ESWN"  # the Start-Kit's orientation letters, 0 east .. 3 north
-_OFFSETS = np.array([(-1, 0), (0, 1), (1, 0), (0, -1)], dtype=np.int64)  # fleet's headings N, E, S, W
+_OFFSETS = np.array(OFFSETS, dtype=np.int64)  # (dr, dc) of fleet's headings N, E, S, W
 SEGMENT = 100  # ticks per path segment (the Start-Kit's hard-coded chunk)
 
 
@@ -86,10 +87,6 @@ class LoRROutput:
         self.planner_times: list[float] = []
         self.busy_ticks = np.zeros(len(self.starts), dtype=np.int64)
 
-    @property
-    def ticks(self) -> int:
-        return int(sum(len(a) for a in self._actual))
-
     def step(self, actual: np.ndarray, asked: np.ndarray, busy: np.ndarray, planner_seconds: float) -> None:
         """One step: ``(ticks, n)`` actions done and asked for, which robots had a task."""
         self._actual.append(np.asarray(actual, dtype=np.int8))
@@ -97,11 +94,9 @@ class LoRROutput:
         self.busy_ticks += np.asarray(busy, dtype=np.int64) * len(actual)
         self.planner_times.append(float(planner_seconds))
 
-    def states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Replay the actions from the starts: ``(rc, heading, counter)`` after
-        the last tick, and the ``(segments, n, 4)`` snapshots ``(row, col,
-        heading, counter)`` at every segment's first tick."""
-        actual = np.concatenate(self._actual) if self._actual else np.zeros((0, len(self.starts)), np.int8)
+    def _snapshots(self, actual: np.ndarray) -> np.ndarray:
+        """Replay ``actual`` from the starts: the ``(segments, n, 4)`` states
+        ``(row, col, heading, counter)`` at every segment's first tick."""
         rc, head = self.starts.copy(), self.headings.copy()
         count = np.zeros(len(rc), dtype=np.int64)
         snaps = []
@@ -116,7 +111,7 @@ class LoRROutput:
             head[done & (a == 1)] = (head[done & (a == 1)] + 1) % 4
             head[done & (a == 2)] = (head[done & (a == 2)] + 3) % 4
             count[done] = 0
-        return rc, head, count, np.array(snaps, dtype=np.int64).reshape(-1, len(rc), 4)
+        return np.array(snaps, dtype=np.int64).reshape(-1, len(rc), 4)
 
     def _paths(self, actions: np.ndarray, snaps: np.ndarray) -> list[str]:
         n = actions.shape[1]
@@ -135,54 +130,24 @@ class LoRROutput:
                 out[i].append(f"[({t0},{r},{c},{int(_sk(h))},{k}):({runs})]")
         return ["".join(p) for p in out]
 
-    def write(self, *, tasks_finished: int, events, tasks, delays, schedule, errors=()) -> dict:
+    def write(self, *, tasks_finished: int, events, tasks, delays, schedule) -> None:
         """Write the file: the run so far. ``tasks``: ``(id, tick revealed,
         [(row, col), ...])``; ``delays``: ``(robot, first tick, ticks)``
         (ticks counted from 1, as fleet counts them); ``schedule``: ``(tick,
-        robot, task id)`` assignments. Returns the summary written."""
+        robot, task id)`` assignments."""
         n = len(self.starts)
         actual = np.concatenate(self._actual) if self._actual else np.zeros((0, n), np.int8)
         asked = np.concatenate(self._asked) if self._asked else np.zeros((0, n), np.int8)
-        _, _, _, snaps = self.states()
         refused = np.argwhere((asked == 0) & (actual != 0))
         errs = [[int(i), -1, int(t) + 1, "Agent waits instead of F: the cell ahead is not free"] for t, i in refused]
-        errs += [list(e) for e in errors]
-        intervals = [[] for _ in range(n)]
-        for robot, first, ticks in delays:
-            intervals[robot].append([int(first) - 1, int(first) - 1 + int(ticks)])
-        sched = [[] for _ in range(n)]
-        for tick, robot, task in schedule:
-            sched[robot].append(f"{tick}:{task}")
-        sched = [",".join(s) for s in sched]
-        timeouts = sum(1 for s in self.planner_times if s > self.time_limit)
-        data = {
-            "actionModel": "MAPF_T",
-            "version": self.version,
-            "teamSize": n,
-            "numTaskFinished": int(tasks_finished),
-            "sumOfCost": int(self.busy_ticks.sum()),
-            "makespan": int(len(actual)),
-            "numPlannerErrors": len(errs),
-            "numScheduleErrors": 0,
-            "numEntryTimeouts": timeouts,
-            "agentMaxCounter": self.k,
-            "outputSegmentSize": SEGMENT,
-            "delayIntervals": intervals,
-            "start": [[int(r), int(c), _SK_HEADING[int(_sk(h))]] for (r, c), h in zip(self.starts.tolist(),
-                                                                                     self.headings.tolist(),
-                                                                                     strict=True)],
-            "actualPaths": self._paths(actual, snaps),
-            "events": [[int(t), int(r), int(k), int(q)] for t, r, k, q in events],
-            "tasks": [[int(k), int(t), [int(v) for rc in cells for v in rc]] for k, t, cells in tasks],
-            "plannerPaths": self._paths(asked, snaps),
-            "plannerTimes": [round(s, 6) for s in self.planner_times],
-            "errors": errs,
-            "actualSchedule": sched,
-            "plannerSchedule": sched,
-            "scheduleErrors": [],
-        }
+        start = [[int(r), int(c), _SK_HEADING[int(_sk(h))]]
+                 for (r, c), h in zip(self.starts.tolist(), self.headings.tolist(), strict=True)]
+        times = [round(s, 6) for s in self.planner_times]
         if self.version.startswith("2023"):
-            data = self._edition_2023(data, actual, asked, events, tasks, schedule)
+            data = self._edition_2023(actual, asked, start, int(tasks_finished), errs, times, events, tasks, schedule)
+        else:
+            data = self._edition_2026(actual, asked, start, int(tasks_finished), errs, times, events, tasks,
+                                      delays, schedule)
         tmp = self.path.with_name(self.path.name + ".part")
         try:
             with open(tmp, "w", encoding="utf-8") as f:
@@ -191,9 +156,44 @@ class LoRROutput:
         except OSError as exc:
             tmp.unlink(missing_ok=True)
             raise RecordingError(f"{self.path}: cannot write the LoRR output ({exc.strerror or exc})") from None
-        return {k: data.get(k, 0) for k in ("numTaskFinished", "makespan", "numPlannerErrors", "numEntryTimeouts")}
 
-    def _edition_2023(self, data: dict, actual, asked, events, tasks, schedule) -> dict:
+    def _edition_2026(self, actual, asked, start, finished, errs, times, events, tasks, delays, schedule) -> dict:
+        """The Start-Kit v3.1.0's layout (``--outputScreen 1``)."""
+        n = len(self.starts)
+        snaps = self._snapshots(actual)
+        intervals = [[] for _ in range(n)]
+        for robot, first, ticks in delays:
+            intervals[robot].append([int(first) - 1, int(first) - 1 + int(ticks)])
+        sched = [[] for _ in range(n)]
+        for tick, robot, task in schedule:
+            sched[robot].append(f"{tick}:{task}")
+        sched = [",".join(s) for s in sched]
+        return {
+            "actionModel": "MAPF_T",
+            "version": self.version,
+            "teamSize": n,
+            "numTaskFinished": finished,
+            "sumOfCost": int(self.busy_ticks.sum()),
+            "makespan": int(len(actual)),
+            "numPlannerErrors": len(errs),
+            "numScheduleErrors": 0,
+            "numEntryTimeouts": sum(1 for s in self.planner_times if s > self.time_limit),
+            "agentMaxCounter": self.k,
+            "outputSegmentSize": SEGMENT,
+            "delayIntervals": intervals,
+            "start": start,
+            "actualPaths": self._paths(actual, snaps),
+            "events": [[int(t), int(r), int(k), int(q)] for t, r, k, q in events],
+            "tasks": [[int(k), int(t), [int(v) for rc in cells for v in rc]] for k, t, cells in tasks],
+            "plannerPaths": self._paths(asked, snaps),
+            "plannerTimes": times,
+            "errors": errs,
+            "actualSchedule": sched,
+            "plannerSchedule": sched,
+            "scheduleErrors": [],
+        }
+
+    def _edition_2023(self, actual, asked, start, finished, errs, times, events, tasks, schedule) -> dict:
         """The 2023 Start-Kit's layout (v1.1.5, ``saveResults``), for a 2023
         problem: one action a step, ``actualPaths`` and ``plannerPaths`` as
         comma-separated letters, ``events`` per robot ``[task id, step,
@@ -210,16 +210,16 @@ class LoRROutput:
         order = sorted((tick, task) for tick, _, task in schedule)
         return {
             "actionModel": "MAPF_T",
-            "AllValid": "Yes" if not data["errors"] else "No",
+            "AllValid": "Yes" if not errs else "No",
             "teamSize": n,
-            "start": data["start"],
-            "numTaskFinished": data["numTaskFinished"],
+            "start": start,
+            "numTaskFinished": finished,
             "sumOfCost": int(self.busy_ticks.sum()),
             "makespan": int(self.busy_ticks.max()) if n else 0,
             "actualPaths": [",".join(LETTERS[a] for a in col) for col in actual.T.tolist()],
             "plannerPaths": [",".join(LETTERS[a] for a in col) for col in asked.T.tolist()],
-            "plannerTimes": data["plannerTimes"],
-            "errors": [[e[0], e[1], e[2], "vertex conflict"] for e in data["errors"]],
+            "plannerTimes": times,
+            "errors": [[e[0], e[1], e[2], "vertex conflict"] for e in errs],
             "events": [[e for _, _, e in sorted(evs, key=lambda x: (x[0], x[1]))] for evs in per_robot],
             "tasks": [[task, int(cells[task][0]), int(cells[task][1])] for _, task in order],
         }
