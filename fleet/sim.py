@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, resolve_targets
+from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS, TURN_WAIT, resolve_targets
 from envs.errors import EnvError
 from envs.faults import FOREVER, FaultModel
 from envs.maps import Warehouse, load_map
@@ -209,11 +209,11 @@ def simulate(
     names = list(env.possible_agents)
     policy = SchedulerPolicy(w, scheduler, names, fault_response, motion, ticks=agent_counter)
     policy.faults(env.fault_events, env.state)
+    first_goals = np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None])
     if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
-        table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None]))
+        table.learn(first_goals)
     if scheduler.turn_table is not None:  # and the turn model's routes over headings
-        scheduler.turn_table.learn(np.unique([w.cell_id(infos[a]["goal"]) for a in names
-                                              if infos[a]["goal"] is not None]))
+        scheduler.turn_table.learn(first_goals)
     scheduler.reset(len(names))  # set up before the first step, which then only plans
     metrics = FleetMetrics(w, names, step_seconds)
     observers: list = [_MetricsObserver(metrics)]
@@ -569,7 +569,9 @@ class _LoRRObserver(_Observer):
 
     def __init__(self, out, env, names: list[str]) -> None:
         self.out, self.env, self.names = out, env, names
-        self.heading = np.array([h for h in env._heading], dtype=np.int64)
+
+    def _headings(self, infos: dict) -> np.ndarray:
+        return np.array([HEADINGS.index(infos[a]["heading"]) for a in self.names], dtype=np.int64)
 
     def step(self, o: StepOutcome) -> None:
         env = self.env
@@ -577,9 +579,8 @@ class _LoRRObserver(_Observer):
         if env.agent_counter > 1:
             self.out.step(env.tick_actions, env.tick_commands, busy, o.planner_seconds)
             return
-        heading = env._heading.astype(np.int64)
         moved = np.array([b != c for b, c in zip(o.before, o.after, strict=True)], dtype=bool)
-        turn = (heading - self.heading) % 4
+        turn = (self._headings(o.infos) - self._headings(o.old_infos)) % 4
         actual = np.full(len(self.names), TURN_WAIT, dtype=np.int8)
         actual[turn == 1] = CLOCKWISE
         actual[turn == 3] = COUNTER
@@ -587,7 +588,6 @@ class _LoRRObserver(_Observer):
         collided = np.array([o.infos[a]["collided"] if a in o.infos else False for a in self.names], dtype=bool)
         asked = actual.copy()
         asked[collided] = FORWARD
-        self.heading = heading
         self.out.step(actual[None], asked[None], busy, o.planner_seconds)
 
 
