@@ -607,7 +607,9 @@ class LifelongScheduler:
             todo, must = np.concatenate([np.flatnonzero(redo), due]), redo
             todo = todo[np.argsort(rank[todo], kind="stable")]
         t_plan = time.perf_counter()
-        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t)
+        turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
+        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
+                   turn_rows)
         self._from_scratch = False
         t_planned = time.perf_counter()
         # PIBT executes the plans: each robot's first choice is its plan's next cell.
@@ -624,15 +626,10 @@ class LifelongScheduler:
         preferred[idle] = np.where(self._on_station[cells[idle]], -1, cells[idle])
         tie = self.rng.random(self.n_cells + 1)
         t_pibt = time.perf_counter()
-        if self.motion == "turn":  # PIBT's costs count the turns: a robot pushed aside goes ahead if it can
-            tpool, trows = self._turn_rows(goals, pool)
-            trows = np.where(goals < 0, -1, trows)
-            tbig = int(np.iinfo(tpool.dtype).max) if np.issubdtype(tpool.dtype, np.integer) else 1 << 62
-            heads = self._headings
-        else:
-            tpool, trows, tbig, heads = pool[:0], rows, big, np.zeros(0, dtype=np.int64)
-        nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie, heads, tpool,
-                    trows, tbig)
+        # In the turn model PIBT's costs count the turns: a robot pushed aside goes ahead if it can.
+        heads = self._headings if self.motion == "turn" else np.zeros(0, dtype=np.int64)
+        nxt = _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie, heads,
+                    *turn_rows)
         t_moved = time.perf_counter()
         if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
             self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)
@@ -699,12 +696,14 @@ class LifelongScheduler:
         self.closed = ids
         self._from_scratch = True
 
-    def _turn_rows(self, goals: np.ndarray, pool: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The turn model's route rows for the goals in use (the searches' costs); empty in the grid model."""
+    def _turn_rows(self, goals: np.ndarray, pool: np.ndarray, rows: np.ndarray,
+                   big: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """The turn model's route rows for the goals in use (the searches' and
+        PIBT's costs, which count the turns): ``(pool, rows, big)`` as ``_rows``
+        gives them; in the grid model an empty pool and the grid's rows."""
         if self.motion != "turn":
-            return pool[:0], np.zeros(len(goals), dtype=np.int64)
-        tpool, rows, _ = self._rows(goals, self.turn_table)
-        return tpool, rows
+            return pool[:0], rows, big
+        return self._rows(goals, self.turn_table)
 
     def replan_all(self) -> None:
         """Plan every robot from scratch at the next step."""
@@ -717,7 +716,8 @@ class LifelongScheduler:
         _hold_cells(self._res.view, cells, t)
         self.stats["full_replans"] += 1
 
-    def _plan(self, todo, must, budget, keep, order, rank, cells, goals, busy, rows, pool, big, t) -> None:
+    def _plan(self, todo, must, budget, keep, order, rank, cells, goals, busy, rows, pool, big, t,
+              turn_rows) -> None:
         plans = (self._path, self._t0, self._len, self._kind, self._hold_steps, self._work_until)
         before = self._counts.copy()
         expanded = self._space.expanded
@@ -725,7 +725,7 @@ class LifelongScheduler:
         m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
                          rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
                          self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
-                         self._replanned, self._counts, BUMP_HELD, self._headings, *self._turn_rows(goals, pool))
+                         self._replanned, self._counts, BUMP_HELD, self._headings, *turn_rows[:2])
         self.replanned = self._replanned[:m].tolist()
         self.stats["robot_replans"] += int(self._counts[0] - before[0])
         self.stats["no_path"] += int(self._counts[1] - before[1])
