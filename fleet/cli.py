@@ -366,9 +366,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise FleetError(f"--robots must be at least 1, got {args.robots}")
     if args.steps < 1:
         raise FleetError(f"--steps must be at least 1, got {args.steps}")
-    if args.tasks == "pickpack" and warehouse.station_ids.size == 0:
-        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
-                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
+    _check_stations(warehouse, args.tasks)
     _check_orders(args)
     faults = _fault_model(args, warehouse)
     if problem is not None and problem.delay is not None and problem.delay.p_delay > 0:
@@ -551,15 +549,20 @@ def _check_orders(args: argparse.Namespace) -> None:
         raise FleetError(f"--step-seconds must be > 0, got {args.step_seconds}")
 
 
+def _check_stations(warehouse: Warehouse, tasks: str) -> None:
+    """Pickpack tasks need packaging stations on the map."""
+    if tasks == "pickpack" and warehouse.station_ids.size == 0:
+        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
+                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
+
+
 def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str) -> None:
     """The map, tasks and starts of a run, checked once, before any worker
     starts: an environment of the largest fleet is set up and reset (its
     ``EnvError`` or ``MapError`` is the one line the user sees)."""
     from envs.warehouse_v0 import parallel_env
 
-    if tasks == "pickpack" and warehouse.station_ids.size == 0:
-        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
-                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
+    _check_stations(warehouse, tasks)
     hint = " (use --starts random)" if starts == "homes" and len(warehouse.home_ids) == 0 else ""
     try:
         parallel_env(map=warehouse, n_robots=robots, tasks=tasks, starts=starts, max_cycles=1).reset(seed=0)
@@ -625,13 +628,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_layout(args: argparse.Namespace) -> int:
     """Write the Foxglove layout shipped with the package (it lives inside the
     installed ``logs`` package, where a user of a wheel cannot see it)."""
-    from importlib import resources
+    from logs.layout import layout, shipped_text
 
     if args.map is None and args.tasks is None:
-        text = resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
+        text = shipped_text()
     else:
-        from logs.layout import layout
-
         warehouse = load_map(args.map) if args.map is not None else None
         text = json.dumps(layout(warehouse, args.tasks), indent=2) + "\n"
     out = Path(args.out)

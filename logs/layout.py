@@ -22,13 +22,14 @@ from importlib import resources
 
 from envs.maps import Warehouse
 
-__all__ = ["camera", "layout", "plot"]
+__all__ = ["camera", "layout", "plot", "shipped_text"]
 
 _ASPECT = 1.6  # the 3D panel's width over its height, as the layout splits the window
 
 
-def _shipped() -> dict:
-    return json.loads(resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8"))
+def shipped_text() -> str:
+    """The layout file shipped inside the package, as it is."""
+    return resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
 
 
 def camera(lay: dict) -> dict:
@@ -43,7 +44,7 @@ def plot(lay: dict, name: str) -> dict:
 
 def layout(warehouse: Warehouse | None = None, tasks: str | None = None) -> dict:
     """The shipped layout, its camera fitted to ``warehouse`` and its plots to ``tasks``."""
-    lay = _shipped()
+    lay = json.loads(shipped_text())
     if warehouse is not None:  # the visible height of the top-down view is about distance * 2 tan(fovy / 2)
         cam = camera(lay)
         span = max(warehouse.height, warehouse.width / _ASPECT) * 1.1
