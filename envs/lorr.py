@@ -699,6 +699,7 @@ class LoRRPool:
         e = problem.errands
         self._chain = csum[e[1:] - 1] - csum[e[:-1]]  # Manhattan length of each task's errand chain
         self._first_rc = rc[e[:-1]]
+        self._n_errands = np.diff(e)  # errands of each task of the file
 
     def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
         """Start again: reveal the first ``int(numTasksReveal * n_robots)`` tasks."""
@@ -743,10 +744,8 @@ class LoRRPool:
         if task < 0:
             return -1, IDLE
         self.errand[robot] += 1
-        line = self.reveal_log[task][2]
-        n_errands = int(self.problem.errands[line + 1] - self.problem.errands[line])
         self.events.append((self.now, robot, task, int(self.errand[robot])))
-        if self.errand[robot] < n_errands:
+        if self.errand[robot] < self._n_errands[self.reveal_log[task][2]]:
             return self._errand_cell(robot), TO_PICK
         self.task_of[robot] = -1
         self.finished += 1
@@ -786,12 +785,10 @@ class LoRRPool:
     def errands_now(self) -> list[tuple[int, int, int] | None]:
         """Each robot's ``(task id, the errand it is on counting from 1, errands
         in the task)``, ``None`` for a robot without a task."""
-        e = self.problem.errands
         out: list[tuple[int, int, int] | None] = []
         for robot, task in enumerate(self.task_of.tolist()):
             if task < 0:
                 out.append(None)
             else:
-                line = self.reveal_log[task][2]
-                out.append((task, int(self.errand[robot]) + 1, int(e[line + 1] - e[line])))
+                out.append((task, int(self.errand[robot]) + 1, int(self._n_errands[self.reveal_log[task][2]])))
         return out
