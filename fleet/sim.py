@@ -149,6 +149,7 @@ def simulate(
     ticks: int | None = None,
     lorr_output: str | Path | None = None,
     time_limit: float = 1.0,
+    record_process: bool = True,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -157,7 +158,11 @@ def simulate(
     more than half the robots made no progress over the scheduler's stuck
     window at least once (the scheduler then breaks the jam). With ``record``
     a ``logs.Recorder`` observes every step and writes the run to that MCAP
-    file; the file is closed, and valid, whatever stops the loop.
+    file; the file is closed, and valid, whatever stops the loop (what
+    stopped it is logged as an ``interrupted`` event). The recorder runs in a
+    second process (``logs.background``), so the loop only hands each step
+    over; ``record_process=False`` writes in the loop's own thread (the same
+    bytes, more time per step).
 
     ``pick_time``, ``drop_time`` (seconds), ``order_rate`` (orders per hour,
     a Poisson stream) and ``backlog`` (orders waiting at the start) shape
@@ -231,6 +236,8 @@ def simulate(
                 "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
                               "stuck_window": scheduler.stuck_window},
                 "learn_congestion": bool(learn_congestion)}
+        if record_process:
+            from logs.background import BackgroundRecorder as Recorder  # the same file, written by a second process
         recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
         observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics,
                                             getattr(source, "errands_now", None)))
@@ -257,6 +264,7 @@ def simulate(
     # out of the collector's sight, a full collection no longer walks it. At
     # 8,000 robots one took 75 ms, every third step, and freed nothing.
     gc.freeze()
+    stop = None
     try:
         for o in observers:
             o.start(first)
@@ -278,12 +286,15 @@ def simulate(
                 progress(step, steps)
         for o in observers:
             o.end()
+    except BaseException as exc:
+        stop = exc
+        raise
     finally:
         gc.unfreeze()
         if tasks == "pickpack":
             metrics.add_orders(source.orders, source.waiting)
-        if recorder is not None:
-            recorder.close()
+        if recorder is not None:  # closes the file, with an ``interrupted`` event if the loop failed
+            recorder.__exit__(type(stop) if stop is not None else None, stop, None)
         if lorr is not None:
             _write_lorr(lorr, source, env)
     seconds = time.perf_counter() - t0
@@ -620,6 +631,7 @@ class _RecordingObserver(_Observer):
     def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None,
                  metrics: FleetMetrics, errands=None) -> None:
         self.recorder, self.names, self.metrics = recorder, names, metrics
+        self.plain = hasattr(recorder, "in_process") and not recorder.in_process  # a BackgroundRecorder's process
         self.errands = errands  # each robot's (task, errand, errands), for tasks of several errands
         self.cell_rc = [(int(r), int(c)) for r, c in warehouse.cells]
         self.orders = _OrderLog(orders, names, warehouse) if orders is not None else None
@@ -628,7 +640,7 @@ class _RecordingObserver(_Observer):
     def start(self, first: StepOutcome) -> None:
         events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
         events += self._faults(first)
-        self.recorder.step(0, _states(self.names, first.after, first.infos, errands=self._errands()),
+        self.recorder.step(0, _states(self.names, first.after, first.infos, errands=self._errands(), plain=self.plain),
                            self._metrics(0, 0), events, closed=self._closed(first))
 
     def step(self, o: StepOutcome) -> None:
@@ -640,7 +652,7 @@ class _RecordingObserver(_Observer):
         if self.orders is not None:
             events += self.orders.events(o.step)
         events += self._faults(o)
-        states = _states(self.names, o.after, o.infos, o.waiting, self._errands())
+        states = _states(self.names, o.after, o.infos, o.waiting, self._errands(), self.plain)
         self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
                            closed=self._closed(o))
 
@@ -684,23 +696,25 @@ class _RecordingObserver(_Observer):
         return out
 
 
-def _states(names, cells, infos, waiting=None, errands=None):
+def _states(names, cells, infos, waiting=None, errands=None, plain=False):
     """The robots as the recorder sees them, a waiting robot (``StepOutcome.waiting``)
-    drawn as ``waiting``; ``errands``: each robot's errand (tasks of several errands)."""
+    drawn as ``waiting``; ``errands``: each robot's errand (tasks of several errands).
+    ``plain``: as plain tuples in ``RobotState``'s order (what a ``BackgroundRecorder``
+    sends on, built in a fifth of the time)."""
     from logs import RobotState
 
     out = []
     for k, a in enumerate(names):
         r, c = cells[k]
         info = infos[a]
-        if info.get("stopped", 0):
+        if info["stopped"]:
             phase = "stopped"
-        elif info.get("delayed", 0):
+        elif info["delayed"]:
             phase = "delayed"
         else:
             phase = "waiting" if waiting is not None and waiting[k] else info["phase"]
-        out.append(RobotState(a, r, c, phase, info["goal"], info.get("heading"),
-                              errands[k] if errands is not None else None))
+        state = (a, r, c, phase, info["goal"], info.get("heading"), errands[k] if errands is not None else None)
+        out.append(state if plain else RobotState._make(state))
     return out
 
 
@@ -758,10 +772,11 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
         out.append(Event("info", a, "task_finished", f"task {infos[a]['tasks_completed']} finished"))
     # A new goal is a new task (at a goal, or after the work there).
     for a in names:
-        goal = infos[a]["goal"]
-        if goal is not None and infos[a]["phase"] in ("to_pick", "to_station") and (
-                old_infos is None or old_infos[a]["goal"] != goal):
-            out.append(Event("info", a, "task_assigned", f"{infos[a]['phase']} {tuple(goal)}"))
+        info = infos[a]
+        goal = info["goal"]
+        if goal is not None and (old_infos is None or old_infos[a]["goal"] != goal) and (
+                info["phase"] in ("to_pick", "to_station")):
+            out.append(Event("info", a, "task_assigned", f"{info['phase']} {tuple(goal)}"))
     for a in hit:
         out.append(Event("warning", a, "collision", "move blocked by another robot"))
     if scheduler is not None:

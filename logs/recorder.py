@@ -48,19 +48,22 @@ update it in place (``/scene`` then takes 0.07 ms per step) and merge routes in
 from cached encodings. The two project topics stay JSON Schema, as their
 contract says.
 
-Cost (``bench/recorder_step.py``, same machine): ``Recorder.step`` with 100
-robots on ``kiva-33x46``, about ten 32-cell route replans and four events per
-step, takes 0.36 ms per step (building the 100 ``RobotState`` values 0.08 ms
-more), and the file holds 25 bytes per robot-step. Inside the lifelong loop
-(``fleet/sim.py``'s, about 3.9 ms per step here) the same call measured
-0.51-0.58 ms per step and 22 bytes per robot-step.
+Cost (``bench/recorder_step.py``, same machine, 2026-12-19): ``Recorder.step``
+with 100 robots on ``kiva-33x46``, about ten 32-cell route replans and four
+events per step, takes 0.63 ms per step (building the 100 ``RobotState``
+values 0.06 ms more), and the file holds 25 bytes per robot-step. In the
+lifelong loop (1.8-2.5 ms per step here) that is +29 % wall time
+(``bench/record.py --inline``); ``fleet.sim.simulate`` therefore runs the
+recorder in a second process (``logs.background``), for +7 to +12 %.
 
 Faults. On an exception or Ctrl-C inside ``with Recorder(...)`` the recorder
 logs an ``interrupted`` event and closes a valid file; a Ctrl-C that lands
 while a step is being written waits until that step is whole. Each completed
 chunk is flushed to the OS at once, so a killed process loses at most the
 chunk in progress (a few steps); ``logs.reader.recover`` gives back every
-complete chunk, that is, every step before it.
+complete chunk, that is, every step before it. A write that fails (a full
+disk) raises ``RecordingError`` naming the step, and the file is left as the
+OS holds it, for ``recover``.
 
 Example::
 
@@ -140,7 +143,7 @@ _LABEL_RGBA = (0.08, 0.08, 0.1, 1.0)
 def fleet_version() -> str:
     """The installed project's version (``0+unknown`` from an uninstalled tree)."""
     try:
-        return version("fleet")
+        return version("fleet-planner")  # the distribution's name (the import package is fleet)
     except PackageNotFoundError:
         return "0+unknown"
 
@@ -308,20 +311,11 @@ class Recorder:
         # The writer never closes a chunk by itself: ``step`` does, between two
         # steps, so that every chunk holds whole steps (and so does a recovery).
         self.chunk_size = int(chunk_size)
-        self._writer = Writer(self._fp, chunk_size=1 << 40, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
-        self._writer.start(profile="", library=f"fleet/{self.metadata['fleet_version']} {LIBRARY_IDENTIFIER}")
-        self._writer.add_metadata(METADATA_NAME, self.metadata)
-        self._channels: dict[str, int] = {}
-        schema_ids: dict[str, int] = {}
-        for topic, (name, schema_encoding, message_encoding) in TOPICS.items():
-            if schema_encoding == "protobuf":
-                data = build_file_descriptor_set(_PROTO[topic]).SerializeToString()
-            else:
-                data = schema_bytes(_JSON[topic])
-            if name not in schema_ids:  # /scene and /routes share one schema record
-                schema_ids[name] = self._writer.register_schema(name, schema_encoding, data)
-            self._channels[topic] = self._writer.register_channel(topic, message_encoding, schema_ids[name])
-        self._fp.flush()
+        try:
+            self._start()
+        except OSError as exc:  # a full disk, say: the file is closed, and the caller told why
+            self._abandon()
+            raise RecordingError(f"{path}: cannot write the recording ({exc.strerror or exc})") from None
         self._pending = 0  # bytes in the chunk in progress
         self._closed = False
         self._last_step: int | None = None
@@ -337,6 +331,23 @@ class Recorder:
         self._sequence = dict.fromkeys(self._channels.values(), 0)
         self._main = threading.main_thread().ident
         self.steps = 0
+
+    def _start(self) -> None:
+        """The file's header, metadata, schemas and channels, handed to the OS."""
+        self._writer = Writer(self._fp, chunk_size=1 << 40, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+        self._writer.start(profile="", library=f"fleet/{self.metadata['fleet_version']} {LIBRARY_IDENTIFIER}")
+        self._writer.add_metadata(METADATA_NAME, self.metadata)
+        self._channels: dict[str, int] = {}
+        schema_ids: dict[str, int] = {}
+        for topic, (name, schema_encoding, message_encoding) in TOPICS.items():
+            if schema_encoding == "protobuf":
+                data = build_file_descriptor_set(_PROTO[topic]).SerializeToString()
+            else:
+                data = schema_bytes(_JSON[topic])
+            if name not in schema_ids:  # /scene and /routes share one schema record
+                schema_ids[name] = self._writer.register_schema(name, schema_encoding, data)
+            self._channels[topic] = self._writer.register_channel(topic, message_encoding, schema_ids[name])
+        self._fp.flush()
 
     # ------------------------------------------------------------ set-up
     def _metadata(self, extra: Mapping[str, Any]) -> dict[str, str]:
@@ -362,17 +373,23 @@ class Recorder:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
-        if exc_type is not None and not self._closed and self._last_step is not None:
-            # Log why the run ended, at the last recorded step, then close as usual.
-            level = "warning" if issubclass(exc_type, KeyboardInterrupt) else "error"
-            text = f"run stopped after step {self._last_step} by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
-            t = self._last_step * self.step_ns
-            try:
-                data = self._event(Event(level, "", "interrupted", text), *divmod(t, _NS), self._last_step)
-                self._write(self._channels["/fleet/events"], t, data)
-            except Exception:  # the original exception is the one the caller must see
-                pass
+        if exc_type is not None:
+            why = f"by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
+            self._stopped(issubclass(exc_type, KeyboardInterrupt), why)
         self.close()
+
+    def _stopped(self, interrupt: bool, why: str) -> None:
+        """Log why the run ended (an ``interrupted`` event at the last recorded step)."""
+        if self._closed or self._last_step is None:
+            return
+        level = "warning" if interrupt else "error"
+        t = self._last_step * self.step_ns
+        try:
+            data = self._event(Event(level, "", "interrupted", f"run stopped after step {self._last_step} {why}"),
+                               *divmod(t, _NS), self._last_step)
+            self._write(self._channels["/fleet/events"], t, data)
+        except Exception:  # the original exception is the one the caller must see
+            pass
 
     def close(self) -> None:
         """Write the indexes and the summary and close the file (idempotent)."""
@@ -424,12 +441,24 @@ class Recorder:
         pending, previous = self._hold_sigint()
         try:
             self._write(self._channels["/fleet/congestion"], t, grid.SerializeToString())
+        except OSError as exc:
+            self._abandon()
+            raise RecordingError(f"{self.path}: cannot write the congestion map ({exc.strerror or exc})") from None
         finally:
             self._release_sigint(pending, previous)
 
     @property
     def closed(self) -> bool:
         return self._closed
+
+    def _abandon(self) -> None:
+        """Close the file without its summary, after a write failed (what the OS
+        holds stays as it is: ``logs.reader.recover`` reads its whole chunks)."""
+        self._closed = True
+        try:
+            self._fp.close()
+        except OSError:
+            pass
 
     # ------------------------------------------------------------ per step
     def step(
@@ -506,6 +535,12 @@ class Recorder:
             if self._pending >= self.chunk_size:  # close the chunk and hand it to the OS
                 self._writer.flush()
                 self._pending = 0
+        except OSError as exc:  # a full disk: every chunk handed over before stays readable
+            self._abandon()
+            why = exc.strerror or exc
+            fix = f"fleet inspect {self.path} --recover FIXED.mcap"
+            raise RecordingError(f"{self.path}: step {step}: cannot write the recording ({why}); "
+                                 f"to read back what was written: {fix}") from None
         finally:
             self._release_sigint(pending, previous)
 

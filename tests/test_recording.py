@@ -312,7 +312,7 @@ def test_metadata_records_map_robots_seed_settings_and_version(run_file):
     assert meta.metadata["robots"] == "3" and meta.metadata["seed"] == "7"
     assert json.loads(meta.metadata["scheduler"]) == {"window": 32}
     assert meta.metadata["step_ns"] == "250000000" and float(meta.metadata["step_seconds"]) == 0.25
-    assert meta.metadata["fleet_version"] == version("fleet")
+    assert meta.metadata["fleet_version"] == version("fleet-planner")
     assert read_metadata(run_file) == meta.metadata
 
 

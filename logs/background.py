@@ -1,0 +1,292 @@
+"""A ``Recorder`` in a second process, so that recording costs the loop little.
+
+``Recorder.step`` checks and encodes every robot, route and event in the
+caller's thread (about 1 ms per step at 100 robots on this project's 2-core
+machine, against 2.3 ms for the step itself). ``BackgroundRecorder`` has the
+same methods, but its ``step`` only hands the step's values over a pipe to a
+process that runs a ``Recorder``; the encoding then runs on another core while
+the loop plans the next step. The file is byte for byte the one a ``Recorder``
+in the loop's own thread writes (``tests/test_recording.py`` compares them).
+
+What changes for the caller:
+
+- A bad value, or a file that cannot be written (a full disk), is found by
+  the writing process: the ``RecordingError`` surfaces at the next call
+  (``step``, ``congestion`` or ``close``), naming the step as ``Recorder``
+  does. After it the process writes nothing more and closes the file, so every
+  step before the bad one stays readable.
+- ``close`` waits until the file is whole. If the loop's process dies
+  without closing (SIGKILL, a crash), the writing process sees the pipe close,
+  logs an ``interrupted`` event and finishes the file itself: the recording
+  stays complete up to the last step handed over.
+- The writing process ignores Ctrl-C (the terminal sends it to both); the
+  loop's ``close`` then ends the recording, with the ``interrupted`` event when
+  it leaves a ``with`` block on an exception, as ``Recorder`` does.
+
+Where no second process can be started (a daemonic worker, or a platform that
+refuses), ``BackgroundRecorder`` records in the caller's thread instead;
+``in_process`` then says so.
+
+Example::
+
+    from logs.background import BackgroundRecorder
+    with BackgroundRecorder("run.mcap", warehouse) as rec:
+        rec.step(0, [RobotState("robot_0", 3, 9, "to_pick", (1, 4))], metrics)
+"""
+
+from __future__ import annotations
+
+import gc
+import multiprocessing
+import pickle
+import signal
+import sys
+import threading
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from envs.maps import Cell, Warehouse
+from logs._types import Event, RecordingError, RobotState
+from logs.recorder import Recorder
+
+__all__ = ["BackgroundRecorder"]
+
+_JOIN_SECONDS = 60.0  # how long close waits for the writing process to finish the file
+_PROTOCOL = pickle.HIGHEST_PROTOCOL
+_BATCH = 8  # steps handed over at once: one pickle, one write and one wake-up of the process for eight steps
+
+
+def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -> None:
+    """The writing process: a ``Recorder`` fed from ``conn`` until "close" or the pipe's end;
+    ``failed_flag`` (shared memory) is set before an error is sent, for the loop to see at no cost."""
+    if other is not None:
+        other.close()  # the loop's end, inherited by a fork: the pipe must close when the loop dies
+    gc.freeze()  # what a fork inherited stays out of the collector's way
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        rec = Recorder(*args, **kwargs)
+    except RecordingError as exc:
+        conn.send(("error", str(exc)))
+        return
+    except Exception as exc:  # reported to the loop, which raises it
+        conn.send(("error", f"{args[0]}: cannot start the recording ({type(exc).__name__}: {exc})"))
+        return
+    conn.send(("ready", None))
+    failed = False
+    while True:
+        try:
+            kind, payload = pickle.loads(conn.recv_bytes())
+        except (EOFError, OSError):  # the loop's process ended without closing: finish the file
+            rec._stopped(False, "because the run's process ended without closing the recording")
+            rec.close()
+            return
+        if kind == "close":
+            error = None
+            try:
+                if payload is not None and not failed:
+                    rec._stopped(*payload)
+                rec.close()
+            except RecordingError as exc:
+                error = str(exc)
+            conn.send(("closed", error))
+            return
+        if failed:
+            continue
+        try:
+            if kind == "steps":
+                for data in payload:
+                    step, robots, metrics, events, routes, closed = pickle.loads(data)
+                    rec.step(step, [RobotState._make(r) for r in robots], metrics,
+                             [Event._make(e) for e in events], routes, closed)
+            else:  # congestion
+                rec.congestion(payload)
+        except Exception as exc:  # any failure ends the recording; the loop raises it
+            failed = True
+            failed_flag.value = 1
+            text = str(exc) if isinstance(exc, RecordingError) else f"{rec.path}: {type(exc).__name__}: {exc}"
+            conn.send(("error", text))
+            try:
+                rec.close()  # every step before the failure stays readable
+            except RecordingError:
+                pass
+
+
+def _context() -> Any:
+    """fork where the platform has it (instant, nothing to import again), else spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("fork" if "fork" in methods and sys.platform != "darwin" else "spawn")
+
+
+class BackgroundRecorder:
+    """``Recorder``'s methods, with the writing done in a second process.
+
+    Args: as ``Recorder`` (``path``, ``warehouse``, ``step_seconds``,
+    ``metadata``, ``chunk_size``).
+
+    Raises:
+        RecordingError: at once for a file that cannot be created or a bad
+            argument; for anything the writing process finds later, at the
+            next call (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        warehouse: Warehouse,
+        step_seconds: float = 1.0,
+        *,
+        metadata: Mapping[str, Any] | None = None,
+        chunk_size: int = 128 * 1024,
+    ) -> None:
+        self.path = Path(path)
+        self.steps = 0
+        self._batch: list[tuple] = []
+        self._closed = False
+        self._last_step: int | None = None
+        self._inline: Recorder | None = None
+        args = (path, warehouse, step_seconds)
+        kwargs = {"metadata": dict(metadata or {}), "chunk_size": chunk_size}
+        if multiprocessing.current_process().daemon:  # a daemonic process may not start one
+            self._inline = Recorder(*args, **kwargs)
+            return
+        ctx = _context()
+        mine, theirs = ctx.Pipe()
+        fork = ctx.get_start_method() == "fork"
+        self._failed = ctx.RawValue("b", 0)
+        proc = ctx.Process(target=_serve, args=(theirs, mine if fork else None, self._failed, args, kwargs),
+                           name="fleet-recorder", daemon=False)
+        # The child must not see a Ctrl-C meant for the loop (the terminal signals
+        # the whole group): SIGINT is ignored while it starts, and it inherits that.
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            proc.start()
+        except OSError:  # no second process here: record in this thread
+            self._inline = Recorder(*args, **kwargs)
+            return
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+            theirs.close()
+        self._conn, self._proc = mine, proc
+        kind, text = self._receive()
+        if kind != "ready":
+            self._proc.join()
+            self._closed = True
+            raise RecordingError(text)
+
+    @property
+    def in_process(self) -> bool:
+        """True when the recording is written in the caller's own thread."""
+        return self._inline is not None
+
+    @property
+    def closed(self) -> bool:
+        return self._inline.closed if self._inline is not None else self._closed
+
+    def __enter__(self) -> BackgroundRecorder:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
+        if self._inline is not None:
+            self._inline.__exit__(exc_type, exc, tb)
+            return
+        why = None
+        if exc_type is not None:
+            text = f"by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
+            why = (issubclass(exc_type, KeyboardInterrupt), text)
+        self.close(_why=why)
+
+    # ------------------------------------------------------------ the pipe
+    def _receive(self) -> tuple[str, Any]:
+        """The writing process's next message: ("ready" | "error" | "closed", text), or ("gone", text)."""
+        try:
+            return self._conn.recv()
+        except (EOFError, OSError):
+            self._proc.join(_JOIN_SECONDS)
+            return "gone", f"{self.path}: the recording process ended unexpectedly (exit status {self._proc.exitcode})"
+
+    def _send(self, message: tuple) -> None:
+        if self._closed:
+            raise RecordingError(f"{self.path}: the recording is closed")
+        if self._failed.value:  # the writing process failed on an earlier step (cheaper than a poll)
+            self._fail(self._receive()[1])
+        try:
+            self._conn.send_bytes(pickle.dumps(message, protocol=_PROTOCOL))
+        except (BrokenPipeError, EOFError, OSError):
+            self._fail(self._receive()[1])
+
+    def _fail(self, text: str) -> None:
+        self._closed = True
+        self._conn.close()
+        self._proc.join(_JOIN_SECONDS)
+        raise RecordingError(text)
+
+    # ------------------------------------------------------------ Recorder's methods
+    def step(
+        self,
+        step: int,
+        robots: Sequence[RobotState],
+        metrics: Mapping[str, float | int],
+        events: Sequence[Event] = (),
+        routes: Mapping[str, Sequence[Cell]] | None = None,
+        closed: Sequence[Cell] | None = None,
+    ) -> None:
+        """Hand one step to the writing process (``Recorder.step``'s arguments)."""
+        if self._inline is not None:
+            self._inline.step(step, robots, metrics, events, routes, closed)
+            self.steps = self._inline.steps
+            return
+        if self._closed:
+            raise RecordingError(f"{self.path}: the recording is closed")
+        # Pickled now, so that the caller may change what it passed; plain
+        # tuples, because a NamedTuple pickles four times slower.
+        self._batch.append(pickle.dumps((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
+                                         [tuple(e) for e in events], routes, closed), protocol=_PROTOCOL))
+        self._last_step = step
+        self.steps += 1
+        if len(self._batch) >= _BATCH:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._batch:
+            batch, self._batch = self._batch, []
+            self._send(("steps", batch))
+
+    def congestion(self, waits: Any) -> None:
+        """Hand the congestion map over (``Recorder.congestion``)."""
+        if self._inline is not None:
+            self._inline.congestion(waits)
+            return
+        self._flush()
+        self._send(("congestion", waits))
+
+    def close(self, *, _why: tuple[bool, str] | None = None) -> None:
+        """Finish the file and wait for it (idempotent); raises the writing process's error, if any."""
+        if self._inline is not None:
+            self._inline.close()
+            return
+        if self._closed:
+            return
+        error = None
+        try:
+            self._flush()
+        except RecordingError as exc:  # the process failed: _send has closed the pipe
+            self._closed = True
+            raise exc from None
+        self._closed = True
+        try:
+            self._conn.send_bytes(pickle.dumps(("close", _why)))
+        except (BrokenPipeError, OSError):
+            pass
+        while True:  # the reply to "close", after any error the process reported first
+            kind, text = self._receive()
+            if error is None:
+                error = text
+            if kind != "error":
+                break
+        self._conn.close()
+        self._proc.join(_JOIN_SECONDS)
+        if error is not None:
+            raise RecordingError(error)
