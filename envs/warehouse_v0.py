@@ -51,6 +51,7 @@ DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.
 _HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
 _HELD_TURN = np.array([0, 0, 0, 1], dtype=np.int8)  # the same in the turn model
 MOTIONS = ("grid", "turn")
+OBSERVATIONS = ("dict", "flat")
 _DOING = {FORWARD: "forward", CLOCKWISE: "clockwise", COUNTER: "counter"}  # an action under way, in infos
 _ARROWS = "^>v<"  # a robot's heading in ansi renders of the turn model
 _CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
@@ -96,6 +97,13 @@ class WarehouseEnv(ParallelEnv):
                                               leaves the window (its clamped
                                               offset)
     ========== ============================== ==================================
+
+    ``observation="flat"`` (for RL libraries and SuperSuit's wrappers, which
+    want one array per agent): a ``Box(float32, (D,))`` per robot holding the
+    parts above end to end, each flattened, and then the action mask of the
+    infos (its last ``n_actions`` entries). ``flat_slices`` names each part's
+    slice. For SuperSuit's vector environments every robot must stay in the
+    run: use ``shelves="block"``, or wrap the env in ``black_death_v3``.
 
     ``state()`` is the global picture for centralised planners,
     ``Box(uint8, (3, H, W))``: shelves, robots, goals; with a fault model,
@@ -224,6 +232,7 @@ class WarehouseEnv(ParallelEnv):
         motion: str = "grid",
         agent_counter: int = 1,
         max_ticks: int | None = None,
+        observation: str = "dict",
     ) -> None:
         super().__init__()
         self.warehouse = w = load_map(map, stations=stations)
@@ -238,6 +247,9 @@ class WarehouseEnv(ParallelEnv):
             raise EnvError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         if motion not in MOTIONS:
             raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
+        if observation not in OBSERVATIONS:
+            raise EnvError(f"observation must be 'dict' or 'flat', got {observation!r}")
+        self.observation = observation
         self.motion = motion
         self.agent_counter = _positive_int(agent_counter, "agent_counter")
         if self.agent_counter > 1 and motion != "turn":
@@ -270,6 +282,9 @@ class WarehouseEnv(ParallelEnv):
             for a in self.possible_agents
         }
         self.n_actions = 4 if turn else 5
+        if observation == "flat":
+            self.flat_slices = self._flat_slices()
+            self._observation_spaces = {a: self._flat_space(self._observation_spaces[a]) for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(self.n_actions) for a in self.possible_agents}
         layers = (3 if self.fault_model is None else 5) + turn
         top = np.ones((layers, h, wd), dtype=np.uint8)
@@ -292,6 +307,34 @@ class WarehouseEnv(ParallelEnv):
     # ------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Space:
         return self._observation_spaces[agent]
+
+    def _flat_slices(self) -> dict[str, slice]:
+        """Where each part of a flat observation lies, in ``flat_slices``' order."""
+        d = 2 * self.view_radius + 1
+        sizes = {"cell": 2, "goal": 2}
+        if self.motion == "turn":
+            sizes["heading"] = 1
+        if self.agent_counter > 1:
+            sizes["counter"] = 1
+        sizes["window"] = 4 * d * d
+        sizes["action_mask"] = self.n_actions
+        out, at = {}, 0
+        for key, size in sizes.items():
+            out[key] = slice(at, at + size)
+            at += size
+        return out
+
+    def _flat_space(self, space: gymnasium.spaces.Dict) -> gymnasium.spaces.Box:
+        """The ``Box`` of a flat observation: the ``Dict``'s bounds, part by part, then the mask's."""
+        size = self.flat_slices["action_mask"].stop
+        low, high = np.zeros(size, dtype=np.float32), np.ones(size, dtype=np.float32)
+        for key, where in self.flat_slices.items():
+            part = space.spaces.get(key)
+            if isinstance(part, gymnasium.spaces.Box):
+                high[where] = np.asarray(part.high, dtype=np.float32).ravel()
+            elif isinstance(part, gymnasium.spaces.Discrete):
+                high[where] = part.n - 1
+        return gymnasium.spaces.Box(low, high, dtype=np.float32)
 
     def action_space(self, agent: str) -> gymnasium.spaces.Space:
         return self._action_spaces[agent]
@@ -379,7 +422,7 @@ class WarehouseEnv(ParallelEnv):
             rng = None if seed is not None or self._faults is None else self._faults.rng
             self._faults = Faults(self.fault_model, n, w.n_cells, seed=seed, rng=rng)
             self.fault_events = self._faults.advance(1, idx)
-        return self._observations(idx), self._infos(idx)
+        return self._observe(idx)
 
     def _assign(self, i: int) -> bool:
         """Give robot i its next task; False when the source says it is done."""
@@ -598,7 +641,7 @@ class WarehouseEnv(ParallelEnv):
         if f is not None and self.agent_counter == 1:  # the faults of the next step, reported now
             self.fault_events = f.advance(self._t + 1, np.flatnonzero(self._alive))
 
-        obs, infos = self._observations(live), self._infos(live)
+        obs, infos = self._observe(live)
         names = self.agents
         rewards = dict(zip(names, reward.tolist(), strict=True))
         terms = dict(zip(names, terminated.tolist(), strict=True))
@@ -609,6 +652,21 @@ class WarehouseEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     # ------------------------------------------------------- observations
+    def _observe(self, idx: np.ndarray) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """The observations and infos of robots ``idx``, in the ``observation`` form asked for."""
+        obs, infos = self._observations(idx), self._infos(idx)
+        if self.observation == "dict":
+            return obs, infos
+        names = [self.possible_agents[i] for i in idx.tolist()]
+        flat = np.empty((len(names), self.flat_slices["action_mask"].stop), dtype=np.float32)
+        for key, where in self.flat_slices.items():
+            if key == "action_mask":
+                part = [infos[a]["action_mask"] for a in names]
+            else:
+                part = [obs[a][key] for a in names]
+            flat[:, where] = np.asarray(part, dtype=np.float32).reshape(len(names), -1)
+        return {a: flat[j] for j, a in enumerate(names)}, infos
+
     def _observations(self, idx: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
         k = self.view_radius
         d = 2 * k + 1
