@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import os
 import statistics
 import time
@@ -178,7 +179,7 @@ def run_sweep(
         if started:
             try:
                 ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                         num_cpus=workers if address is None else None)
+                         num_cpus=workers if address is None else None, logging_level=logging.WARNING)
             except (ConnectionError, TimeoutError) as exc:
                 where = f"--address {address}" if address else "a local Ray"
                 raise FleetError(f"{where}: Ray cannot connect ({str(exc).splitlines()[0]})") from None

@@ -56,7 +56,7 @@ def test_a_sweep_run_equals_the_same_simulation():
 
 
 def test_local_and_ray_engines_agree():
-    pytest.importorskip("ray", reason="Ray is in the test extra; install it with pip install 'fleet-planner[test]'")
+    pytest.importorskip("ray", reason="needs Ray: pip install -e '.[test,ray]' (the README's test command)")
     spec = SweepSpec(map="seed", steps=60, tasks="endpoints", starts="random")
     keys = ("robots", "seed", "tasks_completed", "throughput", "collisions", "moving", "waiting", "idle")
     local = run_sweep(spec, [2, 5], [0, 1], engine="local", workers=2)
