@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -32,11 +34,10 @@ from envs.faults import DELAY_MODELS, DURATION_MODELS
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
 from fleet.config import SIMULATE_CHOICES
+from fleet.settings import check_settings, option
 from fleet.sim import DROP_TIME, FAULT_RESPONSES, PICK_TIME
 
 __all__ = ["main"]
-
-_SIM_DEFAULTS: dict = {}  # fleet simulate's defaults, filled in by build_parser
 
 #: ``--mode auto`` trains with the tutorial's loop on maps of up to this many
 #: passable cells and (goal, cell) pairs, and by synchronous sweeps beyond, where
@@ -51,6 +52,49 @@ def _cell(text: str, what: str) -> Cell:
     if len(cells) != 1:
         raise FleetError(f"{what}: expected one R,C, got {text!r}")
     return cells[0]
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
+
+
+def _output(text: str, option: str, inputs: dict[str, Path] | None = None, folder: bool = False) -> Path:
+    """The path of an output file (or ``folder``), checked before the work
+    starts: not one of the run's ``inputs`` (option -> file), not a folder
+    where a file is meant (nor a file where a folder is), and its parent folder
+    made if it is missing. A ``FleetError`` names the option and the path."""
+    path = Path(text)
+    for given, source in (inputs or {}).items():
+        if source is not None and _same_file(path, Path(source)):
+            raise FleetError(f"{option} {text}: that is the {given} file of this run; write to another file")
+    if folder:
+        if path.exists() and not path.is_dir():
+            raise FleetError(f"{option} {text}: a file, not a folder")
+    elif path.is_dir():
+        raise FleetError(f"{option} {text}: a folder, not a file")
+    parent = path if folder else path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FleetError(f"{option} {text}: cannot make the folder {parent} ({exc.strerror or exc})") from None
+    if not os.access(parent, os.W_OK):
+        raise FleetError(f"{option} {text}: the folder {parent} is not writable")
+    return path
+
+
+def _write_safely(path: Path, option: str, what: str, write) -> None:
+    """``write(path)``, with an ``OSError`` (a full disk) as a ``FleetError`` and
+    no half-written file left behind where there was none before."""
+    existed = path.exists()
+    try:
+        write(path)
+    except OSError as exc:
+        if not existed and path.is_file():
+            path.unlink(missing_ok=True)
+        raise FleetError(f"{option} {path}: cannot write {what} ({exc.strerror or exc})") from None
 
 
 def _load(args: argparse.Namespace) -> Warehouse:
@@ -163,9 +207,10 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from planners.routes import RouteTable
 
     warehouse = _load(args)
+    out = _output(args.out, "--out", {"--map": warehouse.source})  # before the training, not after it
     goals = [_cell(g, "--goal") for g in args.goal] if args.goal else args.goals
     table = _train(args, warehouse, goals, args.until_optimal)
-    table.save(args.out)
+    _write_safely(out, "--out", "the table", table.save)
     if isinstance(table, RouteTable):
         # Every slice passed the BFS-free certificate as it was learned; BFS only on request.
         fraction = _bfs_fraction(table) if args.bfs_check else 1.0
@@ -257,6 +302,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     from planners.scheduler import Scheduler, UnsolvableError
     from planners.validate import validate_paths
 
+    check_settings({"seed": args.seed, "time_limit": args.time_limit, "improve": args.improve, "agents": args.agents})
     warehouse = _load(args)
     agents = read_scen(args.scen)
     check_scen(agents, warehouse, args.scen)
@@ -318,26 +364,43 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _apply_config(args: argparse.Namespace, parser_defaults: dict) -> None:
-    """Settings from ``--config`` where the command line left the default."""
+def _apply_config(args: argparse.Namespace) -> None:
+    """Settings from ``--config`` for every option the command line does not give
+    (a value given on the command line wins, even when it equals the default)."""
     from fleet.config import SIMULATE_CHOICES, SIMULATE_KEYS, load_config
 
     for key, value in load_config(args.config, SIMULATE_KEYS, SIMULATE_CHOICES).items():
-        if getattr(args, key) == parser_defaults.get(key):
+        if key not in args.given:
             setattr(args, key, value)
 
 
 def _given(args: argparse.Namespace, *options: str) -> list[str]:
-    """Which of these options the command line names (``--robots`` or ``--robots=4``)."""
-    argv = getattr(args, "argv", [])
-    return [o for o in options if any(tok == o or tok.startswith(o + "=") for tok in argv)]
+    """Which of these options the command line gives (in any spelling argparse takes)."""
+    return [o for o in options if o.lstrip("-").replace("-", "_") in args.given]
+
+
+def _suppress_defaults(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The same parser with no defaults: what it parses is what the command line gave."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                _suppress_defaults(sub)
+        elif action.dest != "help":
+            action.default = argparse.SUPPRESS
+    parser._defaults.clear()
+    return parser
+
+
+def _given_dests(argv: list[str]) -> set[str]:
+    """The options (by their ``dest``) that ``argv`` gives."""
+    return set(vars(_suppress_defaults(build_parser()).parse_args(argv)))
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from fleet.sim import goal_table, simulate
 
     if args.config:
-        _apply_config(args, _SIM_DEFAULTS)
+        _apply_config(args)
     problem = None
     if args.problem:
         from envs.lorr import LoRRTasks, read_problem
@@ -350,22 +413,16 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         warehouse, args.robots, args.tasks = problem.warehouse, problem.team_size, "problem"
     else:
         warehouse = _load(args)
-        for option in _given(args, "--ticks", "--lorr-output"):
-            raise FleetError(f"{option} is for League of Robot Runners problems: give one with --problem FILE.json")
+        for given in _given(args, "--ticks", "--lorr-output"):
+            raise FleetError(f"{given} is for League of Robot Runners problems: give one with --problem FILE.json")
     if args.motion is None:  # a LoRR problem's robots turn; the others move in four directions
         args.motion = "turn" if problem else "grid"
     if args.lorr_output and args.motion != "turn":
         raise FleetError("--lorr-output writes the Start-Kit's output, of turning robots: leave out --motion grid")
     ticks_per_action = problem.agent_counter if problem is not None and args.motion == "turn" else 1
-    if args.ticks is not None:
-        if args.ticks < 1:
-            raise FleetError(f"--ticks must be at least 1, got {args.ticks}")
-        if _given(args, "--steps"):
-            raise FleetError("--ticks and --steps both say how long to run: give one")
-    if args.robots < 1:
-        raise FleetError(f"--robots must be at least 1, got {args.robots}")
-    if args.steps < 1:
-        raise FleetError(f"--steps must be at least 1, got {args.steps}")
+    if args.ticks is not None and _given(args, "--steps"):
+        raise FleetError("--ticks and --steps both say how long to run: give one")
+    check_settings(vars(args))
     _check_stations(warehouse, args.tasks)
     _check_orders(args)
     faults = _fault_model(args, warehouse)
@@ -382,9 +439,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion, motion=args.motion)
     if args.record is None:  # the default: runs/<map or problem name>.mcap
         args.record = f"runs/{problem.name if problem else warehouse.name}.mcap"
-    record = None if args.record in ("", "none") else Path(args.record)
-    if record is not None and record.parent and not record.parent.exists():
-        record.parent.mkdir(parents=True, exist_ok=True)
+    inputs = {"--map": warehouse.source, "--config": args.config}
+    if problem is not None:
+        inputs.update({"--problem": problem.source, "problem's map": warehouse.source})
+    outputs: dict[str, Path] = {}
+    for opt, text in (("--record", args.record), ("--heatmap", args.heatmap), ("--lorr-output", args.lorr_output)):
+        if text not in (None, "", "none") or (opt != "--record" and text):
+            outputs[opt] = _output(text, opt, {**inputs, **outputs})
+    record = outputs.get("--record")
     progress = _Progress(f"simulating {args.robots} robots", getattr(args, "quiet", False))
     try:
         orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
@@ -535,18 +597,8 @@ def _check_orders(args: argparse.Namespace) -> None:
         if given:
             verb = "need" if len(given) > 1 else "needs"
             raise FleetError(f"{' and '.join(given)} {verb} --tasks pickpack (the orders model), not {args.tasks}")
-    for key in ("pick_time", "drop_time"):
-        v = getattr(args, key, 0.0)
-        if not (v >= 0) or v == float("inf"):
-            raise FleetError(f"--{key.replace('_', '-')} must be a number of seconds >= 0, got {v}")
-    rate = getattr(args, "order_rate", None)
-    if rate is not None and not (0 < rate < float("inf")):
-        raise FleetError(f"--order-rate must be a number of orders per hour > 0, got {rate}")
-    backlog = getattr(args, "backlog", None)
-    if backlog is not None and backlog < 0:
-        raise FleetError(f"--backlog must be at least 0, got {backlog}")
-    if not (getattr(args, "step_seconds", 1.0) > 0):
-        raise FleetError(f"--step-seconds must be > 0, got {args.step_seconds}")
+    check_settings({k: getattr(args, k, None) for k in ("pick_time", "drop_time", "order_rate", "backlog",
+                                                         "step_seconds")})
 
 
 def _check_stations(warehouse: Warehouse, tasks: str) -> None:
@@ -556,13 +608,16 @@ def _check_stations(warehouse: Warehouse, tasks: str) -> None:
                          "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
 
 
-def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str) -> None:
+def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str, route_memory=None) -> None:
     """The map, tasks and starts of a run, checked once, before any worker
-    starts: an environment of the largest fleet is set up and reset (its
-    ``EnvError`` or ``MapError`` is the one line the user sees)."""
+    starts: the route table is set up as ``fleet simulate`` sets it up, and an
+    environment of the largest fleet is set up and reset (their ``FleetError``
+    is the one line the user sees, the same as ``fleet simulate``'s)."""
     from envs.warehouse_v0 import parallel_env
+    from fleet.sim import goal_table
 
     _check_stations(warehouse, tasks)
+    goal_table(warehouse, tasks, route_memory)  # learns nothing yet: each goal is learned when first asked for
     hint = " (use --starts random)" if starts == "homes" and len(warehouse.home_ids) == 0 else ""
     try:
         parallel_env(map=warehouse, n_robots=robots, tasks=tasks, starts=starts, max_cycles=1).reset(seed=0)
@@ -580,10 +635,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
         raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
-    if args.steps < 1:
-        raise FleetError(f"--steps must be at least 1, got {args.steps}")
+    check_settings({"steps": args.steps, "seed": min(seeds)}, lambda key: "--seeds" if key == "seed" else option(key))
     _check_orders(args)
-    _check_world(warehouse, max(robots), args.tasks, args.starts)
+    _check_world(warehouse, max(robots), args.tasks, args.starts, args.route_memory)
+    out = _output(args.out, "--out", {"--map": warehouse.source}, folder=True)
     spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
                      pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
                      learn_congestion=args.learn_congestion,
@@ -592,7 +647,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      fault_response=args.fault_response)
     progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs", getattr(args, "quiet", False))
     try:
-        summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, Path(args.out), progress, rates)
+        summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, out, progress, rates)
     finally:
         progress.close()
     if args.json:
@@ -828,7 +883,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_simulate)
-    _SIM_DEFAULTS.update({a.dest: a.default for a in p._actions})
 
     p = _subcommand(sub, "sweep", "simulate many fleet sizes and seeds in parallel (local or Ray)",
                     ["fleet sweep --map seed --robots 2,4,6 --seeds 0-4 --starts random --out sweep/"])
@@ -892,20 +946,28 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
+    own_process = argv is None  # the fleet command itself, not a caller in its own program
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     if not argv:  # bare ``fleet``: the help, not an error
         parser.print_help()
         return 0
     args = parser.parse_args(argv)
-    args.argv = argv
+    args.given = _given_dests(argv)
     try:
         return args.func(args)
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("fleet: interrupted", file=sys.stderr)
+        # The files are closed by now: a second Ctrl-C changes nothing, in the
+        # command's own process to its end (its exit waits for the recording's).
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            print("fleet: interrupted", file=sys.stderr)
+        finally:
+            if not own_process:
+                signal.signal(signal.SIGINT, previous)
         return 130
     except BrokenPipeError:
         return 0

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from envs.errors import FleetError
 from envs.faults import DELAY_MODELS, DURATION_MODELS
+from fleet.settings import check_settings
 from fleet.sim import FAULT_RESPONSES
 
 if sys.version_info >= (3, 11):
@@ -84,9 +85,18 @@ def load_config(
     ``choices`` (name -> the values allowed)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such configuration file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: a folder, not a configuration file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the configuration file ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the settings
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ConfigError(f"{path}: line {line}: not a TOML text file (byte {exc.start} is not UTF-8)") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -105,4 +115,10 @@ def load_config(
         if allowed is not None and value not in allowed:
             raise ConfigError(f"{where}: {key} must be one of {', '.join(allowed)}, got {value!r}")
         out[key] = value
+
+    def name(key: str) -> str:
+        line = line_of(text, key)
+        return f"{path}: line {line}: {key}" if line else f"{path}: {key}"
+
+    check_settings(out, name)
     return out

@@ -21,6 +21,8 @@ from __future__ import annotations
 import functools
 import gc
 import math
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -290,13 +292,21 @@ def simulate(
         stop = exc
         raise
     finally:
-        gc.unfreeze()
-        if tasks == "pickpack":
-            metrics.add_orders(source.orders, source.waiting)
-        if recorder is not None:  # closes the file, with an ``interrupted`` event if the loop failed
-            recorder.__exit__(type(stop) if stop is not None else None, stop, None)
-        if lorr is not None:
-            _write_lorr(lorr, source, env)
+        # After a Ctrl-C a second one must not cut the files' closing short: it is
+        # ignored until they are closed (and the caller's handler then restored).
+        calm = isinstance(stop, KeyboardInterrupt) and threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if calm else None
+        try:
+            gc.unfreeze()
+            if tasks == "pickpack":
+                metrics.add_orders(source.orders, source.waiting)
+            if recorder is not None:  # closes the file, with an ``interrupted`` event if the loop failed
+                recorder.__exit__(type(stop) if stop is not None else None, stop, None)
+            if lorr is not None:
+                _write_lorr(lorr, source, env)
+        finally:
+            if calm:
+                signal.signal(signal.SIGINT, previous)
     seconds = time.perf_counter() - t0
     stats = dict(scheduler.stats)
     if retable is not None and hasattr(retable, "history"):

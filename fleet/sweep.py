@@ -24,6 +24,7 @@ import json
 import logging
 import os
 import statistics
+import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -57,6 +58,8 @@ def parse_counts(text: str, what: str = "--robots") -> list[int]:
                 step, end = out[-1] - out[-2], int(items[k + 1])
                 if step <= 0:
                     raise ValueError(item)
+                if end <= out[-1]:
+                    raise FleetError(f"{what} {text!r}: {out[-2]},{out[-1]},... counts up, so it cannot end at {end}")
                 out.extend(range(out[-1] + step, end + 1, step))
                 if out[-1] != end:
                     out.append(end)
@@ -64,6 +67,8 @@ def parse_counts(text: str, what: str = "--robots") -> list[int]:
                 continue
             if "-" in item[1:]:
                 lo, hi = item.split("-", 1)
+                if int(hi) < int(lo):
+                    raise FleetError(f"{what} {text!r}: the range {item} runs backwards (expected LOW-HIGH)")
                 out.extend(range(int(lo), int(hi) + 1))
             else:
                 out.append(int(item))
@@ -114,6 +119,19 @@ def _prepare(spec: SweepSpec) -> None:
                    table=goal_table(w, spec.tasks, spec.route_memory, dense=spec.learn_congestion))
 
 
+def _start_worker(spec: SweepSpec) -> None:
+    """A pool worker's start: Ctrl-C is the parent's to handle (the terminal
+    sends it to the whole group), and a failure to set up is reported by each
+    run as its error, never as a broken pool."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        _prepare(spec)
+    except Exception:  # noqa: BLE001 - _run_one prepares again and reports the error in its row
+        _worker.clear()
+
+
 def _run_one(spec: SweepSpec, robots: int, seed: int, rate: float | None = None) -> dict:
     """One run; never raises: a failure comes back as a row with its error."""
     from fleet.sim import simulate
@@ -155,19 +173,39 @@ def run_sweep(
     workers: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     rates: Sequence[float | None] = (None,),
+    on_row: Callable[[dict], None] | None = None,
+    rows: list[dict] | None = None,
 ) -> list[dict]:
     """Every (robots, fault rate, seed) run (``rates``: the values of
-    ``spec.fault_axis``); rows sorted by robots, rate, then seed."""
+    ``spec.fault_axis``); rows sorted by robots, rate, then seed.
+
+    ``on_row`` is called with each row as its run finishes, and ``rows`` (a
+    list of the caller's) receives them too: on Ctrl-C the runs in flight are
+    stopped at once and the ``KeyboardInterrupt`` goes on to the caller, with
+    every finished run in ``rows``."""
     jobs = [(n, s, q) for n in robots for q in rates for s in seeds]
-    rows: list[dict] = []
+    rows = [] if rows is None else rows
+
+    def finished(row: dict) -> None:
+        rows.append(row)
+        if on_row is not None:
+            on_row(row)
+        if progress:
+            progress(len(rows), len(jobs))
+
     if engine == "local":
         workers = workers or os.cpu_count() or 1
-        with ProcessPoolExecutor(max_workers=workers, initializer=_prepare, initargs=(spec,)) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=_start_worker, initargs=(spec,))
+        try:
             futures = [pool.submit(_run_one, spec, n, s, q) for n, s, q in jobs]
-            for k, f in enumerate(as_completed(futures), 1):
-                rows.append(f.result())
-                if progress:
-                    progress(k, len(jobs))
+            for f in as_completed(futures):
+                finished(f.result())
+        except BaseException:  # Ctrl-C: stop the workers now, not after their runs
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     elif engine == "ray":
         if address is not None:
             check_ray_address(address)
@@ -183,16 +221,18 @@ def run_sweep(
             except (ConnectionError, TimeoutError) as exc:
                 where = f"--address {address}" if address else "a local Ray"
                 raise FleetError(f"{where}: Ray cannot connect ({str(exc).splitlines()[0]})") from None
+        pending = []
         try:
             remote = ray.remote(_run_one)
             pending = [remote.remote(spec, n, s, q) for n, s, q in jobs]
-            done = 0
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                rows.extend(ray.get(ready))
-                done += len(ready)
-                if progress:
-                    progress(done, len(jobs))
+                for row in ray.get(ready):
+                    finished(row)
+        except BaseException:
+            for ref in pending:  # Ctrl-C: the runs in flight are cancelled
+                ray.cancel(ref, force=True)
+            raise
         finally:
             if started:
                 ray.shutdown()
@@ -271,20 +311,76 @@ def summarise(rows: list[dict], mean_trip: float) -> dict:
             f"the first size after which one more robot adds less than {KNEE_SHARE:.0%} of a free-flow robot's share"}
 
 
-def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict) -> list[str]:
-    """``results.csv``, ``summary.json`` and (with matplotlib) ``throughput.png``;
-    returns messages for the user (a skipped plot says why)."""
+FIELDS = ["robots", "fault_rate", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving",
+          "waiting", "working", "idle", "deadlocks_broken", "orders_delivered", "orders_per_hour",
+          "order_cycle_time_median_s", "order_cycle_time_p95_s", "station_queue_mean", "delays", "breakdowns",
+          "robot_steps_lost", "seconds", "error"]
+
+
+def _sorted(rows: list[dict]) -> list[dict]:
+    return sorted(rows, key=lambda r: (r["robots"], r["fault_rate"] or 0.0, r["seed"]))
+
+
+class _RowLog:
+    """``results.csv`` written a row at a time, each flushed to the OS as its run
+    finishes (a full disk is a ``FleetError`` naming the file)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            self._f = open(path, "w", newline="", encoding="utf-8")
+            self._writer = csv.DictWriter(self._f, fieldnames=FIELDS, extrasaction="ignore")
+            self._writer.writeheader()
+            self._f.flush()
+        except OSError as exc:
+            raise FleetError(f"{path}: cannot write the results ({exc.strerror or exc})") from None
+
+    def write(self, row: dict) -> None:
+        try:
+            self._writer.writerow(row)
+            self._f.flush()
+        except OSError as exc:
+            raise FleetError(f"{self.path}: cannot write the results ({exc.strerror or exc}); the rows before "
+                             "this run's are in it") from None
+
+    def __enter__(self) -> _RowLog:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        try:
+            self._f.close()
+        except OSError:
+            pass
+
+
+def _replace_text(path: Path, text: str) -> None:
+    """Write ``text`` to a new file beside ``path``, then put it in its place:
+    ``path`` is whole at every moment (the rows written so far, or all of them)."""
+    part = path.with_name(path.name + ".part")
+    try:
+        part.write_text(text, encoding="utf-8", newline="")
+        os.replace(part, path)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise FleetError(f"{path}: cannot write it ({exc.strerror or exc})") from None
+
+
+def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict, plot: bool = True) -> list[str]:
+    """``results.csv`` (sorted), ``summary.json`` and (with matplotlib and
+    ``plot``) ``throughput.png``; returns messages for the user (a skipped
+    plot says why)."""
+    import io
+
     out.mkdir(parents=True, exist_ok=True)
-    fields = ["robots", "fault_rate", "seed", "tasks_completed", "throughput", "ms_per_step", "collisions", "moving",
-              "waiting", "working", "idle", "deadlocks_broken", "orders_delivered", "orders_per_hour",
-              "order_cycle_time_median_s", "order_cycle_time_p95_s", "station_queue_mean", "delays", "breakdowns",
-              "robot_steps_lost", "seconds", "error"]
-    with open(out / "results.csv", "w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=fields, extrasaction="ignore")
-        writer.writeheader()
-        for r in rows:
-            writer.writerow(r)
-    (out / "summary.json").write_text(json.dumps({**meta, **summary}, indent=2) + "\n", encoding="utf-8")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=FIELDS, extrasaction="ignore", lineterminator="\r\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow(r)
+    _replace_text(out / "results.csv", buf.getvalue())
+    _replace_text(out / "summary.json", json.dumps({**meta, **summary}, indent=2) + "\n")
+    if not plot:
+        return []
     notes = []
     try:
         import matplotlib
@@ -400,12 +496,28 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
                rates: Sequence[float | None] = (None,)) -> tuple[dict, list[str]]:
     """What ``fleet sweep`` does: run, summarise, write; returns the summary and notes."""
     t0 = time.perf_counter()
-    rows = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress, rates=rates)
-    seconds = time.perf_counter() - t0
-    summary = summarise(rows, _mean_trip(spec))
+    rows: list[dict] = []
     meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
-            "engine": engine, "seeds": list(seeds), "seconds": seconds, "fault_axis": spec.fault_axis,
-            "fault_response": spec.fault_response, "order_rate": spec.order_rate}
+            "engine": engine, "seeds": list(seeds), "fault_axis": spec.fault_axis,
+            "fault_response": spec.fault_response, "order_rate": spec.order_rate,
+            "runs": len(robots) * len(seeds) * len(rates)}
+    out.mkdir(parents=True, exist_ok=True)
+    with _RowLog(out / "results.csv") as log:  # each row as its run finishes: a crash loses only the runs in flight
+        try:
+            run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress, rates=rates,
+                      on_row=log.write, rows=rows)
+        except KeyboardInterrupt:
+            seconds = time.perf_counter() - t0
+            summary = summarise(rows, _mean_trip(spec))
+            write_outputs(out, _sorted(rows), {**summary, "seconds": seconds, "interrupted": True},
+                          {**meta, "seconds": seconds}, plot=False)
+            print(f"fleet: sweep stopped: {len(rows)} of {meta['runs']} runs finished, kept in {out}/results.csv "
+                  "and summary.json", file=sys.stderr)
+            raise
+    seconds = time.perf_counter() - t0
+    meta["seconds"] = seconds
+    rows = _sorted(rows)
+    summary = summarise(rows, _mean_trip(spec))
     notes = write_outputs(out, rows, summary, meta)
     failed = [r for r in rows if r["error"]]
     for r in failed:

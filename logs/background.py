@@ -36,6 +36,7 @@ Example::
 
 from __future__ import annotations
 
+import atexit
 import gc
 import multiprocessing
 import pickle
@@ -170,6 +171,10 @@ class BackgroundRecorder:
                 signal.signal(signal.SIGINT, previous)
             theirs.close()
         self._conn, self._proc = mine, proc
+        # If the program ends without closing (a second Ctrl-C in the wrong place),
+        # the pipe is closed before multiprocessing waits for the process at exit,
+        # and the process finishes the file: atexit runs last-registered first.
+        atexit.register(self._conn.close)
         kind, text = self._receive()
         if kind != "ready":
             self._proc.join()
@@ -220,6 +225,7 @@ class BackgroundRecorder:
     def _fail(self, text: str) -> None:
         self._closed = True
         self._conn.close()
+        atexit.unregister(self._conn.close)
         self._proc.join(_JOIN_SECONDS)
         raise RecordingError(text)
 
@@ -276,17 +282,28 @@ class BackgroundRecorder:
             self._closed = True
             raise exc from None
         self._closed = True
+        # A second Ctrl-C while the file is finished waits until it is whole (then surfaces).
+        held: list[int] = []
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum)) if main else None
         try:
-            self._conn.send_bytes(pickle.dumps(("close", _why)))
-        except (BrokenPipeError, OSError):
-            pass
-        while True:  # the reply to "close", after any error the process reported first
-            kind, text = self._receive()
-            if error is None:
-                error = text
-            if kind != "error":
-                break
-        self._conn.close()
-        self._proc.join(_JOIN_SECONDS)
+            try:
+                self._conn.send_bytes(pickle.dumps(("close", _why)))
+            except (BrokenPipeError, OSError):
+                pass
+            while True:  # the reply to "close", after any error the process reported first
+                kind, text = self._receive()
+                if error is None:
+                    error = text
+                if kind != "error":
+                    break
+            self._conn.close()
+            atexit.unregister(self._conn.close)
+            self._proc.join(_JOIN_SECONDS)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
         if error is not None:
             raise RecordingError(error)
+        if held:
+            raise KeyboardInterrupt

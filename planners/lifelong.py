@@ -465,10 +465,12 @@ class LifelongScheduler:
 
     # ------------------------------------------------------------ reading
     def plan_of(self, i: int) -> list[int]:
-        """Robot ``i``'s current plan: cell ids from the current step on."""
+        """Robot ``i``'s current plan: cell ids from the current step on (a robot
+        at work: its cell to the end of the work, at most the window's length,
+        for its hold is one open-ended span whatever the work time)."""
         kind, t = int(self._kind[i]), self._t
         if kind == _WORK:
-            return [int(self._path[i, 0])] * max(0, int(self._work_until[i]) - t + 1)
+            return [int(self._path[i, 0])] * max(0, min(int(self._work_until[i]) - t, self.window) + 1)
         if kind == _NONE:
             return []
         k = max(0, t - int(self._t0[i]))

@@ -362,30 +362,26 @@ class QTable:
 
     # -------------------------------------------------------------- files
     def save(self, path: str | Path) -> None:
-        """Save as ``.npz`` with the map's content hash and the hyperparameters."""
+        """Save as ``.npz`` with the map's content hash and the hyperparameters,
+        to exactly ``path`` (numpy would add ``.npz`` to a name without it)."""
         w = self.warehouse
-        np.savez_compressed(
-            path,
-            q=self.q,
-            goals=w.cells[self.goal_ids],
-            map_hash=np.array(w.content_hash),
-            map_name=np.array(w.name),
-            shape=np.array(w.shape),
-            hyper=np.array(json.dumps(asdict(self.hyper))),
-            stats=np.array(json.dumps(self.stats)),
-        )
+        with open(path, "wb") as fp:
+            np.savez_compressed(
+                fp,
+                q=self.q,
+                goals=w.cells[self.goal_ids],
+                map_hash=np.array(w.content_hash),
+                map_name=np.array(w.name),
+                shape=np.array(w.shape),
+                hyper=np.array(json.dumps(asdict(self.hyper))),
+                stats=np.array(json.dumps(self.stats)),
+            )
 
     @classmethod
     def load(cls, path: str | Path, warehouse: Warehouse) -> QTable:
         """Load a table saved by ``save``; a ``QTableError`` if it was trained
         on another map or is not a table file."""
-        try:
-            with np.load(path, allow_pickle=False) as f:
-                data = {k: f[k] for k in f.files}
-        except FileNotFoundError:
-            raise QTableError(f"{path}: no such table file") from None
-        except (OSError, ValueError) as exc:
-            raise QTableError(f"{path}: not a Q-table file ({exc})") from None
+        data = read_table_file(path)
         missing = {"q", "goals", "map_hash", "hyper"} - data.keys()
         if missing:
             raise QTableError(f"{path}: not a Q-table file (missing {', '.join(sorted(missing))})")
@@ -395,10 +391,52 @@ class QTable:
                 f"hash {str(data['map_hash'])[:12]}), not on {warehouse.name} "
                 f"(hash {warehouse.content_hash[:12]}); retrain it with fleet train"
             )
-        goal_ids = [warehouse.cell_id(tuple(g), what="table goal") for g in data["goals"]]
-        hyper = Hyperparameters(**json.loads(str(data["hyper"])))
-        stats = json.loads(str(data["stats"])) if "stats" in data else {}
-        return cls(warehouse, goal_ids, data["q"], hyper, stats)
+        goals, q = data["goals"], data["q"]
+        if goals.ndim != 2 or goals.shape[1:] != (2,) or not np.issubdtype(goals.dtype, np.integer):
+            raise QTableError(f"{path}: its goals have shape {goals.shape} ({goals.dtype}), expected (G, 2) integers")
+        if q.shape != (len(goals), warehouse.n_cells, 4) or not np.issubdtype(q.dtype, np.floating):
+            raise QTableError(f"{path}: its q array has shape {q.shape} ({q.dtype}), expected "
+                              f"({len(goals)}, {warehouse.n_cells}, 4) floats for {len(goals)} goals on "
+                              f"{warehouse.name}")
+        goal_ids = [warehouse.cell_id(tuple(int(v) for v in g), what=f"{path}: table goal") for g in goals]
+        try:
+            hyper = Hyperparameters(**json.loads(str(data["hyper"])))
+            stats = json.loads(str(data["stats"])) if "stats" in data else {}
+        except (TypeError, ValueError) as exc:
+            raise QTableError(f"{path}: its settings cannot be read ({exc})") from None
+        return cls(warehouse, goal_ids, q, hyper, stats)
+
+
+def read_table_file(path: str | Path) -> dict[str, np.ndarray]:
+    """Every array of a table file saved by ``fleet train``; a ``QTableError``
+    naming the file for one that is missing, a folder, empty, cut short or
+    damaged (numpy's and zipfile's own errors never reach the user)."""
+    p = Path(path)
+    if p.is_dir():
+        raise QTableError(f"{path}: a folder, not a table file")
+    try:
+        with open(p, "rb") as fp:
+            head = fp.read(4)
+        if head == b"":
+            raise QTableError(f"{path}: not a readable table file (an empty file); save it again with fleet train")
+        if head != b"PK\x03\x04":  # every .npz is a zip file
+            raise QTableError(f"{path}: not a Q-table file (not the .npz archive that fleet train saves)")
+        f = np.load(p, allow_pickle=False)
+        if not hasattr(f, "files"):
+            raise QTableError(f"{path}: not a table file (one bare array, not the .npz that fleet train saves)")
+        with f:
+            return {k: f[k] for k in f.files}
+    except QTableError:
+        raise
+    except FileNotFoundError:
+        raise QTableError(f"{path}: no such table file") from None
+    except PermissionError:
+        raise QTableError(f"{path}: cannot read the table file (permission denied)") from None
+    except Exception as exc:  # EOFError, BadZipFile, zlib.error, ValueError ...: a damaged file
+        why = str(exc) or type(exc).__name__
+        size = p.stat().st_size if p.exists() else 0
+        kind = "an empty file" if size == 0 else f"damaged or cut short: {type(exc).__name__}: {why}"
+        raise QTableError(f"{path}: not a readable table file ({kind}); save it again with fleet train") from None
 
 
 # ----------------------------------------------------------------- training

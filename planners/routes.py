@@ -69,7 +69,7 @@ import numpy as np
 from envs.dynamics import HEADINGS, TURN_WAIT, turn_move
 from envs.errors import FleetError
 from envs.maps import Cell, Warehouse
-from planners.qlearning import QTable, QTableError, RouteError, transitions
+from planners.qlearning import QTable, QTableError, RouteError, read_table_file, transitions
 
 __all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory", "turn_transitions"]
 
@@ -594,10 +594,12 @@ class RouteTable:
         pool, rows = self.rows(goals) if len(goals) <= self.max_slots else (None, None)
         if pool is None:
             raise RouteMemoryError(f"{len(goals)} goals do not fit in the route memory at once: raise --route-memory")
-        np.savez_compressed(
-            path, kind=np.array("routes"), lengths=pool[rows], goals=w.cells[goals], map_hash=np.array(w.content_hash),
-            map_name=np.array(w.name), stats=np.array(json.dumps(self.stats)), motion=np.array(self.motion),
-        )
+        with open(path, "wb") as fp:  # exactly ``path``: numpy would add ``.npz`` to a name without it
+            np.savez_compressed(
+                fp, kind=np.array("routes"), lengths=pool[rows], goals=w.cells[goals],
+                map_hash=np.array(w.content_hash), map_name=np.array(w.name), stats=np.array(json.dumps(self.stats)),
+                motion=np.array(self.motion),
+            )
 
     @classmethod
     def _from_file(cls, data: dict, warehouse: Warehouse, path, memory) -> RouteTable:
@@ -623,16 +625,12 @@ def load_table(path: str | Path, warehouse: Warehouse, memory: int | str = DEFAU
     """A table saved by ``fleet train``: a dense ``QTable`` (tutorial, walkers
     and sweep modes) or a compact ``RouteTable``; a ``QTableError`` if it
     belongs to another map or is not a table file."""
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            kind = str(f["kind"]) if "kind" in f.files else "q"
-            if kind != "routes":
-                return QTable.load(path, warehouse)
-            data = {k: f[k] for k in f.files}
-    except FileNotFoundError:
-        raise QTableError(f"{path}: no such table file") from None
-    except (OSError, ValueError, KeyError) as exc:
-        raise QTableError(f"{path}: not a Q-table file ({exc})") from None
+    data = read_table_file(path)
+    if "kind" not in data or str(data["kind"]) != "routes":
+        return QTable.load(path, warehouse)
+    missing = {"lengths", "goals", "map_hash"} - data.keys()
+    if missing:
+        raise QTableError(f"{path}: not a route table file (missing {', '.join(sorted(missing))})")
     if str(data["map_hash"]) != warehouse.content_hash:
         raise QTableError(f"{path}: the table was trained on another map ({data.get('map_name', '?')!s}), "
                           f"not on {warehouse.name}; retrain it with fleet train")

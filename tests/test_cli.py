@@ -193,7 +193,7 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
     code, out, _ = run(capsys, "simulate", "--steps", "20")
     assert code == 0 and (tmp_path / "runs" / "seed.mcap").exists() and "tasks completed" in out
     code, _, err = run(capsys, "simulate", "--robots", "0")
-    assert code == 2 and "--robots must be at least 1, got 0" in err
+    assert code == 2 and "--robots must be a whole number >= 1, got 0" in err
     code, _, err = run(capsys, "simulate", "--robots", "99", "--record", "none")
     assert code == 2 and "n_robots=99 is more than the 56 free cells of seed" in err
     plain = tmp_path / "plain.map"
@@ -295,7 +295,7 @@ def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_ex
 @pytest.mark.parametrize(("argv", "message"), [
     ([], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
     (["--starts", "random", "--tasks", "pickpack", "--map", "MAP"], "pickpack tasks need packaging stations"),
-    (["--starts", "random", "--steps", "0"], "--steps must be at least 1, got 0"),
+    (["--starts", "random", "--steps", "0"], "--steps must be a whole number >= 1, got 0"),
     (["--starts", "random", "--robots", "200"], "n_robots=200 is more than the"),
 ])
 def test_sweep_checks_its_settings_once_before_any_run(capsys, tmp_path, argv, message):

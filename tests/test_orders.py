@@ -271,7 +271,7 @@ def test_cli_order_options(capsys):
     code, _, err = run(capsys, "simulate", "--tasks", "endpoints", "--order-rate", "5", "--record", "none")
     assert code == 2 and "--order-rate needs --tasks pickpack" in err
     code, _, err = run(capsys, "simulate", "--backlog", "-2", "--record", "none")
-    assert code == 2 and "--backlog must be at least 0, got -2" in err
+    assert code == 2 and "--backlog must be a whole number >= 0, got -2" in err
     code, _, err = run(capsys, "simulate", "--drop-time", "inf", "--record", "none")
     assert code == 2 and "--drop-time must be a number of seconds >= 0, got inf" in err and "Traceback" not in err
 
