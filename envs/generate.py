@@ -96,6 +96,9 @@ __all__ = ["WALLS", "kiva_layout", "kiva_text", "parse_size", "parse_walls"]
 #: The four walls of a layout, in the order used for names and messages.
 WALLS = ("top", "bottom", "left", "right")
 
+#: The most cells ``kiva_layout`` generates: 4,000,000 (a 2000 x 2000 map takes
+#: about 100 MB to hold and route on; 100000 x 100000 blocks grew past 6 GB).
+MAX_CELLS = 4_000_000
 _BAND = 6  # thickness of a home band: r r . r r .
 _HOME_AT = (0, 1, 3, 4)  # offsets of the home lines in a band, counted from the border ring
 _DEFAULT_STATIONS = {"left": 1}
@@ -247,6 +250,10 @@ def kiva_layout(
     area_w = n_cols * shelf_w + (n_cols - 1) * aisle
     height = top + area_h + border + _BAND * ("bottom" in walls)
     width = left + area_w + border + _BAND * ("right" in walls)
+    if height * width > MAX_CELLS:
+        raise MapError(f"blocks {n_rows}x{n_cols} of shelves {shelf_h}x{shelf_w} make a {height} x {width} map, "
+                       f"{height * width:,} cells: at most {MAX_CELLS:,} are generated (the League of Robot "
+                       "Runners' largest maps in ../shared/lorr/ have 70,000)")
 
     for wall, k in wanted.items():
         length = (width if wall in ("top", "bottom") else height) - 2

@@ -443,7 +443,7 @@ def parse_map(text: str, source: str | None = None, name: str | None = None) -> 
             that disagrees with the rows, ragged rows, or an unknown letter.
     """
     src = source or "<map>"
-    lines = text.splitlines()
+    lines = text.removeprefix("\ufeff").splitlines()  # a byte-order mark (Windows editors) is not a letter
     height = width = None
     first = 0
     # Leading blank lines are tolerated (inline test maps start with a newline).

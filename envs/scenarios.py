@@ -41,9 +41,16 @@ def parse_scen(text: str, source: str | None = None) -> list[ScenarioAgent]:
     src = source or "<scen>"
     agents: list[ScenarioAgent] = []
     names = ("bucket", "map", "width", "height", "start x", "start y", "goal x", "goal y", "optimal length")
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(text.removeprefix("\ufeff").splitlines(), start=1):
         line = raw.strip()
-        if not line or (lineno == 1 and line.split()[:1] == ["version"]):
+        if lineno == 1 and line.split()[:1] == ["version"]:
+            version = line.split()[1:]
+            if version not in (["1"], ["1.0"]):
+                raise ScenarioError(f"{src}: line 1: MovingAI scenario version {' '.join(version) or '(none)'} is not "
+                                    "one this reader knows (version 1: bucket, map, width, height, start x, start "
+                                    "y, goal x, goal y, optimal length)")
+            continue
+        if not line:
             continue
         fields = line.split("\t") if "\t" in line else line.split()
         if len(fields) != 9:

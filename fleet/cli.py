@@ -48,6 +48,8 @@ AUTO_TUTORIAL_PAIRS = 20_000
 
 
 def _cell(text: str, what: str) -> Cell:
+    if not text.strip():
+        raise FleetError(f"{what}: expected one R,C, got {text!r}")
     cells = parse_cells(text, what=what)
     if len(cells) != 1:
         raise FleetError(f"{what}: expected one R,C, got {text!r}")
@@ -265,7 +267,7 @@ def _cmd_route(args: argparse.Namespace) -> int:
 
     warehouse = _load(args)
     goal = _cell(args.goal, "--goal") if args.goal else None
-    start = _cell(args.start, "--from") if args.start else None
+    start = _cell(args.start, "--from") if args.start is not None else None  # --from "" is a mistake, not --all
     if start is not None:
         warehouse.cell_id(start, what="--from")
     if goal is not None:
@@ -708,8 +710,12 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from planners.validate import validate_paths
 
     if args.recover:
-        kept = recover(args.file, args.recover)
-        print(f"kept {kept} complete messages of {args.file} in {args.recover}")
+        _output(args.recover, "--recover", {"RUN.mcap": args.file})
+        stats: dict = {}
+        kept = recover(args.file, args.recover, stats)
+        lost = stats.get("damaged_chunks", 0)
+        skipped = f"; skipped {lost} damaged chunk{'' if lost == 1 else 's'}" if lost else ""
+        print(f"kept {kept} complete messages of {args.file} in {args.recover}{skipped}")
         return 0
     report = inspect(args.file, validate=validate_paths)
     print(json.dumps(report.to_dict()) if args.json else report)

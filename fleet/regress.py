@@ -109,10 +109,19 @@ def _cells(value, path: Path, key: str) -> list[tuple[int, int]]:
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario file; ``ScenarioFileError`` names the file and the bad key."""
     path = Path(path)
+    if path.name.endswith(".baseline.toml"):
+        raise ScenarioFileError(f"{path}: a baseline is NAME.baseline.json (JSON, written by --update), and a "
+                                ".toml file here is read as a scenario: rename or remove it")
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        data = tomllib.loads(path.read_bytes().decode("utf-8").removeprefix("\ufeff"))
     except FileNotFoundError:
         raise ScenarioFileError(f"{path}: no such scenario file") from None
+    except IsADirectoryError:
+        raise ScenarioFileError(f"{path}: a folder, not a scenario file") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioFileError(f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)") from None
+    except OSError as exc:
+        raise ScenarioFileError(f"{path}: cannot read the scenario ({exc.strerror or exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError(f"{path}: not valid TOML ({exc})") from None
     unknown = sorted(set(data) - _KEYS)
@@ -207,6 +216,32 @@ def _compare(sc: Scenario, figures: dict, baseline: dict | None) -> list[str]:
     return problems
 
 
+_BASELINE_KEYS = ("sum_of_costs", "makespan", "throughput", "lower_bound")
+
+
+def load_baseline(path: Path) -> dict:
+    """A baseline file: a JSON object of numbers, checked; a ``ScenarioFileError``
+    names the file and what is wrong with it."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioFileError(f"{path}: cannot read the baseline ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8").removeprefix("\ufeff")
+    except UnicodeDecodeError as exc:
+        raise ScenarioFileError(f"{path}: not a JSON text file (byte {exc.start} is not UTF-8)") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioFileError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ScenarioFileError(f"{path}: a baseline is a JSON object of figures, got a JSON {type(data).__name__}")
+    for key, value in data.items():
+        if key in _BASELINE_KEYS and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ScenarioFileError(f"{path}: {key} must be a number, got {value!r}")
+    return data
+
+
 def run_dir(directory: str | Path, update: bool = False) -> list[Outcome]:
     """Run every ``*.toml`` scenario in a directory (not recursively)."""
     directory = Path(directory)
@@ -218,16 +253,15 @@ def run_dir(directory: str | Path, update: bool = False) -> list[Outcome]:
     outcomes = []
     for f in files:
         sc = load_scenario(f)
+        baseline = load_baseline(sc.baseline_path) if sc.baseline_path.exists() else None  # before the run
         figures = run_scenario(sc)
-        baseline = None
-        if sc.baseline_path.exists():
-            try:
-                baseline = json.loads(sc.baseline_path.read_text(encoding="utf-8"))
-            except json.JSONDecodeError as exc:
-                raise ScenarioFileError(f"{sc.baseline_path}: not valid JSON ({exc})") from None
         if update and figures.get("solved") and not figures.get("collisions"):
-            keep = {k: v for k, v in figures.items() if k in ("sum_of_costs", "makespan", "throughput", "lower_bound")}
-            sc.baseline_path.write_text(json.dumps(keep, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+            keep = {k: v for k, v in figures.items() if k in _BASELINE_KEYS}
+            try:
+                sc.baseline_path.write_text(json.dumps(keep, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+            except OSError as exc:
+                raise ScenarioFileError(f"{sc.baseline_path}: cannot write the baseline "
+                                        f"({exc.strerror or exc})") from None
             baseline = keep
         outcomes.append(Outcome(sc, figures, baseline, _compare(sc, figures, baseline)))
     return outcomes

@@ -332,7 +332,9 @@ class _RowLog:
             self._writer = csv.DictWriter(self._f, fieldnames=FIELDS, extrasaction="ignore")
             self._writer.writeheader()
             self._f.flush()
-        except OSError as exc:
+        except OSError as exc:  # nothing written: no empty file left behind
+            if path.is_file():
+                path.unlink(missing_ok=True)
             raise FleetError(f"{path}: cannot write the results ({exc.strerror or exc})") from None
 
     def write(self, row: dict) -> None:

@@ -39,7 +39,7 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.Grid_pb2 import Grid
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -574,22 +574,61 @@ def _check_map(grids: list[Grid], metadata: dict[str, str], path: str) -> tuple[
 
 
 # ---------------------------------------------------------------- recover
-def recover(path: str | Path, out_path: str | Path) -> int:
+_CHUNK, _DATA_END = 0x06, 0x0F  # MCAP opcodes
+_RECORD = struct.Struct("<BQ")  # opcode, body length
+
+
+def _records(data: Any) -> Iterator[tuple[int, int, bytes | None]]:
+    """The top-level records of an MCAP file's bytes, by their framing:
+    ``(offset, opcode, record bytes)``; a record whose length runs past the
+    end ends the walk. Where the framing itself is broken (a length that
+    cannot be), the next chunk is searched for: ``(offset, -1, None)`` marks
+    the bytes skipped."""
+    pos, n = len(_MAGIC), len(data)
+    while pos + _RECORD.size <= n:
+        op, length = _RECORD.unpack_from(data, pos)
+        end = pos + _RECORD.size + length
+        if 0x01 <= op <= 0x10 and end <= n:
+            yield pos, op, bytes(data[pos:end])
+            pos = end
+            continue
+        if end > n and 0x01 <= op <= 0x10:
+            return  # cut off mid-record: the end of what was written
+        found = data.find(bytes([_CHUNK]), pos + 1)  # broken framing: the next plausible chunk
+        while found >= 0:
+            op2, length2 = _RECORD.unpack_from(data, found) if found + _RECORD.size <= n else (0, n)
+            if found + _RECORD.size + length2 <= n:
+                break
+            found = data.find(bytes([_CHUNK]), found + 1)
+        yield pos, -1, None
+        if found < 0:
+            return
+        pos = found
+
+
+def recover(path: str | Path, out_path: str | Path, stats: dict | None = None) -> int:
     """Copy every complete message of a damaged recording into a new file.
 
     A file cut off mid-write (the process was killed) has no summary, and
-    ``mcap``'s seeking reader fails on it; this reads it front to back with
-    the streaming reader up to the break, and writes each complete message,
-    with its schema, channel and the metadata, to ``out_path`` as a valid,
-    indexed file. A complete file is copied whole.
+    ``mcap``'s seeking reader fails on it. This walks the file's records by
+    their framing and keeps what each one holds: a chunk that is damaged (its
+    checksum or its compression fails) costs only its own messages, and the
+    chunks after it are read on. Each complete message, with its schema,
+    channel and the metadata, goes to ``out_path`` as a valid, indexed file. A
+    complete file is copied whole. ``stats``, if given, receives
+    ``damaged_chunks`` (chunks skipped) and ``cut_off`` (the file ends
+    mid-record).
 
     Returns:
         The number of messages kept.
 
     Raises:
         RecordingError: for a missing or non-MCAP input, or an ``out_path``
-            that is the input or cannot be written.
+            that is the input or cannot be written (a full disk: the partial
+            output is removed).
     """
+    import mmap
+
     src = Path(path)
     try:
         with open(src, "rb") as fp:
@@ -605,49 +644,69 @@ def recover(path: str | Path, out_path: str | Path) -> int:
     out = Path(out_path)
     if out.exists() and out.resolve() == src.resolve():
         raise RecordingError(f"{out_path}: would overwrite the file being recovered; choose another output")
+    existed = out.exists()
     try:
         dst = open(out, "wb")  # closed below
     except OSError as exc:
         raise RecordingError(f"{out_path}: cannot write the recovered file ({exc.strerror or exc})") from None
-    kept = 0
-    with open(src, "rb") as fp, dst:
-        writer = Writer(dst, chunk_size=128 * 1024, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
-        started = False
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        records = StreamReader(fp, validate_crcs=True).records
-        while True:
-            try:
-                record = next(records)
-            except StopIteration:
-                break
-            except Exception:  # the break: a cut-off or damaged record ends what can be read
-                break
-            if isinstance(record, Header):
-                writer.start(profile=record.profile, library=record.library)
-                started = True
-                continue
+    kept = damaged = 0
+    cut_off = False
+    try:
+        with open(src, "rb") as fp, dst, mmap.mmap(fp.fileno(), 0, access=mmap.ACCESS_READ) as data:
+            writer = Writer(dst, chunk_size=128 * 1024, compression=CompressionType.ZSTD, index_types=IndexType.ALL)
+            started = False
+            schemas: dict[int, int] = {}
+            channels: dict[int, int] = {}
+            for _, op, record_bytes in _records(data):
+                if op == _DATA_END:
+                    break  # the summary after it repeats what the data section holds
+                if record_bytes is None:
+                    damaged += 1
+                    continue
+                inner = []
+                try:
+                    for record in StreamReader(io.BytesIO(_MAGIC + record_bytes), validate_crcs=True).records:
+                        inner.append(record)
+                except EndOfFile:  # the one record read whole: the stream ends where a file would go on
+                    pass
+                except Exception:  # a damaged record (a chunk's checksum or compression): only its own steps
+                    damaged += op == _CHUNK
+                    continue
+                for record in inner:
+                    if isinstance(record, Header):
+                        writer.start(profile=record.profile, library=record.library)
+                        started = True
+                        continue
+                    if not started:
+                        writer.start()
+                        started = True
+                    if isinstance(record, Schema) and record.id not in schemas:
+                        schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
+                    elif isinstance(record, Channel) and record.id not in channels:
+                        if record.schema_id != 0 and record.schema_id not in schemas:
+                            continue  # its schema was lost: its messages cannot be decoded
+                        channels[record.id] = writer.register_channel(
+                            record.topic, record.message_encoding, schemas.get(record.schema_id, 0),
+                            dict(record.metadata)
+                        )
+                    elif isinstance(record, Message) and record.channel_id in channels:
+                        writer.add_message(channels[record.channel_id], record.log_time, record.data,
+                                           record.publish_time, record.sequence)
+                        kept += 1
+                    elif isinstance(record, Metadata):
+                        writer.add_metadata(record.name, dict(record.metadata))
+                    elif isinstance(record, Attachment):
+                        writer.add_attachment(record.create_time, record.log_time, record.name, record.media_type,
+                                              record.data)
+            else:
+                cut_off = True
             if not started:
                 writer.start()
-                started = True
-            if isinstance(record, Schema) and record.id not in schemas:
-                schemas[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-            elif isinstance(record, Channel) and record.id not in channels:
-                if record.schema_id != 0 and record.schema_id not in schemas:
-                    continue  # its schema was lost: its messages cannot be decoded
-                channels[record.id] = writer.register_channel(
-                    record.topic, record.message_encoding, schemas.get(record.schema_id, 0), dict(record.metadata)
-                )
-            elif isinstance(record, Message) and record.channel_id in channels:
-                writer.add_message(
-                    channels[record.channel_id], record.log_time, record.data, record.publish_time, record.sequence
-                )
-                kept += 1
-            elif isinstance(record, Metadata):
-                writer.add_metadata(record.name, dict(record.metadata))
-            elif isinstance(record, Attachment):
-                writer.add_attachment(record.create_time, record.log_time, record.name, record.media_type, record.data)
-        if not started:
-            writer.start()
-        writer.finish()
+            writer.finish()
+    except OSError as exc:  # the output's disk is full: no half file is left where there was none
+        if not existed:
+            out.unlink(missing_ok=True)
+        raise RecordingError(f"{out_path}: cannot write the recovered file ({exc.strerror or exc})") from None
+    if stats is not None:
+        stats.update(damaged_chunks=damaged, cut_off=cut_off)
     return kept

@@ -313,8 +313,10 @@ class Recorder:
         self.chunk_size = int(chunk_size)
         try:
             self._start()
-        except OSError as exc:  # a full disk, say: the file is closed, and the caller told why
+        except OSError as exc:  # a full disk, say: the file is closed and removed (nothing was recorded)
             self._abandon()
+            if self.path.is_file():
+                self.path.unlink(missing_ok=True)
             raise RecordingError(f"{path}: cannot write the recording ({exc.strerror or exc})") from None
         self._pending = 0  # bytes in the chunk in progress
         self._closed = False
