@@ -657,14 +657,18 @@ class _RecordingObserver(_Observer):
         self.done += len(o.finished)
         self.collisions += len(o.collided)
         sched = o.scheduler
-        routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
         events = _events(o.step, self.names, o.old_infos, o.infos, o.finished, o.collided, sched)
         if self.orders is not None:
             events += self.orders.events(o.step)
         events += self._faults(o)
         states = _states(self.names, o.after, o.infos, o.waiting, self._errands(), self.plain)
-        self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
-                           closed=self._closed(o))
+        metrics, closed = self._metrics(o.step, sum(o.waiting)), self._closed(o)
+        if self.plain:  # the writing process turns the cell ids into (row, col): a list of ints pickles fast
+            ids = {self.names[i]: sched.plan_of(i) for i in sched.replanned}
+            self.recorder.step(o.step, states, metrics, events, closed=closed, route_ids=ids or None)
+        else:
+            routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
+            self.recorder.step(o.step, states, metrics, events, routes or None, closed=closed)
 
     def _errands(self):
         return self.errands() if self.errands is not None else None

@@ -75,6 +75,7 @@ def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -
         return
     conn.send(("ready", None))
     failed = False
+    cells = None
     while True:
         try:
             kind, payload = pickle.loads(conn.recv_bytes())
@@ -97,7 +98,12 @@ def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -
         try:
             if kind == "steps":
                 for data in payload:
-                    step, robots, metrics, events, routes, closed = pickle.loads(data)
+                    step, robots, metrics, events, routes, closed, route_ids = pickle.loads(data)
+                    if route_ids:
+                        if cells is None:  # cell id -> (row, col), once
+                            cells = [tuple(rc) for rc in rec.warehouse.cells.tolist()]
+                        routes = {**(routes or {}), **{rid: [cells[c] for c in path]
+                                                       for rid, path in route_ids.items()}}
                     rec.step(step, [RobotState._make(r) for r in robots], metrics,
                              [Event._make(e) for e in events], routes, closed)
             else:  # congestion
@@ -142,6 +148,7 @@ class BackgroundRecorder:
     ) -> None:
         self.path = Path(path)
         self.steps = 0
+        self._warehouse, self._cell_rc = warehouse, None
         self._batch: list[tuple] = []
         self._closed = False
         self._last_step: int | None = None
@@ -180,6 +187,12 @@ class BackgroundRecorder:
             self._proc.join()
             self._closed = True
             raise RecordingError(text)
+
+    def _cells(self) -> list[tuple[int, int]]:
+        """Cell id -> (row, col) of the recording's map."""
+        if self._cell_rc is None:
+            self._cell_rc = [tuple(rc) for rc in self._warehouse.cells.tolist()]
+        return self._cell_rc
 
     @property
     def in_process(self) -> bool:
@@ -238,8 +251,17 @@ class BackgroundRecorder:
         events: Sequence[Event] = (),
         routes: Mapping[str, Sequence[Cell]] | None = None,
         closed: Sequence[Cell] | None = None,
+        route_ids: Mapping[str, Sequence[int]] | None = None,
     ) -> None:
-        """Hand one step to the writing process (``Recorder.step``'s arguments)."""
+        """Hand one step to the writing process (``Recorder.step``'s arguments).
+
+        ``route_ids`` gives routes as the map's cell ids instead of ``(row, col)``
+        (merged into ``routes``): the writing process looks the cells up, and the
+        loop pickles plain integers, four times faster."""
+        if route_ids:
+            cells = self._cells()
+            routes = {**(routes or {}), **{rid: [cells[c] for c in path] for rid, path in route_ids.items()}} \
+                if self._inline is not None else routes
         if self._inline is not None:
             self._inline.step(step, robots, metrics, events, routes, closed)
             self.steps = self._inline.steps
@@ -249,7 +271,8 @@ class BackgroundRecorder:
         # Pickled now, so that the caller may change what it passed; plain
         # tuples, because a NamedTuple pickles four times slower.
         self._batch.append(pickle.dumps((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
-                                         [tuple(e) for e in events], routes, closed), protocol=_PROTOCOL))
+                                         [tuple(e) for e in events], routes, closed, route_ids or None),
+                                        protocol=_PROTOCOL))
         self._last_step = step
         self.steps += 1
         if len(self._batch) >= _BATCH:
