@@ -45,7 +45,7 @@ from envs.faults import FOREVER, FaultModel, Faults
 from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
 from envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
 
-__all__ = ["WarehouseEnv", "env", "parallel_env", "raw_env"]
+__all__ = ["WarehouseEnv", "env", "infos_from_arrays", "parallel_env", "raw_env"]
 
 DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.index("collided")
 _HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
@@ -765,6 +765,31 @@ class WarehouseEnv(ParallelEnv):
                 out[name]["counter"] = c
         return out
 
+    def info_arrays(self, agents: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+        """The cells and the infos a recording uses of ``agents`` (default: the
+        live ones; after the last step, the robots of its infos), as arrays in
+        that order: ``rc`` ``(n, 2)``, ``goal`` (cell id, -1 for none),
+        ``phase`` (index into ``envs.tasks.PHASES``), ``tasks_completed``,
+        ``collided``, ``busy``, ``delayed``, ``stopped`` (-1: for good) and, in
+        the turn model, ``heading`` (index into ``HEADINGS``). A few numpy
+        calls, where the infos dict costs a Python loop over the robots; for
+        the whole fleet they are views of the env's own arrays, valid until the
+        next ``step``. ``infos_from_arrays`` turns them back into those infos."""
+        agents = self.agents if agents is None else agents
+        if len(agents) == self.n_robots:  # every robot, in their order: views, no copies
+            idx = slice(None)
+        else:
+            idx = np.fromiter((self._index[a] for a in agents), dtype=np.intp, count=len(agents))
+        f = self._faults
+        out = {"rc": self._rc[idx], "goal": self._goal[idx], "phase": self._phase[idx],
+               "tasks_completed": self._done_tasks[idx], "collided": self._collided[idx], "busy": self._busy[idx]}
+        if f is not None:
+            out["delayed"] = f.delay_left[idx]
+            out["stopped"] = np.where(f.stop_left[idx] >= FOREVER, -1, f.stop_left[idx])
+        if self.motion == "turn":
+            out["heading"] = self._heading[idx]
+        return out
+
     def state(self) -> np.ndarray:
         """``(3, H, W)`` uint8: shelves, robots, goals of the live robots."""
         w = self.warehouse
@@ -872,6 +897,30 @@ def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
         raise EnvError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
+
+
+def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray]) -> dict[str, dict]:
+    """The infos ``info_arrays`` came from, for the keys a recording uses
+    (``goal``, ``phase``, ``tasks_completed``, ``collided``, ``busy``,
+    ``delayed``, ``stopped``, ``heading``), built as ``step`` builds them."""
+    n = len(names)
+    goals = arrays["goal"]
+    goal_rc = warehouse.cells[np.maximum(goals, 0)].tolist()
+    has = (goals >= 0).tolist()
+    phases = arrays["phase"].tolist()
+    done, hit, busy = arrays["tasks_completed"].tolist(), arrays["collided"].tolist(), arrays["busy"].tolist()
+    zeros = [0] * n
+    delayed = arrays["delayed"].tolist() if "delayed" in arrays else zeros
+    stopped = arrays["stopped"].tolist() if "stopped" in arrays else zeros
+    out = {}
+    for j, name in enumerate(names):
+        out[name] = {"goal": tuple(goal_rc[j]) if has[j] else None, "phase": PHASES[phases[j]],
+                     "tasks_completed": done[j], "collided": hit[j], "busy": busy[j], "delayed": delayed[j],
+                     "stopped": stopped[j]}
+    if "heading" in arrays:
+        for name, h in zip(names, arrays["heading"].tolist(), strict=True):
+            out[name]["heading"] = HEADINGS[h]
+    return out
 
 def parallel_env(**kwargs: Any) -> WarehouseEnv:
     """The native parallel environment (see ``WarehouseEnv`` for the arguments)."""

@@ -238,11 +238,17 @@ def simulate(
                 "scheduler": {"window": window, "replan": replan, "contraflow": scheduler.contraflow,
                               "stuck_window": scheduler.stuck_window},
                 "learn_congestion": bool(learn_congestion)}
-        if record_process:
-            from logs.background import BackgroundRecorder as Recorder  # the same file, written by a second process
-        recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
-        observers.append(_RecordingObserver(recorder, w, names, source if tasks == "pickpack" else None, metrics,
-                                            getattr(source, "errands_now", None)))
+        orders_of = source if tasks == "pickpack" else None
+        errands = getattr(source, "errands_now", None)
+        if record_process:  # the same file, written by a second process
+            from logs.background import BackgroundRecorder
+
+            recorder = BackgroundRecorder(record, w, step_seconds=step_seconds, metadata=meta,
+                                          builder=_StepBuilder(w, names))
+            observers.append(_RawRecordingObserver(recorder, env, w, names, orders_of, metrics, errands))
+        else:
+            recorder = Recorder(record, w, step_seconds=step_seconds, metadata=meta)
+            observers.append(_RecordingObserver(recorder, w, names, orders_of, metrics, errands))
     lorr = None
     if lorr_output is not None:
         if motion != "turn":
@@ -641,7 +647,6 @@ class _RecordingObserver(_Observer):
     def __init__(self, recorder, warehouse: Warehouse, names: list[str], orders: PickPackTasks | None,
                  metrics: FleetMetrics, errands=None) -> None:
         self.recorder, self.names, self.metrics = recorder, names, metrics
-        self.plain = hasattr(recorder, "in_process") and not recorder.in_process  # a BackgroundRecorder's process
         self.errands = errands  # each robot's (task, errand, errands), for tasks of several errands
         self.cell_rc = [(int(r), int(c)) for r, c in warehouse.cells]
         self.orders = _OrderLog(orders, names, warehouse) if orders is not None else None
@@ -650,7 +655,7 @@ class _RecordingObserver(_Observer):
     def start(self, first: StepOutcome) -> None:
         events = _events(0, self.names, None, first.infos) + (self.orders.events(0) if self.orders else [])
         events += self._faults(first)
-        self.recorder.step(0, _states(self.names, first.after, first.infos, errands=self._errands(), plain=self.plain),
+        self.recorder.step(0, _states(self.names, first.after, first.infos, errands=self._errands()),
                            self._metrics(0, 0), events, closed=self._closed(first))
 
     def step(self, o: StepOutcome) -> None:
@@ -661,14 +666,10 @@ class _RecordingObserver(_Observer):
         if self.orders is not None:
             events += self.orders.events(o.step)
         events += self._faults(o)
-        states = _states(self.names, o.after, o.infos, o.waiting, self._errands(), self.plain)
-        metrics, closed = self._metrics(o.step, sum(o.waiting)), self._closed(o)
-        if self.plain:  # the writing process turns the cell ids into (row, col): a list of ints pickles fast
-            ids = {self.names[i]: sched.plan_of(i) for i in sched.replanned}
-            self.recorder.step(o.step, states, metrics, events, closed=closed, route_ids=ids or None)
-        else:
-            routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
-            self.recorder.step(o.step, states, metrics, events, routes or None, closed=closed)
+        states = _states(self.names, o.after, o.infos, o.waiting, self._errands())
+        routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
+        self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
+                           closed=self._closed(o))
 
     def _errands(self):
         return self.errands() if self.errands is not None else None
@@ -708,6 +709,94 @@ class _RecordingObserver(_Observer):
             out["orders_delivered"] = self.orders.delivered
             out["orders_waiting"] = self.orders.source.waiting
         return out
+
+
+class _RawRecordingObserver(_RecordingObserver):
+    """The same view of each step for a ``BackgroundRecorder``: the loop hands
+    over the env's arrays (``info_arrays``), the replanned robots' cell ids and
+    the few events only it can see; ``_StepBuilder``, in the writing process,
+    makes of them what ``_RecordingObserver`` makes in the loop (the same
+    file, byte for byte), so no per-robot Python runs in the loop."""
+
+    def __init__(self, recorder, env, *args, **kwargs) -> None:
+        super().__init__(recorder, *args, **kwargs)
+        self.env = env
+        self.index = {a: k for k, a in enumerate(self.names)}
+
+    def _payload(self, o: StepOutcome, sched) -> tuple:
+        events = (self.orders.events(o.step) if self.orders else []) + self._faults(o)
+        plans = None
+        tail = []
+        if sched is not None:
+            plans = {i: sched.plan_of(i) for i in sched.replanned} or None
+            for t, kind, text in reversed(sched.events):  # only this step's, at the end of the list
+                if t < o.step - 1:
+                    break
+                tail.append((t, kind, text))
+        orders = (self.orders.delivered, self.orders.source.waiting) if self.orders is not None else None
+        arrays = self.env.info_arrays(self.names)
+        keys = tuple(arrays)  # one array of rows pickles in a tenth of the time of eight arrays
+        packed = np.vstack([arrays["rc"].T] + [arrays[k] for k in keys[1:]])
+        return (o.step, keys, packed, len(sched.replanned) if sched is not None else 0, tail[::-1], plans,
+                [tuple(e) for e in events], orders, self._errands(), self._closed(o))
+
+    def start(self, first: StepOutcome) -> None:
+        self.recorder.step_raw(self._payload(first, None))
+
+    def step(self, o: StepOutcome) -> None:
+        self.recorder.step_raw(self._payload(o, o.scheduler))
+
+
+class _StepBuilder:
+    """In the writing process: ``_RawRecordingObserver``'s payload turned into
+    ``Recorder.step``'s arguments, by the functions ``_RecordingObserver`` uses."""
+
+    def __init__(self, warehouse: Warehouse, names: list[str]) -> None:
+        self.warehouse, self.names = warehouse, names
+        self.cell_rc: list | None = None
+        self.before = self.infos = self.counts = None
+        self.done = self.collisions = 0
+
+    def __call__(self, payload: tuple) -> tuple:
+        from types import SimpleNamespace
+
+        from envs.warehouse_v0 import infos_from_arrays
+        from logs import Event
+
+        step, keys, packed, replanned, tail, plans, extra, orders, errands, closed = payload
+        names = self.names
+        if self.cell_rc is None:
+            self.cell_rc = [tuple(rc) for rc in self.warehouse.cells.tolist()]
+        arrays = {"rc": packed[:2].T, **{k: packed[2 + j] for j, k in enumerate(keys[1:])}}
+        arrays["collided"] = arrays["collided"].astype(bool)
+        infos = infos_from_arrays(self.warehouse, names, arrays)
+        after = [tuple(rc) for rc in arrays["rc"].tolist()]
+        # a robot finished a task this step where it reached its goal: its count went up (its reward was > 0)
+        count = arrays["tasks_completed"]
+        done = [] if self.counts is None else [names[k] for k in np.flatnonzero(count > self.counts).tolist()]
+        self.counts = count.copy()
+        if step == 0:
+            events = _events(0, names, None, infos)
+            states = _states(names, after, infos, errands=errands, plain=True)
+            waiting = 0
+        else:
+            wait = [is_waiting(b, a, infos[n]) for n, b, a in zip(names, self.before, after, strict=True)]
+            hit = [a for a in names if infos[a]["collided"]]
+            self.done += len(done)
+            self.collisions += len(hit)
+            sched = SimpleNamespace(replanned=range(replanned), events=tail)
+            events = _events(step, names, self.infos, infos, done, hit, sched)
+            states = _states(names, after, infos, wait, errands, plain=True)
+            waiting = sum(wait)
+        events += [Event(*e) for e in extra]
+        metrics = {"tasks_completed": self.done, "throughput": self.done / step if step else 0.0, "waiting": waiting,
+                   "collisions": self.collisions}
+        if orders is not None:
+            metrics["orders_delivered"], metrics["orders_waiting"] = orders
+        cell_rc = self.cell_rc
+        routes = {names[i]: [cell_rc[c] for c in path] for i, path in plans.items()} if plans else None
+        self.before, self.infos = after, infos
+        return step, states, metrics, events, routes, closed
 
 
 def _states(names, cells, infos, waiting=None, errands=None, plain=False):

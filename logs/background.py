@@ -5,8 +5,11 @@ caller's thread (about 1 ms per step at 100 robots on this project's 2-core
 machine, against 2.3 ms for the step itself). ``BackgroundRecorder`` has the
 same methods, but its ``step`` only hands the step's values over a pipe to a
 process that runs a ``Recorder``; the encoding then runs on another core while
-the loop plans the next step. The file is byte for byte the one a ``Recorder``
-in the loop's own thread writes (``tests/test_recording.py`` compares them).
+the loop plans the next step. ``step_raw`` goes further: the caller hands over
+its own raw values (``fleet.sim`` gives the env's arrays), and a ``builder``
+turns them into the step in the writing process, so the loop builds nothing
+per robot. The file is byte for byte the one a ``Recorder`` in the loop's own
+thread writes (``tests/test_background.py`` compares them).
 
 What changes for the caller:
 
@@ -58,11 +61,14 @@ _PROTOCOL = pickle.HIGHEST_PROTOCOL
 _BATCH = 8  # steps handed over at once: one pickle, one write and one wake-up of the process for eight steps
 
 
-def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -> None:
-    """The writing process: a ``Recorder`` fed from ``conn`` until "close" or the pipe's end;
-    ``failed_flag`` (shared memory) is set before an error is sent, for the loop to see at no cost."""
-    if other is not None:
-        other.close()  # the loop's end, inherited by a fork: the pipe must close when the loop dies
+def _serve(steps_in: Any, conn: Any, others: Any, failed_flag: Any, args: tuple, kwargs: dict,
+           builder: Any = None) -> None:
+    """The writing process: a ``Recorder`` fed from the pipe ``steps_in`` until "close" or the
+    pipe's end, answering on ``conn``; ``failed_flag`` (shared memory) is set before an
+    error is sent, for the loop to see at no cost; ``builder`` turns what ``step_raw``
+    hands over into ``Recorder.step``'s arguments."""
+    for other in others:
+        other.close()  # the loop's ends, inherited by a fork: the pipe must close when the loop dies
     gc.freeze()  # what a fork inherited stays out of the collector's way
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
@@ -75,10 +81,9 @@ def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -
         return
     conn.send(("ready", None))
     failed = False
-    cells = None
     while True:
         try:
-            kind, payload = pickle.loads(conn.recv_bytes())
+            kind, payload = pickle.loads(steps_in.recv_bytes())
         except (EOFError, OSError):  # the loop's process ended without closing: finish the file
             rec._stopped(False, "because the run's process ended without closing the recording")
             rec.close()
@@ -98,12 +103,11 @@ def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -
         try:
             if kind == "steps":
                 for data in payload:
-                    step, robots, metrics, events, routes, closed, route_ids = pickle.loads(data)
-                    if route_ids:
-                        if cells is None:  # cell id -> (row, col), once
-                            cells = [tuple(rc) for rc in rec.warehouse.cells.tolist()]
-                        routes = {**(routes or {}), **{rid: [cells[c] for c in path]
-                                                       for rid, path in route_ids.items()}}
+                    item = pickle.loads(data)
+                    if item[0] == "raw":  # the loop's raw values, turned into the step by its builder
+                        step, robots, metrics, events, routes, closed = builder(item[1])
+                    else:
+                        step, robots, metrics, events, routes, closed = item
                     rec.step(step, [RobotState._make(r) for r in robots], metrics,
                              [Event._make(e) for e in events], routes, closed)
             else:  # congestion
@@ -119,6 +123,16 @@ def _serve(conn: Any, other: Any, failed_flag: Any, args: tuple, kwargs: dict) -
                 pass
 
 
+def _widen(conn: Any) -> None:
+    """Give a pipe a 1 MiB buffer (Linux; elsewhere, or where refused, it keeps its own)."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(conn.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), 1 << 20)
+    except (ImportError, OSError, ValueError):
+        pass
+
+
 def _context() -> Any:
     """fork where the platform has it (instant, nothing to import again), else spawn."""
     methods = multiprocessing.get_all_start_methods()
@@ -129,7 +143,10 @@ class BackgroundRecorder:
     """``Recorder``'s methods, with the writing done in a second process.
 
     Args: as ``Recorder`` (``path``, ``warehouse``, ``step_seconds``,
-    ``metadata``, ``chunk_size``).
+    ``metadata``, ``chunk_size``); ``builder``: a callable (picklable where
+    processes are spawned) from what ``step_raw`` is given to ``Recorder.step``'s
+    arguments ``(step, robots, metrics, events, routes, closed)``, run in the
+    writing process.
 
     Raises:
         RecordingError: at once for a file that cannot be created or a bad
@@ -145,10 +162,11 @@ class BackgroundRecorder:
         *,
         metadata: Mapping[str, Any] | None = None,
         chunk_size: int = 128 * 1024,
+        builder: Any = None,
     ) -> None:
         self.path = Path(path)
         self.steps = 0
-        self._warehouse, self._cell_rc = warehouse, None
+        self._builder = builder
         self._batch: list[tuple] = []
         self._closed = False
         self._last_step: int | None = None
@@ -159,10 +177,15 @@ class BackgroundRecorder:
             self._inline = Recorder(*args, **kwargs)
             return
         ctx = _context()
-        mine, theirs = ctx.Pipe()
+        # Two one-way pipes: the steps go down one with a large buffer (a writer
+        # that falls behind for a moment does not stop the loop), answers come up the other.
+        data_in, data_out = ctx.Pipe(duplex=False)
+        answers_in, answers_out = ctx.Pipe(duplex=False)
+        _widen(data_out)
         fork = ctx.get_start_method() == "fork"
         self._failed = ctx.RawValue("b", 0)
-        proc = ctx.Process(target=_serve, args=(theirs, mine if fork else None, self._failed, args, kwargs),
+        proc = ctx.Process(target=_serve, args=(data_in, answers_out, (data_out, answers_in) if fork else (),
+                                                self._failed, args, kwargs, builder),
                            name="fleet-recorder", daemon=False)
         # The child must not see a Ctrl-C meant for the loop (the terminal signals
         # the whole group): SIGINT is ignored while it starts, and it inherits that.
@@ -176,23 +199,18 @@ class BackgroundRecorder:
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)
-            theirs.close()
-        self._conn, self._proc = mine, proc
+            data_in.close()
+            answers_out.close()
+        self._data, self._conn, self._proc = data_out, answers_in, proc
         # If the program ends without closing (a second Ctrl-C in the wrong place),
         # the pipe is closed before multiprocessing waits for the process at exit,
         # and the process finishes the file: atexit runs last-registered first.
-        atexit.register(self._conn.close)
+        atexit.register(self._data.close)
         kind, text = self._receive()
         if kind != "ready":
             self._proc.join()
             self._closed = True
             raise RecordingError(text)
-
-    def _cells(self) -> list[tuple[int, int]]:
-        """Cell id -> (row, col) of the recording's map."""
-        if self._cell_rc is None:
-            self._cell_rc = [tuple(rc) for rc in self._warehouse.cells.tolist()]
-        return self._cell_rc
 
     @property
     def in_process(self) -> bool:
@@ -231,14 +249,15 @@ class BackgroundRecorder:
         if self._failed.value:  # the writing process failed on an earlier step (cheaper than a poll)
             self._fail(self._receive()[1])
         try:
-            self._conn.send_bytes(pickle.dumps(message, protocol=_PROTOCOL))
+            self._data.send_bytes(pickle.dumps(message, protocol=_PROTOCOL))
         except (BrokenPipeError, EOFError, OSError):
             self._fail(self._receive()[1])
 
     def _fail(self, text: str) -> None:
         self._closed = True
+        self._data.close()
         self._conn.close()
-        atexit.unregister(self._conn.close)
+        atexit.unregister(self._data.close)
         self._proc.join(_JOIN_SECONDS)
         raise RecordingError(text)
 
@@ -251,17 +270,8 @@ class BackgroundRecorder:
         events: Sequence[Event] = (),
         routes: Mapping[str, Sequence[Cell]] | None = None,
         closed: Sequence[Cell] | None = None,
-        route_ids: Mapping[str, Sequence[int]] | None = None,
     ) -> None:
-        """Hand one step to the writing process (``Recorder.step``'s arguments).
-
-        ``route_ids`` gives routes as the map's cell ids instead of ``(row, col)``
-        (merged into ``routes``): the writing process looks the cells up, and the
-        loop pickles plain integers, four times faster."""
-        if route_ids:
-            cells = self._cells()
-            routes = {**(routes or {}), **{rid: [cells[c] for c in path] for rid, path in route_ids.items()}} \
-                if self._inline is not None else routes
+        """Hand one step to the writing process (``Recorder.step``'s arguments)."""
         if self._inline is not None:
             self._inline.step(step, robots, metrics, events, routes, closed)
             self.steps = self._inline.steps
@@ -271,9 +281,28 @@ class BackgroundRecorder:
         # Pickled now, so that the caller may change what it passed; plain
         # tuples, because a NamedTuple pickles four times slower.
         self._batch.append(pickle.dumps((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
-                                         [tuple(e) for e in events], routes, closed, route_ids or None),
-                                        protocol=_PROTOCOL))
+                                         [tuple(e) for e in events], routes, closed), protocol=_PROTOCOL))
         self._last_step = step
+        self.steps += 1
+        if len(self._batch) >= _BATCH:
+            self._flush()
+
+    def step_raw(self, payload: Any) -> None:
+        """Hand a step over as the caller's own raw values (numpy arrays, ids),
+        for the ``builder`` given at the start to turn into ``Recorder.step``'s
+        arguments in the writing process: the loop then pickles a few arrays
+        and builds nothing per robot. Needs a ``builder``."""
+        if self._builder is None:
+            raise RecordingError(f"{self.path}: step_raw needs the builder given to BackgroundRecorder")
+        if self._inline is not None:
+            step, robots, metrics, events, routes, closed = self._builder(payload)
+            self._inline.step(step, [RobotState._make(r) for r in robots], metrics, [Event._make(e) for e in events],
+                              routes, closed)
+            self.steps = self._inline.steps
+            return
+        if self._closed:
+            raise RecordingError(f"{self.path}: the recording is closed")
+        self._batch.append(pickle.dumps(("raw", payload), protocol=_PROTOCOL))
         self.steps += 1
         if len(self._batch) >= _BATCH:
             self._flush()
@@ -311,7 +340,7 @@ class BackgroundRecorder:
         previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum)) if main else None
         try:
             try:
-                self._conn.send_bytes(pickle.dumps(("close", _why)))
+                self._data.send_bytes(pickle.dumps(("close", _why)))
             except (BrokenPipeError, OSError):
                 pass
             while True:  # the reply to "close", after any error the process reported first
@@ -320,8 +349,9 @@ class BackgroundRecorder:
                     error = text
                 if kind != "error":
                     break
+            self._data.close()
             self._conn.close()
-            atexit.unregister(self._conn.close)
+            atexit.unregister(self._data.close)
             self._proc.join(_JOIN_SECONDS)
         finally:
             if main:

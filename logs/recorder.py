@@ -53,9 +53,9 @@ with 100 robots on ``kiva-33x46``, about ten 32-cell route replans and four
 events per step, takes 0.63 ms per step (building the 100 ``RobotState``
 values 0.06 ms more), and the file holds 25 bytes per robot-step. In the
 lifelong loop (1.8-2.5 ms per step here) that is +29 % wall time
-(``bench/record.py --inline``; +49 to +60 % in later runs the same day);
+(``bench/record.py --inline``; +49 to +66 % in later runs the same day);
 ``fleet.sim.simulate`` therefore runs the recorder in a second process
-(``logs.background``): +7 to +25 % in seven runs.
+(``logs.background``): a median of +10.6 % over five runs of the bench.
 
 Faults. On an exception or Ctrl-C inside ``with Recorder(...)`` the recorder
 logs an ``interrupted`` event and closes a valid file; a Ctrl-C that lands

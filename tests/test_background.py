@@ -14,8 +14,10 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 
+from envs.faults import FaultModel
 from envs.maps import parse_map
 from fleet.sim import simulate
 from logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, recover
@@ -46,11 +48,22 @@ def shuttle(steps):
                [Event("info", "robot_0", "replan", f"step {t}")], {"robot_0": [(3, c), (3, 7)]})
 
 
-@pytest.mark.parametrize("tasks", ["endpoints", "pickpack"])
-def test_the_second_process_writes_the_bytes_the_loop_thread_writes(tmp_path, tasks):
+RUNS = {
+    "endpoints": {"tasks": "endpoints"},
+    "pickpack": {"tasks": "pickpack", "order_rate": 900.0},
+    "faults": {"tasks": "pickpack", "faults": FaultModel(delay_p=0.05, breakdown_mtbf=40.0, repair_steps=6)},
+    "turn": {"tasks": "endpoints", "motion": "turn"},
+    "ticks": {"tasks": "endpoints", "motion": "turn", "agent_counter": 3},
+}
+
+
+@pytest.mark.parametrize("run", RUNS)
+def test_the_second_process_writes_the_bytes_the_loop_thread_writes(tmp_path, run):
+    # In the loop's thread the recorder is handed RobotStates and events; the
+    # second process builds them itself from the env's arrays: the same bytes.
     inline, background = tmp_path / "inline.mcap", tmp_path / "background.mcap"
-    runs = [simulate("seed", robots=6, steps=90, tasks=tasks, starts="random", seed=3, record=path,
-                     record_process=(path == background)) for path in (inline, background)]
+    runs = [simulate("seed", robots=6, steps=90, starts="random", seed=3, record=path,
+                     record_process=(path == background), **RUNS[run]) for path in (inline, background)]
     assert runs[0].tasks_completed == runs[1].tasks_completed
     assert inline.read_bytes() == background.read_bytes()
     assert inspect(background).ok
@@ -156,13 +169,13 @@ def test_a_killed_loop_still_leaves_a_whole_file(tmp_path):
     script = textwrap.dedent(f"""
         import os, signal
         import fleet.sim as sim
-        real = sim._RecordingObserver.step
+        real = sim._RawRecordingObserver.step
         def step(self, o):
             real(self, o)
             if o.step == 40:
                 self.recorder._flush()  # what a batch boundary would have sent
                 os.kill(os.getpid(), signal.SIGKILL)
-        sim._RecordingObserver.step = step
+        sim._RawRecordingObserver.step = step
         sim.simulate("seed", robots=4, steps=200, tasks="endpoints", starts="random", record={str(path)!r})
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
@@ -228,3 +241,27 @@ def test_a_disk_that_fills_mid_run_is_one_error_line_and_the_steps_before_are_re
     report = inspect(fixed)
     assert report.ok, report.failed
     assert 0 < report.last_step <= int(m.group(1))
+
+
+@pytest.mark.parametrize("kw", [{"shelves": "block"}, {"motion": "turn", "shelves": "block"},
+                                {"faults": FaultModel(delay_p=0.1, breakdown_mtbf=20.0), "shelves": "block"},
+                                {"tasks": "endpoints", "collisions": "terminate"}], ids=["grid", "turn", "faults",
+                                                                                         "leaving"])
+def test_the_env_arrays_give_back_its_infos(kw):
+    # what the loop hands the writing process, against the env's own infos, step by step
+    from envs.warehouse_v0 import infos_from_arrays, parallel_env
+
+    env = parallel_env(map="seed", n_robots=6, max_cycles=120, **kw)
+    _, infos = env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    keys = ("goal", "phase", "tasks_completed", "collided", "busy", "delayed", "stopped", "heading")
+    steps = 0
+    while infos:
+        names = list(infos)
+        got = infos_from_arrays(env.warehouse, names, env.info_arrays(names))
+        assert {a: {k: v for k, v in i.items() if k in keys} for a, i in infos.items()} == got
+        if not env.agents:
+            break
+        _, _, _, _, infos = env.step({a: int(rng.integers(env.n_actions)) for a in env.agents})
+        steps += 1
+    assert steps >= (3 if "collisions" in kw else 100)  # robots driving into shelves leave the "leaving" run
