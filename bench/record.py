@@ -18,8 +18,12 @@ process's CPU time per step is printed too. The size is bytes per robot-step
 issue measured ``mcap-protobuf-support`` at about 55,000 small messages per
 second here, so one message per topic per step is the design.
 
+At warehouse scale: ``--map warehouse-20-40-10-2-1.map --robots 2000 --steps
+100`` (a map of ``../shared/maps/``; random starts where it has no homes).
+
 Needs ``../shared/maps/`` beside the repository (skips with a message if it
-is absent). Run: ``python bench/record.py [--repeats 5] [--inline] [--json]``.
+is absent). Run: ``python bench/record.py [--repeats 5] [--inline] [--map M]
+[--robots N] [--json]``.
 """
 
 from __future__ import annotations
@@ -49,19 +53,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="pairs of runs (default 5)")
     ap.add_argument("--steps", type=int, default=STEPS, help=f"steps per run (default {STEPS})")
     ap.add_argument("--inline", action="store_true", help="record in the loop's own thread (the old way)")
+    ap.add_argument("--map", default="kiva-33x46.map", help="a map of ../shared/maps/ (default kiva-33x46.map)")
+    ap.add_argument("--robots", type=int, default=ROBOTS, help=f"fleet size (default {ROBOTS})")
     ap.add_argument("--json", action="store_true", help="print the figures as JSON")
     args = ap.parse_args(argv)
-    path = MAPS_DIR / "kiva-33x46.map"
+    path = MAPS_DIR / args.map
     if not path.exists():
         print(f"bench/record.py needs {path} (the ../shared/maps/ folder beside the repository); skipping")
         return 0
     w = read_map(path)
     table = goal_table(w, "endpoints")
+    starts = "homes" if len(w.home_ids) >= args.robots else "random"
     bare, recorded, sizes, cpu_bare, cpu_rec, writer = [], [], [], [], [], []
 
     def run(record):
         c0, w0 = time.thread_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
-        r = simulate(w, ROBOTS, args.steps, table=table, validate=False, record=record,
+        r = simulate(w, args.robots, args.steps, table=table, validate=False, record=record, starts=starts,
                      record_process=not args.inline)
         w1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         return r, time.thread_time() - c0, (w1.ru_utime + w1.ru_stime) - (w0.ru_utime + w0.ru_stime)
@@ -91,9 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     pair_overhead = statistics.median([x / y for x, y in zip(recorded, bare, strict=True)]) - 1.0
     best_overhead = min(recorded) / min(bare) - 1.0
     cpu_overhead = statistics.median(cpu_rec) / statistics.median(cpu_bare) - 1.0
-    per_robot_step = statistics.median(sizes) / (ROBOTS * (args.steps + 1))
+    per_robot_step = statistics.median(sizes) / (args.robots * (args.steps + 1))
     figures = {
-        "map": "kiva-33x46", "robots": ROBOTS, "steps": args.steps, "repeats": args.repeats,
+        "map": w.name, "robots": args.robots, "steps": args.steps, "repeats": args.repeats,
         "writer": "inline" if args.inline else "process",
         "bare_seconds": bare, "recorded_seconds": recorded, "overhead": overhead,
         "pair_overhead": pair_overhead, "best_overhead": best_overhead,
@@ -106,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(figures))
         return 0
     where = "in the loop's thread" if args.inline else "by a second process"
-    print(f"recording on kiva-33x46.map, {ROBOTS} robots, {args.steps} steps, written {where}; "
+    print(f"recording on {args.map}, {args.robots} robots, {args.steps} steps, written {where}; "
           f"{args.repeats} pairs, medians")
     print(f"  wall time without recording   {b:.2f} s ({1000 * b / args.steps:.2f} ms per step)")
     print(f"  wall time with recording      {rec:.2f} s ({1000 * rec / args.steps:.2f} ms per step)")
