@@ -169,7 +169,6 @@ class BackgroundRecorder:
         self._builder = builder
         self._batch: list[tuple] = []
         self._closed = False
-        self._last_step: int | None = None
         self._inline: Recorder | None = None
         args = (path, warehouse, step_seconds)
         kwargs = {"metadata": dict(metadata or {}), "chunk_size": chunk_size}
@@ -282,7 +281,6 @@ class BackgroundRecorder:
         # tuples, because a NamedTuple pickles four times slower.
         self._batch.append(pickle.dumps((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
                                          [tuple(e) for e in events], routes, closed), protocol=_PROTOCOL))
-        self._last_step = step
         self.steps += 1
         if len(self._batch) >= _BATCH:
             self._flush()
