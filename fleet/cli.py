@@ -44,6 +44,8 @@ __all__ = ["main"]
 #: random episodes take seconds to minutes to reach every cell (kiva-33x46 with one
 #: station: 5.8 s in tutorial mode, 0.01 s by sweeps).
 AUTO_TUTORIAL_CELLS = 400
+#: The picture formats ``--heatmap`` writes (matplotlib's, by the file's suffix).
+HEATMAP_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "tif", "tiff", "eps")
 AUTO_TUTORIAL_PAIRS = 20_000
 
 
@@ -84,6 +86,12 @@ def _output(text: str, option: str, inputs: dict[str, Path] | None = None, folde
         raise FleetError(f"{option} {text}: cannot make the folder {parent} ({exc.strerror or exc})") from None
     if not os.access(parent, os.W_OK):
         raise FleetError(f"{option} {text}: the folder {parent} is not writable")
+    if not folder and not path.exists():  # can a file be made here? (root passes os.access everywhere)
+        try:
+            path.open("ab").close()
+        except OSError as exc:
+            raise FleetError(f"{option} {text}: cannot write there ({exc.strerror or exc})") from None
+        path.unlink(missing_ok=True)
     return path
 
 
@@ -444,6 +452,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     inputs = {"--map": warehouse.source, "--config": args.config}
     if problem is not None:
         inputs.update({"--problem": problem.source, "problem's map": warehouse.source})
+    if args.heatmap and Path(args.heatmap).suffix.lower().lstrip(".") not in HEATMAP_FORMATS:
+        raise FleetError(f"--heatmap {args.heatmap}: the picture's format comes from its suffix; use one of "
+                         f"{', '.join('.' + f for f in HEATMAP_FORMATS)}")
     outputs: dict[str, Path] = {}
     for opt, text in (("--record", args.record), ("--heatmap", args.heatmap), ("--lorr-output", args.lorr_output)):
         if text not in (None, "", "none") or (opt != "--record" and text):
@@ -472,9 +483,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.heatmap:
         from fleet.metrics import save_heatmap
 
-        note = save_heatmap(warehouse, result.metrics["congestion"], args.heatmap)
-        if note:
-            print(note, file=sys.stderr)
+        notes: list = []
+        _write_safely(Path(args.heatmap), "--heatmap", "the heatmap",
+                      lambda path: notes.append(save_heatmap(warehouse, result.metrics["congestion"], path)))
+        if notes[0]:
+            print(notes[0], file=sys.stderr)
     if args.json:
         out = result.to_dict()
         out["record"] = str(record) if record else None

@@ -84,8 +84,12 @@ PROBES = [
     # outputs that cannot be written
     (["simulate", "--steps", "3", "--record", "/proc/no/such/run.mcap"], "--record /proc/no/such/run.mcap: cannot "
      "make the folder"),
-    (["simulate", "--steps", "3", "--record", "/proc/run.mcap"], "/proc/run.mcap: cannot write the recording"),
-    (["train", "--map", "seed", "--out", "/proc/q.npz", "--quiet"], "--out /proc/q.npz: cannot write the table"),
+    (["simulate", "--steps", "3", "--record", "/proc/run.mcap"], "--record /proc/run.mcap: cannot write there"),
+    (["train", "--map", "seed", "--out", "/proc/q.npz", "--quiet"], "--out /proc/q.npz: cannot write there"),
+    (["simulate", "--steps", "3", "--record", "none", "--heatmap", "/proc/h.png"], "--heatmap /proc/h.png: cannot "
+     "write there"),
+    (["simulate", "--steps", "3", "--record", "none", "--heatmap", "{dir}/h.txt"], "the picture's format comes from "
+     "its suffix"),
     (["train", "--map", "seed", "--out", "/proc/no/q.npz", "--quiet"], "--out /proc/no/q.npz: cannot make the "
      "folder"),
     (["sweep", "--map", "seed", "--robots", "2", "--seeds", "0", "--starts", "random", "--out", "{afile}"],
