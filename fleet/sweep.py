@@ -400,9 +400,21 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict, plot: 
         _plot_faults(plt, out, sizes, meta)
         return notes
     fig = throughput_figure(plt, sizes, summary, meta)
-    fig.savefig(out / "throughput.png", dpi=110)
-    plt.close(fig)
+    _save_plot(plt, fig, out / "throughput.png")
     return notes
+
+
+def _save_plot(plt, fig, path: Path) -> None:
+    """Save a figure; a full disk is a ``FleetError`` (the results and the
+    summary are written by then) and leaves no half picture behind."""
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as exc:
+        path.unlink(missing_ok=True)
+        raise FleetError(f"{path}: cannot write the plot ({exc.strerror or exc}); results.csv and summary.json "
+                         "are written") from None
+    finally:
+        plt.close(fig)
 
 
 def throughput_figure(plt, sizes: list[dict], summary: dict, meta: dict):
@@ -478,8 +490,7 @@ def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
     ax2.set_ylabel("robot-steps lost to faults (%)")
     ax2.set_xlabel(label)
     fig.tight_layout()
-    fig.savefig(out / "throughput.png", dpi=110)
-    plt.close(fig)
+    _save_plot(plt, fig, out / "throughput.png")
 
 
 def _mean_trip(spec: SweepSpec) -> float:

@@ -317,3 +317,26 @@ def test_a_double_ctrl_c_during_simulate_exits_130_with_a_whole_file(tmp_path, g
     assert proc.returncode == 130 and err.strip().splitlines() == ["fleet: interrupted"], err
     report = inspect(path)
     assert report.ok, report.failed
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX resource limits")
+def test_a_disk_that_fills_at_the_end_of_a_sweep_keeps_its_results(tmp_path):
+    # RLIMIT_FSIZE stands in for a full disk: no file may pass 12 kB, so the
+    # results (about 2 kB) and the summary are written and the plot is not.
+    out = tmp_path / "sweep"
+    script = (
+        "import resource, signal, sys\n"
+        "signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+        "resource.setrlimit(resource.RLIMIT_FSIZE, (12_000, 12_000))\n"
+        "from fleet.cli import main\n"
+        f"sys.exit(main(['sweep', '--map', 'seed', '--robots', '2,3', '--seeds', '0-3', '--steps', '40', "
+        f"'--starts', 'random', '--quiet', '--out', {str(out)!r}]))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    assert line == (f"fleet: error: {out}/throughput.png: cannot write the plot (File too large); results.csv and "
+                    "summary.json are written")
+    rows = (out / "results.csv").read_text().splitlines()
+    assert len(rows) == 1 + 8 and sum(p["runs"] for p in json.loads((out / "summary.json").read_text())["sizes"]) == 8
+    assert not (out / "throughput.png").exists()
