@@ -52,13 +52,20 @@ from typing import Any
 
 from envs.maps import Cell, Warehouse
 from logs._types import Event, RecordingError, RobotState
-from logs.recorder import Recorder
+from logs.recorder import Recorder, hold_sigint, stop_reason
 
 __all__ = ["BackgroundRecorder"]
 
 _JOIN_SECONDS = 60.0  # how long close waits for the writing process to finish the file
 _PROTOCOL = pickle.HIGHEST_PROTOCOL
 _BATCH = 8  # steps handed over at once: one pickle, one write and one wake-up of the process for eight steps
+
+
+def _record(rec: Recorder, step: int, robots: Sequence[tuple], metrics: Mapping[str, float | int],
+            events: Sequence[tuple], routes: Mapping[str, Sequence[Cell]] | None,
+            closed: Sequence[Cell] | None) -> None:
+    """``rec.step`` of a step handed over as plain tuples (robots and events)."""
+    rec.step(step, [RobotState._make(r) for r in robots], metrics, [Event._make(e) for e in events], routes, closed)
 
 
 def _serve(steps_in: Any, conn: Any, others: Any, failed_flag: Any, args: tuple, kwargs: dict,
@@ -104,12 +111,8 @@ def _serve(steps_in: Any, conn: Any, others: Any, failed_flag: Any, args: tuple,
             if kind == "steps":
                 for data in payload:
                     item = pickle.loads(data)
-                    if item[0] == "raw":  # the loop's raw values, turned into the step by its builder
-                        step, robots, metrics, events, routes, closed = builder(item[1])
-                    else:
-                        step, robots, metrics, events, routes, closed = item
-                    rec.step(step, [RobotState._make(r) for r in robots], metrics,
-                             [Event._make(e) for e in events], routes, closed)
+                    # the loop's raw values are turned into the step by its builder
+                    _record(rec, *(builder(item[1]) if item[0] == "raw" else item))
             else:  # congestion
                 rec.congestion(payload)
         except Exception as exc:  # any failure ends the recording; the loop raises it
@@ -227,11 +230,7 @@ class BackgroundRecorder:
         if self._inline is not None:
             self._inline.__exit__(exc_type, exc, tb)
             return
-        why = None
-        if exc_type is not None:
-            text = f"by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
-            why = (issubclass(exc_type, KeyboardInterrupt), text)
-        self.close(_why=why)
+        self.close(_why=stop_reason(exc_type, exc) if exc_type is not None else None)
 
     # ------------------------------------------------------------ the pipe
     def _receive(self) -> tuple[str, Any]:
@@ -275,15 +274,9 @@ class BackgroundRecorder:
             self._inline.step(step, robots, metrics, events, routes, closed)
             self.steps = self._inline.steps
             return
-        if self._closed:
-            raise RecordingError(f"{self.path}: the recording is closed")
-        # Pickled now, so that the caller may change what it passed; plain
-        # tuples, because a NamedTuple pickles four times slower.
-        self._batch.append(pickle.dumps((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
-                                         [tuple(e) for e in events], routes, closed), protocol=_PROTOCOL))
-        self.steps += 1
-        if len(self._batch) >= _BATCH:
-            self._flush()
+        # Plain tuples: a NamedTuple pickles four times slower.
+        self._queue((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
+                     [tuple(e) for e in events], routes, closed))
 
     def step_raw(self, payload: Any) -> None:
         """Hand a step over as the caller's own raw values (numpy arrays, ids),
@@ -293,14 +286,17 @@ class BackgroundRecorder:
         if self._builder is None:
             raise RecordingError(f"{self.path}: step_raw needs the builder given to BackgroundRecorder")
         if self._inline is not None:
-            step, robots, metrics, events, routes, closed = self._builder(payload)
-            self._inline.step(step, [RobotState._make(r) for r in robots], metrics, [Event._make(e) for e in events],
-                              routes, closed)
+            _record(self._inline, *self._builder(payload))
             self.steps = self._inline.steps
             return
+        self._queue(("raw", payload))
+
+    def _queue(self, item: tuple) -> None:
+        """One step into the batch, pickled now (so that the caller may change what
+        it passed); a full batch goes to the writing process."""
         if self._closed:
             raise RecordingError(f"{self.path}: the recording is closed")
-        self._batch.append(pickle.dumps(("raw", payload), protocol=_PROTOCOL))
+        self._batch.append(pickle.dumps(item, protocol=_PROTOCOL))
         self.steps += 1
         if len(self._batch) >= _BATCH:
             self._flush()
@@ -332,10 +328,7 @@ class BackgroundRecorder:
             self._closed = True
             raise exc from None
         self._closed = True
-        # A second Ctrl-C while the file is finished waits until it is whole (then surfaces).
-        held: list[int] = []
-        main = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, lambda signum, frame: held.append(signum)) if main else None
+        held, previous = hold_sigint()  # a Ctrl-C now waits until the file is whole (then surfaces)
         try:
             try:
                 self._data.send_bytes(pickle.dumps(("close", _why)))
@@ -352,7 +345,7 @@ class BackgroundRecorder:
             atexit.unregister(self._data.close)
             self._proc.join(_JOIN_SECONDS)
         finally:
-            if main:
+            if held is not None:
                 signal.signal(signal.SIGINT, previous)
         if error is not None:
             raise RecordingError(error)

@@ -141,6 +141,33 @@ _ROUTE_ALPHA = 0.7
 _LABEL_RGBA = (0.08, 0.08, 0.1, 1.0)
 
 
+# A Ctrl-C between two records of a chunk would leave the chunk inconsistent,
+# and one while a file is being finished would cut it short: SIGINT waits
+# (where Python's own handler would raise it, on the main thread) until the
+# writes are done, then surfaces.
+def hold_sigint() -> tuple[list[int] | None, Any]:
+    """Hold SIGINT; returns what ``release_sigint`` needs."""
+    if threading.current_thread() is not threading.main_thread() or (
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        return None, None
+    pending: list[int] = []
+    return pending, signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+
+
+def release_sigint(pending: list[int] | None, previous: Any) -> None:
+    """Let SIGINT through again, raising the ``KeyboardInterrupt`` held meanwhile."""
+    if pending is None:
+        return
+    signal.signal(signal.SIGINT, previous)
+    if pending:
+        raise KeyboardInterrupt
+
+
+def stop_reason(exc_type: type[BaseException], exc: BaseException | None) -> tuple[bool, str]:
+    """``(a Ctrl-C?, "by Name: message")``: why a run stopped, for its ``interrupted`` event."""
+    return issubclass(exc_type, KeyboardInterrupt), f"by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
+
+
 def fleet_version() -> str:
     """The installed project's version (``0+unknown`` from an uninstalled tree)."""
     try:
@@ -332,7 +359,6 @@ class Recorder:
         self._phases = {p: f',"phase":"{p}","goal":' for p in PHASES}
         self._log = Log()
         self._sequence = dict.fromkeys(self._channels.values(), 0)
-        self._main = threading.main_thread().ident
         self.steps = 0
 
     def _start(self) -> None:
@@ -377,8 +403,7 @@ class Recorder:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
         if exc_type is not None:
-            why = f"by {exc_type.__name__}" + (f": {exc}" if str(exc) else "")
-            self._stopped(issubclass(exc_type, KeyboardInterrupt), why)
+            self._stopped(*stop_reason(exc_type, exc))
         self.close()
 
     def _stopped(self, interrupt: bool, why: str) -> None:
@@ -399,14 +424,14 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        pending, previous = self._hold_sigint()
+        pending, previous = hold_sigint()
         try:
             self._writer.finish()
             self._fp.close()
         except OSError as exc:
             raise RecordingError(f"{self.path}: cannot finish the recording ({exc.strerror or exc})") from None
         finally:
-            self._release_sigint(pending, previous)
+            release_sigint(pending, previous)
 
     def congestion(self, waits: Any) -> None:
         """Write the congestion map on ``/fleet/congestion`` (a ``foxglove.Grid``
@@ -441,14 +466,14 @@ class Recorder:
         for offset, name in enumerate(("red", "green", "blue", "alpha")):
             grid.fields.add(name=name, offset=offset, type=PackedElementField.NumericType.UINT8)
         grid.fields.add(name="waits", offset=4, type=PackedElementField.NumericType.FLOAT32)
-        pending, previous = self._hold_sigint()
+        pending, previous = hold_sigint()
         try:
             self._write(self._channels["/fleet/congestion"], t, grid.SerializeToString())
         except OSError as exc:
             self._abandon()
             raise RecordingError(f"{self.path}: cannot write the congestion map ({exc.strerror or exc})") from None
         finally:
-            self._release_sigint(pending, previous)
+            release_sigint(pending, previous)
 
     @property
     def closed(self) -> bool:
@@ -520,7 +545,7 @@ class Recorder:
         scene = self._scene.update(sec, nanos, state, departed)  # the last encoder: it cannot fail
 
         ch = self._channels
-        pending, previous = self._hold_sigint()
+        pending, previous = hold_sigint()
         try:
             if first or shut is not None:
                 self._write(ch["/map"], t, self._grid(sec, nanos, shut or ()))
@@ -545,28 +570,12 @@ class Recorder:
             raise RecordingError(f"{self.path}: step {step}: cannot write the recording ({why}); "
                                  f"to read back what was written: {fix}") from None
         finally:
-            self._release_sigint(pending, previous)
+            release_sigint(pending, previous)
 
     def _write(self, channel: int, t: int, data: bytes) -> None:
         seq = self._sequence[channel] = self._sequence[channel] + 1
         self._writer.add_message(channel, t, data, t, seq)
         self._pending += len(data) + 31  # the message record's header
-
-    # A Ctrl-C between two records of a chunk would leave the chunk
-    # inconsistent, so SIGINT waits until the step's writes are done.
-    def _hold_sigint(self) -> tuple[list[int] | None, Any]:
-        if threading.get_ident() != self._main or signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-            return None, None
-        pending: list[int] = []
-        return pending, signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
-
-    @staticmethod
-    def _release_sigint(pending: list[int] | None, previous: Any) -> None:
-        if pending is None:
-            return
-        signal.signal(signal.SIGINT, previous)
-        if pending:
-            raise KeyboardInterrupt
 
     # ------------------------------------------------------------ encoders
     def _robots(self, step: int, robots: Sequence[RobotState]) -> tuple[dict[str, _State], bytes]:
