@@ -662,12 +662,12 @@ class _RecordingObserver(_Observer):
         self.done += len(o.finished)
         self.collisions += len(o.collided)
         sched = o.scheduler
+        routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
         events = _events(o.step, self.names, o.old_infos, o.infos, o.finished, o.collided, sched)
         if self.orders is not None:
             events += self.orders.events(o.step)
         events += self._faults(o)
         states = _states(self.names, o.after, o.infos, o.waiting, self._errands())
-        routes = {self.names[i]: [self.cell_rc[c] for c in sched.plan_of(i)] for i in sched.replanned}
         self.recorder.step(o.step, states, self._metrics(o.step, sum(o.waiting)), events, routes or None,
                            closed=self._closed(o))
 
@@ -703,12 +703,32 @@ class _RecordingObserver(_Observer):
         self.recorder.congestion(self.metrics.waits)  # the metrics' count, by the same definition of waiting
 
     def _metrics(self, step: int, waiting: int) -> dict:
-        out = {"tasks_completed": self.done, "throughput": self.done / step if step else 0.0, "waiting": waiting,
-               "collisions": self.collisions}
-        if self.orders is not None:
-            out["orders_delivered"] = self.orders.delivered
-            out["orders_waiting"] = self.orders.source.waiting
-        return out
+        return _recorded_metrics(step, self.done, waiting, self.collisions, self._orders())
+
+    def _orders(self) -> tuple[int, int] | None:
+        """Orders delivered and waiting, in pickpack runs."""
+        return (self.orders.delivered, self.orders.source.waiting) if self.orders is not None else None
+
+
+def _recorded_metrics(step: int, done: int, waiting: int, collisions: int, orders: tuple[int, int] | None) -> dict:
+    """``/fleet/metrics`` of a step: the tasks done so far, throughput, waiting robots,
+    collisions so far, and in pickpack runs the orders delivered and waiting."""
+    out = {"tasks_completed": done, "throughput": done / step if step else 0.0, "waiting": waiting,
+           "collisions": collisions}
+    if orders is not None:
+        out["orders_delivered"], out["orders_waiting"] = orders
+    return out
+
+
+def _this_steps(scheduler_events: list, step: int) -> list:
+    """The scheduler's events of the step that led to ``step`` (and any later),
+    from the end of its list, in their order."""
+    tail = []
+    for event in reversed(scheduler_events):
+        if event[0] < step - 1:
+            break
+        tail.append(event)
+    return tail[::-1]
 
 
 class _RawRecordingObserver(_RecordingObserver):
@@ -725,20 +745,15 @@ class _RawRecordingObserver(_RecordingObserver):
 
     def _payload(self, o: StepOutcome, sched) -> tuple:
         events = (self.orders.events(o.step) if self.orders else []) + self._faults(o)
-        plans = None
-        tail = []
+        plans = tail = None
         if sched is not None:
             plans = {i: sched.plan_of(i) for i in sched.replanned} or None
-            for t, kind, text in reversed(sched.events):  # only this step's, at the end of the list
-                if t < o.step - 1:
-                    break
-                tail.append((t, kind, text))
-        orders = (self.orders.delivered, self.orders.source.waiting) if self.orders is not None else None
+            tail = _this_steps(sched.events, o.step)
         arrays = self.env.info_arrays(self.names)
         keys = tuple(arrays)  # one array of rows pickles in a tenth of the time of eight arrays
         packed = np.vstack([arrays["rc"].T] + [arrays[k] for k in keys[1:]])
-        return (o.step, keys, packed, len(sched.replanned) if sched is not None else 0, tail[::-1], plans,
-                [tuple(e) for e in events], orders, self._errands(), self._closed(o))
+        return (o.step, keys, packed, len(sched.replanned) if sched is not None else 0, tail, plans,
+                [tuple(e) for e in events], self._orders(), self._errands(), self._closed(o))
 
     def start(self, first: StepOutcome) -> None:
         self.recorder.step_raw(self._payload(first, None))
@@ -789,10 +804,7 @@ class _StepBuilder:
             states = _states(names, after, infos, wait, errands, plain=True)
             waiting = sum(wait)
         events += [Event(*e) for e in extra]
-        metrics = {"tasks_completed": self.done, "throughput": self.done / step if step else 0.0, "waiting": waiting,
-                   "collisions": self.collisions}
-        if orders is not None:
-            metrics["orders_delivered"], metrics["orders_waiting"] = orders
+        metrics = _recorded_metrics(step, self.done, waiting, self.collisions, orders)
         cell_rc = self.cell_rc
         routes = {names[i]: [cell_rc[c] for c in path] for i, path in plans.items()} if plans else None
         self.before, self.infos = after, infos
@@ -885,16 +897,12 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     if scheduler is not None:
         if len(scheduler.replanned) > 1:
             out.append(Event("info", "", "replan", f"{len(scheduler.replanned)} robots replanned"))
-        new = []
-        for t, kind, text in reversed(scheduler.events):  # only this step's, at the end of the list
-            if t < step - 1:
-                break
+        for t, kind, text in _this_steps(scheduler.events, step):
             if t == step - 1 and kind in ("deadlock", "jam"):
-                new.append(Event("warning", "", "deadlock", text))
+                out.append(Event("warning", "", "deadlock", text))
             elif t == step - 1 and kind == "unreachable":
                 robot = int(text.split()[1])  # the scheduler's message: "robot {index} cannot reach ..."
-                new.append(Event("warning", names[robot], "unreachable", text))
-        out.extend(reversed(new))
+                out.append(Event("warning", names[robot], "unreachable", text))
     return out
 
 
