@@ -28,7 +28,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_config"]
+__all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_config", "read_text_file"]
 
 #: ``fleet simulate``'s settings and their types.
 SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
@@ -71,6 +71,25 @@ class ConfigError(FleetError):
     """A configuration file that cannot be used (names the file, line and key)."""
 
 
+def read_text_file(path: Path, what: str, kind: str, error: type[FleetError] = FleetError) -> str:
+    """The text of a ``what`` file (configuration, scenario, baseline) in UTF-8,
+    without a byte-order mark; ``error`` names the file, and the line of a
+    byte that is not UTF-8, where it cannot be read as ``kind`` text."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: a folder, not a {what} file") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} file ({exc.strerror or exc})") from None
+    try:
+        return raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the text
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise error(f"{path}: line {line}: not a {kind} text file (byte {exc.start} is not UTF-8)") from None
+
+
 def line_of(text: str, key: str) -> int:
     for n, line in enumerate(text.splitlines(), start=1):
         if re.match(rf"\s*{re.escape(key)}\s*=", line):
@@ -84,19 +103,7 @@ def load_config(
     """The settings in ``path``, checked against ``keys`` (name -> type) and
     ``choices`` (name -> the values allowed)."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such configuration file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: a folder, not a configuration file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the configuration file ({exc.strerror or exc})") from None
-    try:
-        text = raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the settings
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        raise ConfigError(f"{path}: line {line}: not a TOML text file (byte {exc.start} is not UTF-8)") from None
+    text = read_text_file(path, "configuration", "TOML", ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -43,6 +43,7 @@ from pathlib import Path
 
 from envs.errors import FleetError
 from envs.maps import Warehouse, load_map, parse_map
+from fleet.config import read_text_file
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -112,16 +113,9 @@ def load_scenario(path: str | Path) -> Scenario:
     if path.name.endswith(".baseline.toml"):
         raise ScenarioFileError(f"{path}: a baseline is NAME.baseline.json (JSON, written by --update), and a "
                                 ".toml file here is read as a scenario: rename or remove it")
+    text = read_text_file(path, "scenario", "TOML", ScenarioFileError)
     try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8").removeprefix("\ufeff"))
-    except FileNotFoundError:
-        raise ScenarioFileError(f"{path}: no such scenario file") from None
-    except IsADirectoryError:
-        raise ScenarioFileError(f"{path}: a folder, not a scenario file") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioFileError(f"{path}: not a TOML text file (byte {exc.start} is not UTF-8)") from None
-    except OSError as exc:
-        raise ScenarioFileError(f"{path}: cannot read the scenario ({exc.strerror or exc})") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError(f"{path}: not valid TOML ({exc})") from None
     unknown = sorted(set(data) - _KEYS)
@@ -222,14 +216,7 @@ _BASELINE_KEYS = ("sum_of_costs", "makespan", "throughput", "lower_bound")
 def load_baseline(path: Path) -> dict:
     """A baseline file: a JSON object of numbers, checked; a ``ScenarioFileError``
     names the file and what is wrong with it."""
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ScenarioFileError(f"{path}: cannot read the baseline ({exc.strerror or exc})") from None
-    try:
-        text = raw.decode("utf-8").removeprefix("\ufeff")
-    except UnicodeDecodeError as exc:
-        raise ScenarioFileError(f"{path}: not a JSON text file (byte {exc.start} is not UTF-8)") from None
+    text = read_text_file(path, "baseline", "JSON", ScenarioFileError)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
