@@ -34,7 +34,7 @@ from envs.faults import DELAY_MODELS, DURATION_MODELS
 from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
 from fleet.config import SIMULATE_CHOICES
-from fleet.settings import check_settings, option
+from fleet.settings import check_settings
 from fleet.sim import DROP_TIME, FAULT_RESPONSES, PICK_TIME
 
 __all__ = ["main"]
@@ -44,9 +44,9 @@ __all__ = ["main"]
 #: random episodes take seconds to minutes to reach every cell (kiva-33x46 with one
 #: station: 5.8 s in tutorial mode, 0.01 s by sweeps).
 AUTO_TUTORIAL_CELLS = 400
+AUTO_TUTORIAL_PAIRS = 20_000
 #: The picture formats ``--heatmap`` writes (matplotlib's, by the file's suffix).
 HEATMAP_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "tif", "tiff", "eps")
-AUTO_TUTORIAL_PAIRS = 20_000
 
 
 def _cell(text: str, what: str) -> Cell:
@@ -95,12 +95,12 @@ def _output(text: str, option: str, inputs: dict[str, Path] | None = None, folde
     return path
 
 
-def _write_safely(path: Path, option: str, what: str, write) -> None:
-    """``write(path)``, with an ``OSError`` (a full disk) as a ``FleetError`` and
-    no half-written file left behind where there was none before."""
+def _write_safely(path: Path, option: str, what: str, write):
+    """``write(path)`` and what it returns, with an ``OSError`` (a full disk) as a
+    ``FleetError`` and no half-written file left behind where there was none before."""
     existed = path.exists()
     try:
-        write(path)
+        return write(path)
     except OSError as exc:
         if not existed and path.is_file():
             path.unlink(missing_ok=True)
@@ -457,7 +457,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                          f"{', '.join('.' + f for f in HEATMAP_FORMATS)}")
     outputs: dict[str, Path] = {}
     for opt, text in (("--record", args.record), ("--heatmap", args.heatmap), ("--lorr-output", args.lorr_output)):
-        if text not in (None, "", "none") or (opt != "--record" and text):
+        if text and not (opt == "--record" and text == "none"):  # --record none: no recording
             outputs[opt] = _output(text, opt, {**inputs, **outputs})
     record = outputs.get("--record")
     progress = _Progress(f"simulating {args.robots} robots", getattr(args, "quiet", False))
@@ -483,11 +483,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.heatmap:
         from fleet.metrics import save_heatmap
 
-        notes: list = []
-        _write_safely(Path(args.heatmap), "--heatmap", "the heatmap",
-                      lambda path: notes.append(save_heatmap(warehouse, result.metrics["congestion"], path)))
-        if notes[0]:
-            print(notes[0], file=sys.stderr)
+        note = _write_safely(Path(args.heatmap), "--heatmap", "the heatmap",
+                             lambda path: save_heatmap(warehouse, result.metrics["congestion"], path))
+        if note:
+            print(note, file=sys.stderr)
     if args.json:
         out = result.to_dict()
         out["record"] = str(record) if record else None
@@ -650,7 +649,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
         raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
-    check_settings({"steps": args.steps, "seed": min(seeds)}, lambda key: "--seeds" if key == "seed" else option(key))
+    check_settings({"steps": args.steps})  # the seeds and sizes: parse_counts takes whole numbers >= 0 only
     _check_orders(args)
     _check_world(warehouse, max(robots), args.tasks, args.starts, args.route_memory)
     out = _output(args.out, "--out", {"--map": warehouse.source}, folder=True)

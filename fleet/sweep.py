@@ -238,7 +238,7 @@ def run_sweep(
                 ray.shutdown()
     else:
         raise FleetError(f"--engine must be 'local' or 'ray', got {engine!r}")
-    return sorted(rows, key=lambda r: (r["robots"], r["fault_rate"] or 0.0, r["seed"]))
+    return _sorted(rows)
 
 
 def check_ray_address(address: str, timeout: float = 5.0) -> None:
@@ -517,8 +517,8 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
     out.mkdir(parents=True, exist_ok=True)
     with _RowLog(out / "results.csv") as log:  # each row as its run finishes: a crash loses only the runs in flight
         try:
-            run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress, rates=rates,
-                      on_row=log.write, rows=rows)
+            done = run_sweep(spec, robots, seeds, engine=engine, address=address, progress=progress, rates=rates,
+                             on_row=log.write, rows=rows)
         except KeyboardInterrupt:
             seconds = time.perf_counter() - t0
             summary = summarise(rows, _mean_trip(spec))
@@ -529,7 +529,7 @@ def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progr
             raise
     seconds = time.perf_counter() - t0
     meta["seconds"] = seconds
-    rows = _sorted(rows)
+    rows = done  # sorted by run_sweep
     summary = summarise(rows, _mean_trip(spec))
     notes = write_outputs(out, rows, summary, meta)
     failed = [r for r in rows if r["error"]]
