@@ -711,8 +711,6 @@ class WarehouseEnv(ParallelEnv):
 
     def _infos(self, idx: np.ndarray) -> dict[str, dict[str, Any]]:
         w = self.warehouse
-        goals = self._goal[idx]
-        goal_rc = w.cells[np.maximum(goals, 0)].tolist()
         pos = np.minimum(self._pos[idx], w.n_cells - 1)
         busy = self._busy[idx]
         f = self._faults
@@ -733,34 +731,11 @@ class WarehouseEnv(ParallelEnv):
                     into = w.neighbors[pos, :4]
                     masks[:, :4] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
             masks[(busy > 0) | frozen] = _HELD_TURN if turn else _HELD
-        busy = busy.tolist()
-        if f is not None:
-            delayed = f.delay_left[idx].tolist()
-            stopped = np.where(f.stop_left[idx] >= FOREVER, -1, f.stop_left[idx]).tolist()
-        else:
-            delayed = stopped = [0] * len(idx)
-        phases = self._phase[idx].tolist()
-        done = self._done_tasks[idx].tolist()
-        hit = self._collided[idx].tolist()
-        out = {}
-        for j, i in enumerate(idx.tolist()):
-            out[self.possible_agents[i]] = {
-                "goal": tuple(goal_rc[j]) if goals[j] >= 0 else None,
-                "phase": PHASES[phases[j]],
-                "tasks_completed": done[j],
-                "collided": hit[j],
-                "busy": busy[j],
-                "delayed": delayed[j],
-                "stopped": stopped[j],
-                "action_mask": masks[j],
-            }
-        if turn:
-            for name, h in zip((self.possible_agents[i] for i in idx.tolist()), self._heading[idx].tolist(),
-                               strict=True):
-                out[name]["heading"] = HEADINGS[h]
+        names = [self.possible_agents[i] for i in idx.tolist()]
+        out = infos_from_arrays(w, names, self._info_arrays(idx), masks)
         if self.agent_counter > 1:
             doing, counts = self._doing[idx].tolist(), self._count[idx].tolist()
-            for name, a, c in zip((self.possible_agents[i] for i in idx.tolist()), doing, counts, strict=True):
+            for name, a, c in zip(names, doing, counts, strict=True):
                 out[name]["doing"] = _DOING[a] if c > 0 else None
                 out[name]["counter"] = c
         return out
@@ -777,9 +752,10 @@ class WarehouseEnv(ParallelEnv):
         next ``step``. ``infos_from_arrays`` turns them back into those infos."""
         agents = self.agents if agents is None else agents
         if len(agents) == self.n_robots:  # every robot, in their order: views, no copies
-            idx = slice(None)
-        else:
-            idx = np.fromiter((self._index[a] for a in agents), dtype=np.intp, count=len(agents))
+            return self._info_arrays(slice(None))
+        return self._info_arrays(np.fromiter((self._index[a] for a in agents), dtype=np.intp, count=len(agents)))
+
+    def _info_arrays(self, idx: np.ndarray | slice) -> dict[str, np.ndarray]:
         f = self._faults
         out = {"rc": self._rc[idx], "goal": self._goal[idx], "phase": self._phase[idx],
                "tasks_completed": self._done_tasks[idx], "collided": self._collided[idx], "busy": self._busy[idx]}
@@ -898,11 +874,12 @@ def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
     return int(value)
 
 
-
-def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray]) -> dict[str, dict]:
-    """The infos ``info_arrays`` came from, for the keys a recording uses
-    (``goal``, ``phase``, ``tasks_completed``, ``collided``, ``busy``,
-    ``delayed``, ``stopped``, ``heading``), built as ``step`` builds them."""
+def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray],
+                      masks: np.ndarray | None = None) -> dict[str, dict]:
+    """The infos ``info_arrays`` came from: ``goal``, ``phase``,
+    ``tasks_completed``, ``collided``, ``busy``, ``delayed``, ``stopped``,
+    ``heading`` in the turn model and, given ``masks``, ``action_mask`` (the
+    env builds its own infos here, from the same arrays)."""
     n = len(names)
     goals = arrays["goal"]
     goal_rc = warehouse.cells[np.maximum(goals, 0)].tolist()
@@ -917,10 +894,13 @@ def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[s
         out[name] = {"goal": tuple(goal_rc[j]) if has[j] else None, "phase": PHASES[phases[j]],
                      "tasks_completed": done[j], "collided": hit[j], "busy": busy[j], "delayed": delayed[j],
                      "stopped": stopped[j]}
+        if masks is not None:
+            out[name]["action_mask"] = masks[j]
     if "heading" in arrays:
         for name, h in zip(names, arrays["heading"].tolist(), strict=True):
             out[name]["heading"] = HEADINGS[h]
     return out
+
 
 def parallel_env(**kwargs: Any) -> WarehouseEnv:
     """The native parallel environment (see ``WarehouseEnv`` for the arguments)."""
