@@ -575,32 +575,34 @@ def _check_map(grids: list[Grid], metadata: dict[str, str], path: str) -> tuple[
 
 # ---------------------------------------------------------------- recover
 _CHUNK, _DATA_END = 0x06, 0x0F  # MCAP opcodes
+_CHUNK_OP = bytes([_CHUNK])
 _RECORD = struct.Struct("<BQ")  # opcode, body length
 
 
-def _records(data: Any) -> Iterator[tuple[int, int, bytes | None]]:
+def _records(data: Any) -> Iterator[tuple[int, bytes | None]]:
     """The top-level records of an MCAP file's bytes, by their framing:
-    ``(offset, opcode, record bytes)``; a record whose length runs past the
-    end ends the walk. Where the framing itself is broken (a length that
-    cannot be), the next chunk is searched for: ``(offset, -1, None)`` marks
-    the bytes skipped."""
+    ``(opcode, record bytes)``; a record whose length runs past the end ends
+    the walk. Where the framing itself is broken (an opcode that cannot be),
+    the next chunk whose length fits in the file is searched for, and
+    ``(-1, None)`` marks the bytes skipped."""
     pos, n = len(_MAGIC), len(data)
+
+    def fits(at: int) -> bool:
+        return at + _RECORD.size <= n and at + _RECORD.size + _RECORD.unpack_from(data, at)[1] <= n
+
     while pos + _RECORD.size <= n:
         op, length = _RECORD.unpack_from(data, pos)
         end = pos + _RECORD.size + length
-        if 0x01 <= op <= 0x10 and end <= n:
-            yield pos, op, bytes(data[pos:end])
+        if 0x01 <= op <= 0x10:
+            if end > n:
+                return  # cut off mid-record: the end of what was written
+            yield op, bytes(data[pos:end])
             pos = end
             continue
-        if end > n and 0x01 <= op <= 0x10:
-            return  # cut off mid-record: the end of what was written
-        found = data.find(bytes([_CHUNK]), pos + 1)  # broken framing: the next plausible chunk
-        while found >= 0:
-            op2, length2 = _RECORD.unpack_from(data, found) if found + _RECORD.size <= n else (0, n)
-            if found + _RECORD.size + length2 <= n:
-                break
-            found = data.find(bytes([_CHUNK]), found + 1)
-        yield pos, -1, None
+        found = data.find(_CHUNK_OP, pos + 1)  # broken framing: the next plausible chunk
+        while found >= 0 and not fits(found):
+            found = data.find(_CHUNK_OP, found + 1)
+        yield -1, None
         if found < 0:
             return
         pos = found
@@ -657,7 +659,7 @@ def recover(path: str | Path, out_path: str | Path, stats: dict | None = None) -
             started = False
             schemas: dict[int, int] = {}
             channels: dict[int, int] = {}
-            for _, op, record_bytes in _records(data):
+            for op, record_bytes in _records(data):
                 if op == _DATA_END:
                     break  # the summary after it repeats what the data section holds
                 if record_bytes is None:

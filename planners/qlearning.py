@@ -381,7 +381,11 @@ class QTable:
     def load(cls, path: str | Path, warehouse: Warehouse) -> QTable:
         """Load a table saved by ``save``; a ``QTableError`` if it was trained
         on another map or is not a table file."""
-        data = read_table_file(path)
+        return cls._from_data(read_table_file(path), warehouse, path)
+
+    @classmethod
+    def _from_data(cls, data: dict[str, np.ndarray], warehouse: Warehouse, path: str | Path) -> QTable:
+        """The table of a file's arrays (``read_table_file``), checked against ``warehouse``."""
         missing = {"q", "goals", "map_hash", "hyper"} - data.keys()
         if missing:
             raise QTableError(f"{path}: not a Q-table file (missing {', '.join(sorted(missing))})")

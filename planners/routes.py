@@ -627,7 +627,7 @@ def load_table(path: str | Path, warehouse: Warehouse, memory: int | str = DEFAU
     belongs to another map or is not a table file."""
     data = read_table_file(path)
     if "kind" not in data or str(data["kind"]) != "routes":
-        return QTable.load(path, warehouse)
+        return QTable._from_data(data, warehouse, path)
     missing = {"lengths", "goals", "map_hash"} - data.keys()
     if missing:
         raise QTableError(f"{path}: not a route table file (missing {', '.join(sorted(missing))})")
