@@ -55,7 +55,7 @@ values 0.06 ms more), and the file holds 25 bytes per robot-step. In the
 lifelong loop (1.8-2.5 ms per step here) that is +29 % wall time
 (``bench/record.py --inline``; +49 to +66 % in later runs the same day);
 ``fleet.sim.simulate`` therefore runs the recorder in a second process
-(``logs.background``): a median of +10.6 % over five runs of the bench.
+(``logs.background``): a median of +9.4 % over six runs of the bench.
 
 Faults. On an exception or Ctrl-C inside ``with Recorder(...)`` the recorder
 logs an ``interrupted`` event and closes a valid file; a Ctrl-C that lands
