@@ -76,31 +76,66 @@ LIMIT_ROBOTS = 8000
 _RUN = """
 import json, resource, sys, time
 t0 = time.perf_counter()
+import numpy as np
 from envs.lorr import LoRRTasks, read_problem
 from fleet.sim import simulate
+from planners.bfs import lone_tasks
 problem = read_problem(sys.argv[1])
+steps, motion, budget = int(sys.argv[2]), sys.argv[3], float(sys.argv[6]) if sys.argv[6] else None
 first = []
 def progress(step, total):
     if step == 1:
         first.append(time.perf_counter() - t0)
-r = simulate(problem.warehouse, problem.team_size, int(sys.argv[2]), tasks=LoRRTasks(problem),
-             starts=problem.start_cells, record=None, progress=progress, motion=sys.argv[3],
-             route_memory=sys.argv[4] or None, lorr_output=sys.argv[5] or None)
+r = simulate(problem.warehouse, problem.team_size, steps, tasks=LoRRTasks(problem),
+             starts=problem.start_cells, record=None, progress=progress, motion=motion,
+             route_memory=sys.argv[4] or None, lorr_output=sys.argv[5] or None, step_budget=budget)
+bound = None
+if motion == "turn" and problem.strategy in ("roundrobin", "roundrobin-fixed"):  # everybody starts facing east
+    bound = int(lone_tasks(problem.warehouse, problem.starts, np.ones(problem.team_size, dtype=np.int64),
+                           problem.tasks, steps, wrap=problem.strategy == "roundrobin").sum())
 print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_completed, "throughput": r.throughput,
                   "ms_per_step": r.ms_per_step, "ms_per_step_max": r.metrics["ms_per_step_max"],
+                  "ms_per_step_p99": r.metrics["ms_per_step_p99"], "budget": r.metrics.get("step_budget"),
                   "collisions": r.collisions, "deadlocks": r.deadlocks_broken, "first_step_s": first[0],
-                  "wall_s": time.perf_counter() - t0, "stats": r.stats,
+                  "wall_s": time.perf_counter() - t0, "stats": r.stats, "lone_bound": bound,
                   "peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9}))
 """
 
 
-def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "", replay: bool = False) -> dict:
+def problem_path(name: str) -> Path:
+    """A problem's JSON file: a path as given, else the stem of one in ``../shared/lorr/2023/``."""
+    p = Path(name)
+    return p if p.suffix == ".json" else LORR / f"{name}.json"
+
+
+def read_best_known(tsv: Path) -> dict[str, dict]:
+    """``best-known.tsv`` (comment lines ``#``, a header, tab-separated
+    rows): each instance's row, its problem file found as
+    ``<domain>.domain/<instance>.json`` beside the file."""
+    lines = [ln for ln in tsv.read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    header = lines[0].split("\t")
+    out = {}
+    for n, ln in enumerate(lines[1:], start=2):
+        row = dict(zip(header, ln.split("\t"), strict=False))
+        try:
+            row["best"] = int(row["best_tasks_finished"])
+        except (KeyError, ValueError):
+            raise SystemExit(f"{tsv}: row {n} ({ln!r}): best_tasks_finished must be a whole number") from None
+        row["path"] = tsv.parent / f"{row.get('domain', '')}.domain" / f"{row['instance']}.json"
+        out[row["instance"]] = row
+    return out
+
+
+def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str = "", replay: bool = False,
+        budget: float | None = None) -> dict:
     """One problem in a child process; its figures, or its error; with
     ``replay``, fleet's output replayed by the 2023 Start-Kit too."""
-    path = LORR / f"{name}.json"
+    path = problem_path(name)
+    name = path.stem
     out = Path(tempfile.mkdtemp(prefix="fleet-lorr-")) / f"{name}.json" if replay else None
     try:
-        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps), motion, memory, str(out or "")],
+        done = subprocess.run([sys.executable, "-c", _RUN, str(path), str(steps), motion, memory, str(out or ""),
+                               "" if budget is None else str(budget)],
                               cwd=ROOT, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"name": name, "error": f"stopped after {timeout:g} s"}
@@ -288,17 +323,36 @@ def main() -> int:
                     help="instead: a 2026 problem (default fulfill-example_2500) beside the Start-Kit's default "
                          "planner, same ticks and delays")
     ap.add_argument("--ticks", type=int, default=1500, help="with --start-kit: execution ticks (default 1500)")
+    ap.add_argument("--step-budget", type=float, default=None, metavar="SECONDS",
+                    help="the anytime planner with this much planning a step (fleet simulate --step-budget)")
+    ap.add_argument("--best-known", type=Path, default=None, metavar="FILE.tsv",
+                    help="a best-known.tsv (../shared/lorr/2023-test/): runs its instances (unless --problems is "
+                         "given) and prints each run's share of the best known")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
     args = ap.parse_args()
     if args.start_kit:
         return versus(args.start_kit, args.ticks, args.timeout, args.route_memory, args.json)
-    if not LORR.exists():
+    best = {}
+    if args.best_known is not None:
+        if not args.best_known.exists():
+            print(f"skipped: {args.best_known} is absent (the LoRR problems live in ../shared/lorr)")
+            return 0
+        best = read_best_known(args.best_known)
+        if "--problems" not in sys.argv:
+            args.problems = [str(b["path"]) for b in best.values()]
+    elif not LORR.exists():
         print(f"skipped: {LORR} is absent (the LoRR problems live in ../shared/lorr)")
         return 0
     with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         runs = list(pool.map(lambda n: run(n, args.steps, args.timeout, args.motion, args.route_memory,
-                                           args.replay), args.problems))
-    res = {"steps": args.steps, "jobs": args.jobs, "motion": args.motion, "runs": runs}
+                                           args.replay, args.step_budget), args.problems))
+    for r in runs:
+        b = best.get(r["name"])
+        if b is not None:
+            r["best_known"] = b["best"]
+            r["best_known_steps"] = int(b.get("steps") or 0)
+    res = {"steps": args.steps, "jobs": args.jobs, "motion": args.motion, "step_budget": args.step_budget,
+           "runs": runs}
     targets = []
     for r in runs:
         if "error" in r:
@@ -306,6 +360,13 @@ def main() -> int:
             continue
         targets.append((f"{r['name']}: zero collisions, no stall", r["collisions"] == 0 and r["deadlocks"] == 0,
                         f"{r['collisions']} collisions, {r['deadlocks']} deadlock breaks"))
+        if "best_known" in r and r["best_known_steps"] == r["steps"]:
+            targets.append((f"{r['name']}: above the best known ({r['best_known']:,})", r["tasks"] > r["best_known"],
+                            f"{r['tasks']:,} tasks, {r['tasks'] / r['best_known']:.1%}"))
+        if args.step_budget:
+            limit = 1.1 * args.step_budget * 1000
+            targets.append((f"{r['name']}: 99th percentile step <= {limit:.0f} ms", r["ms_per_step_p99"] <= limit,
+                            f"{r['ms_per_step_p99']:.0f} ms (longest {r['ms_per_step_max']:.0f} ms)"))
         rp = r.get("replay")
         if rp is not None:
             ok = "error" not in rp and not rp["differ"] and rp["AllValid"] == "Yes"
@@ -316,15 +377,24 @@ def main() -> int:
             targets.append((f"{r['name']}: <= {MS_LIMIT:g} ms per step", r["ms_per_step"] <= MS_LIMIT,
                             f"{r['ms_per_step']:.0f} ms mean, longest {r['ms_per_step_max']:.0f} ms"))
 
+    def share(r: dict, of: str) -> str:
+        if r.get(of) is None:
+            return "-"
+        return f"{r[of]:,} ({r['tasks'] / max(1, r[of]):.1%})"
+
     def table(res: dict) -> None:
-        rows = [[r["name"], "error", r["error"]] + [""] * 6 if "error" in r else
-                [r["name"], str(r["robots"]), f"{r['throughput']:.2f}", f"{r['ms_per_step']:.0f}",
-                 f"{r['ms_per_step_max']:.0f}", str(r["collisions"]), str(r["deadlocks"]), f"{r['first_step_s']:.1f}",
-                 f"{r['peak_gb']:.2f}"] for r in res["runs"]]
-        print_columns(["problem", "robots", "tasks/step", "ms/step", "longest ms", "collisions", "deadlocks",
-                       "first step s", "peak GB"], rows)
-        print(f"\n{res['steps']} steps each, {res['motion']} moves, {res['jobs']} run(s) at a time; "
-              f"peer: the competition's limit of {MS_LIMIT:g} ms per step")
+        rows = [[r["name"], "error", r["error"]] + [""] * 9 if "error" in r else
+                [r["name"], str(r["robots"]), f"{r['tasks']:,}", share(r, "best_known"), share(r, "lone_bound"),
+                 f"{r['throughput']:.2f}", f"{r['ms_per_step']:.0f}", f"{r['ms_per_step_p99']:.0f}",
+                 f"{r['ms_per_step_max']:.0f}", str(r["collisions"]), str(r["deadlocks"]), f"{r['peak_gb']:.2f}"]
+                for r in res["runs"]]
+        print_columns(["problem", "robots", "tasks", "best known (share)", "lone-robot bound (share)", "tasks/step",
+                       "ms/step", "p99 ms", "longest ms", "collisions", "deadlocks", "peak GB"], rows)
+        budget = f"--step-budget {res['step_budget']:g} s" if res["step_budget"] else "no step budget"
+        print(f"\n{res['steps']} steps each, {res['motion']} moves, {budget}, {res['jobs']} run(s) at a time; "
+              f"peer: the competition's limit of {MS_LIMIT:g} ms per step; best known: the published best over the "
+              f"problem's own steps (a share against a shorter run is not comparable); lone-robot bound: the tasks "
+              f"each robot would finish alone on the map at full speed, turns counted (planners.bfs.lone_tasks)")
         print_verdicts(targets)
 
     finish(res, targets, table, args.json)

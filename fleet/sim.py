@@ -277,7 +277,8 @@ def simulate(
 
         lorr = LoRROutput(lorr_output, [obs[a]["cell"] for a in names],
                           [obs[a]["heading"] for a in names], agent_counter, time_limit,
-                          "2026 LoRR" if getattr(source.problem, "edition", 2023) == 2026 else "2023 LoRR")
+                          "2026 LoRR" if getattr(source.problem, "edition", 2023) == 2026 else "2023 LoRR",
+                          budget={"seconds": step_budget, "iterations": step_iterations} if anytime else None)
         observers.append(_LoRRObserver(lorr, env, names))
     if retable is not None:
         observers.append(_RelearningObserver(retable, metrics, scheduler))

@@ -27,6 +27,11 @@ they read the Start-Kit's:
   ``makespan``: ticks simulated, as the Start-Kit's (its ``--simulationTime``);
   ``plannerTimes``: seconds of each planning call (the Start-Kit's is always
   empty); ``numEntryTimeouts``: calls longer than the time limit.
+- ``fleetStepBudget`` (fleet's own key, only for a run of the anytime
+  planner, ``--step-budget`` / ``--step-iterations``): ``seconds`` or
+  ``iterations``, the budget that ran, and ``stepsOver`` /
+  ``stepsOver10pct``, the planning calls longer than a budget in seconds
+  (and than 1.1 times it).
 
 The file is written whole, to a temporary name first and then renamed, so a
 run that stops part way leaves either the previous file or a complete one
@@ -71,8 +76,9 @@ class LoRROutput:
     """
 
     def __init__(self, path: str | Path, starts, headings, ticks_per_action: int, time_limit: float = 1.0,
-                 version: str = "2026 LoRR") -> None:
+                 version: str = "2026 LoRR", budget: dict | None = None) -> None:
         self.path = Path(path)
+        self.budget = budget
         if self.path.is_dir():
             raise RecordingError(f"{self.path}: is a folder (expected the LoRR output file to write)")
         if not self.path.parent.is_dir():
@@ -148,6 +154,12 @@ class LoRROutput:
         else:
             data = self._edition_2026(actual, asked, start, int(tasks_finished), errs, times, events, tasks,
                                       delays, schedule)
+        if self.budget is not None:
+            sec = self.budget.get("seconds")
+            data["fleetStepBudget"] = {
+                "seconds": sec, "iterations": self.budget.get("iterations"),
+                "stepsOver": sum(1 for t in self.planner_times if sec and t > sec),
+                "stepsOver10pct": sum(1 for t in self.planner_times if sec and t > 1.1 * sec)}
         tmp = self.path.with_name(self.path.name + ".part")
         try:
             with open(tmp, "w", encoding="utf-8") as f:

@@ -442,6 +442,7 @@ class LifelongScheduler:
         n, w = int(n_robots), self.window
         self._n = n
         self._t = 0
+        self._per_search = None
         self._res = FlatReservations(self.n_cells, depth=w + self.hold + 2)
         self._flow = np.zeros(4 * self.n_cells, dtype=np.int32)
         self._path = np.zeros((n, w + 1), dtype=np.int32)
@@ -603,6 +604,7 @@ class LifelongScheduler:
         budget = max(1, int(np.ceil(n * _BUDGET)))
         if self.motion == "turn":
             budget = max(budget, min(int(np.ceil(n * _TURN_SHARE)), _TURN_SEARCHES))
+        budget = self._search_budget(budget, t_in if started is None else float(started))
         if self._from_scratch:
             todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
@@ -615,10 +617,14 @@ class LifelongScheduler:
             todo = todo[np.argsort(rank[todo], kind="stable")]
         t_plan = time.perf_counter()
         turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
+        searched = self._counts[0]
         self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
                    turn_rows)
         self._from_scratch = False
         t_planned = time.perf_counter()
+        if self._counts[0] > searched:  # what a search costs, for a subclass's budget in seconds
+            per = (t_planned - t_plan) / float(self._counts[0] - searched)
+            self._per_search = per if self._per_search is None else 0.8 * self._per_search + 0.2 * per
         # PIBT executes the plans: each robot's first choice is its plan's next cell.
         k = t - self._t0 + 1
         length = self._len
@@ -654,6 +660,12 @@ class LifelongScheduler:
         sec["pibt"] += parts[2]
         sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
         return nxt
+
+    def _search_budget(self, budget: int, started: float) -> int:
+        """The searches this step may make (``budget``, a count; a subclass
+        with a budget in seconds lowers it, by ``_per_search``, the seconds a
+        search has taken, or None before the first)."""
+        return budget
 
     def _execute(self, cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t,
                  started) -> np.ndarray:

@@ -83,18 +83,21 @@ def _window_conflicts(plan: np.ndarray) -> list[str]:
     return bad
 
 
-def test_the_planned_window_is_free_of_conflicts_and_the_actions_follow_it():
+@pytest.mark.parametrize("rows, threads", [(9, 2), (23, 1), (23, 2)])
+def test_the_planned_window_is_free_of_conflicts_and_the_actions_follow_it(rows, threads):
     """A dense fleet (half the cells) on a small map with random goals: at
     every step the whole window's paths are conflict-free, and the world's
-    own move rule takes each robot where its plan says."""
-    text = "\n".join(["." * 12] + [".@..@...@@.." if r % 2 else "............" for r in range(9)]) + "\n"
+    own move rule takes each robot where its plan says. On 24 rows the LNS
+    works in two bands at once (two threads): their edges hold too."""
+    text = "\n".join(["." * 12] + [".@..@...@@.." if r % 2 else "............" for r in range(rows)]) + "\n"
     w = parse_map(text)
     rng = np.random.default_rng(3)
     n = w.n_cells // 2
     cells = rng.choice(w.n_cells, n, replace=False).astype(np.int64)
     heads = rng.integers(0, 4, n)
     goals = rng.choice(w.n_cells, n)
-    s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=30, seed=1)
+    s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=30, seed=1, threads=threads)
+    assert len(s._bands(0)[0]) == (2 if rows == 23 and threads == 2 else 1)
     done = 0
     for _ in range(120):
         s.step(cells, goals, None, heads)
@@ -156,6 +159,25 @@ def test_fleet_simulate_step_iterations_json(capsys):
     assert out["collisions"] == 0
 
 
+def test_the_lorr_output_records_the_budget_and_every_steps_planning_time(tmp_path, capsys):
+    """``--lorr-output`` of an anytime run: the Start-Kit's ``plannerTimes``
+    (one per step) and fleet's ``fleetStepBudget`` (the budget that ran)."""
+    if not TR23_RANDOM.exists():
+        pytest.skip(f"{TR23_RANDOM} is absent (the LoRR problems live in ../shared/lorr)")
+    out = tmp_path / "run.json"
+    assert main(["simulate", "--problem", str(TR23_RANDOM), "--steps", "12", "--step-iterations", "4", "--record",
+                 "none", "--lorr-output", str(out), "--json"]) == 0
+    capsys.readouterr()
+    data = json.loads(out.read_text())
+    assert data["fleetStepBudget"] == {"seconds": None, "iterations": 4, "stepsOver": 0, "stepsOver10pct": 0}
+    assert len(data["plannerTimes"]) == 12 and all(t >= 0 for t in data["plannerTimes"])
+    assert len(data["actualPaths"][0].split(",")) == 12
+    plain = tmp_path / "plain.json"
+    assert main(["simulate", "--problem", str(TR23_RANDOM), "--steps", "3", "--record", "none", "--lorr-output",
+                 str(plain)]) == 0
+    assert "fleetStepBudget" not in json.loads(plain.read_text())  # no budget ran: the Start-Kit's keys only
+
+
 @pytest.mark.parametrize("argv, msg", [
     (["--step-budget", "0"], "--step-budget must be a number of seconds > 0, got 0.0"),
     (["--step-iterations", "-2"], "--step-iterations must be a whole number >= 0, got -2"),
@@ -165,3 +187,55 @@ def test_fleet_simulate_bad_budgets(argv, msg, capsys):
     assert main(["simulate", "--record", "none", *argv]) == 2
     err = capsys.readouterr().err
     assert msg in err and "Traceback" not in err
+
+
+def test_an_operation_that_turns_straight_back_costs_the_flip_cost_more():
+    """A robot that turned last step commits to its heading: every operation
+    whose first action turns it back to where it faced costs ``_FLIP_COST``
+    more, and no other operation's cost changes."""
+    from planners import operations as ops
+
+    w = parse_map(SMALL)
+    s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=0)
+    cell, goal = w.cell_id((2, 4)), w.cell_id((4, 9))
+    s.step([cell], [goal], None, [1])
+    dirs, opheads, first, count, wait = s._table
+    heads = np.array([1])
+    rows = s._turn_rows(np.array([goal]), *s._rows(np.array([goal])))
+    cpool, crows, cbig = rows
+    path = np.empty(s.depth + 1, dtype=np.int64)
+    checked = {True: 0, False: 0}
+    for back in (0, 2):  # it faced north (or south) and turned east last step
+        for o in range(count[1]):
+            if not ops._trace(0, o, np.array([cell]), heads, s._nbr, dirs, opheads, path):
+                continue
+            costs = []
+            for turned_from in (-1, back):
+                guide = np.array([[-1] * (s.depth + 1) + [turned_from]], dtype=np.int64)
+                costs.append(ops._op_cost(0, o, path, np.array([goal]), np.asarray(crows), cpool, cbig, 4, heads,
+                                          opheads, s._free_cost, guide, 10.0))
+            flips = opheads[1, o, 0] == back
+            assert costs[1] - costs[0] == pytest.approx(ops._FLIP_COST if flips else 0.0), (back, o)
+            checked[bool(flips)] += 1
+    assert ops._FLIP_COST > 0 and checked[True] > 0 and checked[False] > 0
+
+
+def test_under_a_budget_in_seconds_the_searches_stop_by_their_share_of_it():
+    """The windowed searches may take ``_SEARCH_SHARE`` of a step's budget,
+    by what a search has cost so far (set here: no clock is read for it
+    beyond the step's start, which is now)."""
+    import time
+
+    from planners import operations as ops
+
+    w = parse_map(SMALL)
+    timed = OperationScheduler(w, RouteTable(w), motion="turn", step_budget=0.25)
+    counted = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=3)
+    for s in (timed, counted):
+        s.reset(2)
+        s._per_search = 0.01
+    cap = int(ops._SEARCH_SHARE * 0.25 / 0.01)
+    assert cap - 1 <= timed._search_budget(1000, time.perf_counter()) <= cap
+    assert timed._search_budget(5, time.perf_counter()) == 5  # never more than the count allows
+    assert timed._search_budget(1000, time.perf_counter() - 10.0) == 1  # past the share: one search still
+    assert counted._search_budget(1000, time.perf_counter()) == 1000  # a count budget: as many as before

@@ -304,3 +304,46 @@ def test_the_turn_table_closes_with_the_grid_table():
     closed = [w.cell_id((2, 4))]
     sched.set_closed(closed)
     assert sched.turn_table.closed.tolist() == closed == sched.table.closed.tolist()
+
+
+def test_the_lone_robot_task_bound_is_networkx_bfs_over_headings_with_the_heading_carried_on():
+    """``planners.bfs.lone_tasks`` (the fleet's physical limit) against a
+    dynamic programme over networkx BFS distances on the heading graph: each
+    trip's shortest steps from every heading the last trip could end with, to
+    each heading on the task's cell (one step at least: a task on the robot's
+    own cell takes a step), round-robin tasks, the count that fits the steps."""
+    from envs.maps import parse_map
+    from planners.bfs import lone_tasks
+
+    w = parse_map(SMALL)
+    g = heading_graph(SMALL)
+    rng = np.random.default_rng(3)
+    n, steps = 4, 57
+    starts = rng.choice(w.n_cells, n, replace=False)
+    heads = rng.integers(0, 4, n)
+    tasks = rng.choice(w.n_cells, 30)
+    tasks[5] = tasks[1]  # robot 1 gets the same cell twice running
+    got = lone_tasks(w, starts, heads, tasks, steps)
+    names = "NESW"
+    want = []
+    for i in range(n):
+        cell = w.cell(int(starts[i]))
+        at = {names[int(heads[i])]: 0}
+        k = 0
+        while True:
+            goal = w.cell(int(tasks[(i + k * n) % len(tasks)]))
+            nxt = {}
+            for h, t in at.items():
+                dist = nx.single_source_shortest_path_length(g, (cell[0], cell[1], h))
+                for h2 in names:
+                    if (goal[0], goal[1], h2) in dist:
+                        d = t + max(1, dist[(goal[0], goal[1], h2)])
+                        nxt[h2] = min(d, nxt.get(h2, d))
+            if not nxt or min(nxt.values()) > steps:
+                break
+            at, cell, k = nxt, goal, k + 1
+        want.append(k)
+    assert got.tolist() == want
+    assert sum(want) > 2 * n  # the trips do fit: the count is not trivially zero
+    # Without the wrap a robot stops at the list's end.
+    assert lone_tasks(w, starts, heads, tasks[:6], 10_000, wrap=False).tolist() == [2, 2, 1, 1]
