@@ -455,6 +455,8 @@ class LifelongScheduler:
         self._since = np.zeros(n, dtype=np.int64)
         self._best = np.full(n, _FAR, dtype=np.int64)
         self._progress = np.zeros(n, dtype=np.int64)
+        self._moved_at = np.zeros(n, dtype=np.int64)  # the last step each robot moved (or was at work or at rest)
+        self._last_cells = np.full(n, -1, dtype=np.int64)
         self._boost = np.zeros(n, dtype=np.float64)
         self._tie = self.rng.random(n)
         self._from_scratch = True
@@ -552,6 +554,8 @@ class LifelongScheduler:
         if n != self._n:
             self.reset(n)
         t = self._t
+        self._moved_at[(cells != self._last_cells) | (busy > 0) | (goals < 0)] = t  # at work or at rest: not still
+        self._last_cells = cells.copy()
         self._res.advance(t)
         t_rows = time.perf_counter()
         pool, rows, big = self._rows(goals)
@@ -646,7 +650,7 @@ class LifelongScheduler:
         _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
         # (busy and idle robots count as making progress: they are not in a jam)
         stuck = int(np.count_nonzero(t - self._progress >= self.stuck_window))
-        if stuck * 2 > n:
+        if stuck * 2 > n and self._deadlocked(t):
             self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
             self.stats["deadlocks"] += 1
             self._tie = self.rng.random(n)
@@ -660,6 +664,12 @@ class LifelongScheduler:
         sec["pibt"] += parts[2]
         sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
         return nxt
+
+    def _deadlocked(self, t: int) -> bool:
+        """Whether more than half the fleet without progress for the stuck
+        window is a deadlock to break (every priority drawn afresh, every
+        robot planned from scratch): here, always."""
+        return True
 
     def _search_budget(self, budget: int, started: float) -> int:
         """The searches this step may make (``budget``, a count; a subclass

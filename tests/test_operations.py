@@ -239,3 +239,32 @@ def test_under_a_budget_in_seconds_the_searches_stop_by_their_share_of_it():
     assert timed._search_budget(5, time.perf_counter()) == 5  # never more than the count allows
     assert timed._search_budget(1000, time.perf_counter() - 10.0) == 1  # past the share: one search still
     assert counted._search_budget(1000, time.perf_counter()) == 1000  # a count budget: as many as before
+
+
+def test_the_anytime_planner_breaks_a_deadlock_only_where_the_fleet_stands_still():
+    """The default planner breaks a deadlock whenever more than half the
+    fleet made no progress for the stuck window; the anytime planner only
+    where more than half has not moved for half of it, as the scheduler
+    counted (a robot at work or at rest is not still)."""
+    from planners.lifelong import LifelongScheduler
+
+    w = parse_map(SMALL)
+    s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=0, stuck_window=20)
+    cells = np.array([w.cell_id((0, c)) for c in range(4)])
+    goals = np.array([w.cell_id((4, 9))] * 3 + [-1])  # robot 3 has nothing to do
+    s.step(cells, goals, None, [1, 1, 1, 1])
+    s._moved_at[:] = 0
+    assert not s._deadlocked(9)  # nobody still for 10 steps yet
+    s._moved_at[:] = [0, 0, 5, 0]
+    assert s._deadlocked(10)  # three of four still for 10 steps
+    s._moved_at[:] = [0, 5, 5, 0]
+    assert not s._deadlocked(10)  # two of four: not more than half
+    assert LifelongScheduler(w, RouteTable(w), motion="turn")._deadlocked(10)  # the default planner: always
+    # The scheduler's own count: a robot that moved, or is at rest, is not still.
+    s.reset(4)
+    s.step(cells, goals, None, [1, 1, 1, 1])
+    moved = cells.copy()
+    moved[0] = w.cell_id((1, 0))
+    s._t = 15
+    s.step(moved, goals, None, [1, 1, 1, 1])
+    assert s._moved_at.tolist() == [15, 0, 0, 15]
