@@ -442,7 +442,6 @@ class LifelongScheduler:
         n, w = int(n_robots), self.window
         self._n = n
         self._t = 0
-        self._per_search = None
         self._res = FlatReservations(self.n_cells, depth=w + self.hold + 2)
         self._flow = np.zeros(4 * self.n_cells, dtype=np.int32)
         self._path = np.zeros((n, w + 1), dtype=np.int32)
@@ -455,8 +454,6 @@ class LifelongScheduler:
         self._since = np.zeros(n, dtype=np.int64)
         self._best = np.full(n, _FAR, dtype=np.int64)
         self._progress = np.zeros(n, dtype=np.int64)
-        self._moved_at = np.zeros(n, dtype=np.int64)  # the last step each robot moved (or was at work or at rest)
-        self._last_cells = np.full(n, -1, dtype=np.int64)
         self._boost = np.zeros(n, dtype=np.float64)
         self._tie = self.rng.random(n)
         self._from_scratch = True
@@ -554,8 +551,6 @@ class LifelongScheduler:
         if n != self._n:
             self.reset(n)
         t = self._t
-        self._moved_at[(cells != self._last_cells) | (busy > 0) | (goals < 0)] = t  # at work or at rest: not still
-        self._last_cells = cells.copy()
         self._res.advance(t)
         t_rows = time.perf_counter()
         pool, rows, big = self._rows(goals)
@@ -621,14 +616,10 @@ class LifelongScheduler:
             todo = todo[np.argsort(rank[todo], kind="stable")]
         t_plan = time.perf_counter()
         turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
-        searched = self._counts[0]
         self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
                    turn_rows)
         self._from_scratch = False
         t_planned = time.perf_counter()
-        if self._counts[0] > searched:  # what a search costs, for a subclass's budget in seconds
-            per = (t_planned - t_plan) / float(self._counts[0] - searched)
-            self._per_search = per if self._per_search is None else 0.8 * self._per_search + 0.2 * per
         # PIBT executes the plans: each robot's first choice is its plan's next cell.
         k = t - self._t0 + 1
         length = self._len
@@ -672,9 +663,8 @@ class LifelongScheduler:
         return True
 
     def _search_budget(self, budget: int, started: float) -> int:
-        """The searches this step may make (``budget``, a count; a subclass
-        with a budget in seconds lowers it, by ``_per_search``, the seconds a
-        search has taken, or None before the first)."""
+        """The searches this step may make: ``budget``, a count (a subclass
+        with a budget in seconds lowers it)."""
         return budget
 
     def _execute(self, cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t,

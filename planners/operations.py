@@ -180,7 +180,9 @@ def _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, free_c
     """The windowed cost of robot ``i``'s operation ``o`` along ``path``: the
     step the goal is reached, else the window plus the route's remaining
     length; ``penalty`` more if it leaves the robot's guide path (its
-    windowed plan's next cells; ``guide[i, 1] < 0``: none)."""
+    windowed plan's next cells; ``guide[i, 1] < 0``: none); a quarter step a
+    turn, and ``_FLIP_COST`` more if its first action turns the robot back
+    to ``guide[i, depth + 1]``, the heading it turned from last step."""
     depth = path.shape[0] - 1
     extra = 0.0
     if guide[i, 1] >= 0:
@@ -733,6 +735,9 @@ class OperationScheduler(LifelongScheduler):
         self._best_cost = np.zeros(n, dtype=np.float64)
         self._occ = np.full((depth + 1, self.n_cells), -1, dtype=np.int64)
         self._turned_from = np.full(n, -1, dtype=np.int64)  # the heading each robot turned from last step (-1: none)
+        self._moved_at = np.zeros(n, dtype=np.int64)  # the last step each robot moved (or was at work or at rest)
+        self._last_cells = np.full(n, -1, dtype=np.int64)
+        self._per_search = None  # the seconds a windowed search takes (a running mean), None before the first
         self._prefer = np.full(n, -1, dtype=np.int64)  # each robot's last operation gone on with (-1: none)
         self._lns_state = int(self.rng.integers(1, 1 << 62))
         self.actions = np.zeros(0, dtype=np.int64)
@@ -752,6 +757,16 @@ class OperationScheduler(LifelongScheduler):
         still = int(np.count_nonzero(t - self._moved_at >= max(1, self.stuck_window // 2)))
         return still * 2 > len(self._moved_at)
 
+    def _plan(self, *args) -> None:
+        """``LifelongScheduler``'s windowed searches, timed: what a search
+        costs feeds ``_search_budget``."""
+        before, t0 = int(self._counts[0]), time.perf_counter()
+        super()._plan(*args)
+        searched = int(self._counts[0]) - before
+        if searched > 0:
+            per = (time.perf_counter() - t0) / searched
+            self._per_search = per if self._per_search is None else 0.8 * self._per_search + 0.2 * per
+
     def _search_budget(self, budget: int, started: float) -> int:
         """Under a budget in seconds, the windowed searches stop by
         ``_SEARCH_SHARE`` of it (by what a search has cost so far), so that
@@ -763,8 +778,12 @@ class OperationScheduler(LifelongScheduler):
         return max(1, min(budget, int(left / self._per_search)))
 
     def _guide(self, cells: np.ndarray, t: int) -> np.ndarray:
-        """``(n, depth + 1)`` each robot's plan's cells from ``t`` on (its last
-        cell past the plan's end), ``-1`` rows for a robot with no plan."""
+        """``(n, depth + 2)``: columns ``0 .. depth``, each robot's plan's cells
+        from ``t`` on (its last cell past the plan's end), ``-1`` for a robot
+        with no plan; column ``depth + 1``, the heading it turned from last
+        step (``-1``: it did not turn), which ``_op_cost`` charges
+        ``_FLIP_COST`` for turning back to. (One array, so the kernels that
+        pass the guide on carry both.)"""
         n, depth = len(cells), self.depth
         k = (t - self._t0)[:, None] + np.arange(depth + 1)[None, :]
         length = self._len[:, None]
@@ -772,12 +791,13 @@ class OperationScheduler(LifelongScheduler):
         guide = np.where(self._kind[:, None] == 1, at, -1)  # 1: _PATH
         guide[self._kind == 3] = cells[self._kind == 3, None]  # 3: _WORK, held where it stands
         guide[(guide[:, 0] != cells) & (guide[:, 0] >= 0)] = -1  # off its plan already
-        back = np.where(self._turned_from >= 0, self._turned_from, -1)
-        return np.ascontiguousarray(np.column_stack([guide, back]), dtype=np.int64)
+        return np.ascontiguousarray(np.column_stack([guide, self._turned_from]), dtype=np.int64)
 
     def _execute(self, cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t,
                  started) -> np.ndarray:
         t_in = time.perf_counter() if started is None else float(started)
+        self._moved_at[(cells != self._last_cells) | working | (goals < 0)] = t  # at work or at rest: not still
+        self._last_cells = cells.copy()
         n = len(cells)
         turn = self.motion == "turn"
         heads = self._headings if turn else np.zeros(n, dtype=np.int64)

@@ -22,7 +22,7 @@ from fleet.sim import simulate
 from planners.errors import SchedulerError
 from planners.operations import OperationScheduler, operation_table
 from planners.routes import RouteTable
-from tests.test_turn import SMALL, bfs_to_cell, heading_graph, lone_trip_steps
+from tests.test_turn import SMALL, assert_lone_trips_are_shortest
 
 LORR = Path(__file__).resolve().parents[2] / "shared" / "lorr"
 TR23_RANDOM = LORR / "2023-test" / "random.domain" / "TR23-random.json"
@@ -60,13 +60,8 @@ def test_the_operations_are_every_distinct_sequence_of_turn_actions(depth):
 
 def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
     w = parse_map(SMALL)
-    g = heading_graph(SMALL)
-    rng = np.random.default_rng(7)
-    for _ in range(6):
-        a, b = rng.choice(w.n_cells, 2, replace=False).tolist()
-        start, goal = w.cell(a), w.cell(b)
-        steps = lone_trip_steps(w, OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=5), a, b)
-        assert steps == bfs_to_cell(g, goal)[(*start, "E")], (start, goal)
+    assert_lone_trips_are_shortest(w, lambda: OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=5),
+                                   seed=7)
 
 
 def _window_conflicts(plan: np.ndarray) -> list[str]:

@@ -238,6 +238,19 @@ def test_fleet_simulate_motion_turn(capsys, shared_map):
     assert "turning robots" in out and "collisions       0" in out
 
 
+def assert_lone_trips_are_shortest(w, make_scheduler, seed: int, trips: int = 6) -> None:
+    """``trips`` random lone trips on ``SMALL`` (map ``w``), each under a
+    fresh ``make_scheduler()``, take as many steps as networkx's shortest
+    path on the heading graph from the start facing east."""
+    g = heading_graph(SMALL)
+    rng = np.random.default_rng(seed)
+    for _ in range(trips):
+        a, b = rng.choice(w.n_cells, 2, replace=False).tolist()
+        start, goal = w.cell(a), w.cell(b)
+        steps = lone_trip_steps(w, make_scheduler(), a, b)
+        assert steps == bfs_to_cell(g, goal)[(*start, "E")], (start, goal)
+
+
 def lone_trip_steps(w, scheduler, start: int, goal: int) -> int:
     """Steps one turning robot, starting facing east on cell id ``start``,
     takes in the env to reach cell id ``goal`` under ``scheduler``."""
@@ -272,13 +285,7 @@ def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
     from planners.routes import RouteTable
 
     w = parse_map(SMALL)
-    g = heading_graph(SMALL)
-    rng = np.random.default_rng(4)
-    for _ in range(6):
-        a, b = rng.choice(w.n_cells, 2, replace=False).tolist()
-        start, goal = w.cell(a), w.cell(b)
-        steps = lone_trip_steps(w, LifelongScheduler(w, RouteTable(w), motion="turn"), a, b)
-        assert steps == bfs_to_cell(g, goal)[(*start, "E")], (start, goal)
+    assert_lone_trips_are_shortest(w, lambda: LifelongScheduler(w, RouteTable(w), motion="turn"), seed=4)
     with pytest.raises(SchedulerError, match="needs one heading per robot"):
         LifelongScheduler(w, RouteTable(w), motion="turn").step([0], [5])
 
