@@ -532,7 +532,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                   "cells: "
                   f"{f['unreachable_goals']} ({f['response']} response)")
         print(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms, "
-              f"99th percentile {m['ms_per_step_p99']:.0f} ms)")
+              f"99th percentile {m['ms_per_step_p99']:.1f} ms)")
         if "step_budget" in m:
             b = m["step_budget"]
             if b["seconds"] is not None:
