@@ -6,7 +6,8 @@ cells, round-robin tasks, turning robots), each run twice in child
 processes of their own: once with the default planner (WHCA* plans executed
 by PIBT), once with the anytime planner (``--step-budget SECONDS`` or
 ``--step-iterations N``: EPIBT over operations guided by the same plans,
-then windowed LNS). Per run: tasks per step, the issue's target rate (the
+then windowed LNS; with ``--no-lanes-too`` a third time, without its
+crisscross lanes, ``planners.guidance``). Per run: tasks per step, the issue's target rate (the
 best known per step on the competition's own instances of that size),
 deadlock breaks (stalls), collisions, mean / 99th percentile / longest
 planning time per step, for a budget in seconds the steps over it, and the
@@ -20,6 +21,7 @@ Run from the repository root::
     python bench/anytime.py --robots 400 600 --steps 300 --step-iterations 0
     python bench/anytime.py --problems ../shared/lorr/2023-test/random.domain/TR23-random.json --steps 600
     python bench/anytime.py --lns-rate --robots 400            # the LNS on one thread and on two
+    python bench/anytime.py --robots 600 --steps 300 --no-lanes-too  # with and without the lanes
 
 Needs ``../shared/lorr/`` beside the repository (without it it says so and
 exits 0). The default planner is single-threaded; the anytime planner's
@@ -137,6 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     budget = ap.add_mutually_exclusive_group()
     budget.add_argument("--step-budget", type=float, help="seconds per step for the anytime planner (default 0.25)")
     budget.add_argument("--step-iterations", type=int, help="LNS neighbourhoods per step instead of a time budget")
+    ap.add_argument("--no-lanes-too", action="store_true",
+                    help="also run the anytime planner without its lanes (lanes=0), beside it")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=7200.0)
     ap.add_argument("--json", action="store_true")
@@ -159,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
         for path, n in cases:
             steps = args.steps or (2000 if n == 800 else 1000)
             jobs += [(path, n, steps, {}), (path, n, steps, kw)]
+            if args.no_lanes_too:
+                jobs.append((path, n, steps, {**kw, "lanes": 0}))
         with ThreadPoolExecutor(max(1, args.jobs)) as pool:
             results = list(pool.map(lambda j: run(j[0], j[2], j[3], args.timeout), jobs))
     rows, targets, out = [], [], []
@@ -173,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append([name, planner, str(res["steps"]), f"{res['per_step']:.2f}", str(res["deadlocks"]),
                      str(res["collisions"]), f"{res['ms']:.0f} / {res['p99']:.0f} / {res['max']:.0f}", str(over),
                      f"{TARGET[n]:.1f}" if n in TARGET else "", f"{res['lone_per_step']:.2f}"])
-        if k and n in TARGET:
+        if k == kw and n in TARGET:
             base = next(r for (p2, _, _, k2), r in zip(jobs, results, strict=True) if p2 == path and not k2)
             ratio = res["per_step"] / base["per_step"] if "per_step" in base and base["per_step"] else float("nan")
             targets.append((f"{n} robots: >= {TARGET[n]} tasks per step, no stall", res["per_step"] >= TARGET[n]

@@ -478,7 +478,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                           learn_congestion=args.learn_congestion, faults=faults,
                           fault_response=args.fault_response, motion=args.motion, agent_counter=ticks_per_action,
                           ticks=ticks, lorr_output=args.lorr_output, step_budget=args.step_budget,
-                          step_iterations=args.step_iterations, **orders)
+                          step_iterations=args.step_iterations, lanes=args.lanes, **orders)
     finally:
         progress.close()
     if args.heatmap:
@@ -542,6 +542,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             else:
                 print(f"  step budget      {b['iterations']} LNS iterations per step "
                       f"({b['lns_neighbourhoods_per_step']:.0f} made a neighbourhood)")
+            lanes = m["guidance"]["lanes"]
+            print(f"  lanes            {f'crisscross, {lanes:g} steps against a lane' if lanes else 'none'}")
         if args.learn_congestion:
             k = result.stats.get("relearned", 0)
             print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
@@ -907,6 +909,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step-iterations", type=int, metavar="N",
                    help="the anytime planner with N LNS neighbourhoods a step instead of a time budget: the same "
                         "seed gives the same run, bit for bit (0: EPIBT alone)")
+    p.add_argument("--lanes", type=float, metavar="STEPS",
+                   help="with the anytime planner: crisscross lanes (every row and column one way, alternately), a "
+                        "move against its lane costing STEPS more; 0 for none (default: lanes of 1 where the robots "
+                        "fill 55 %% of the free cells, none below)")
     p.add_argument("--backlog", type=int, metavar="N",
                    help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
     p.add_argument("--record", metavar="RUN.mcap",

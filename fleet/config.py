@@ -61,6 +61,7 @@ SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
     "motion": str,
     "step_budget": (int, float),
     "step_iterations": int,
+    "lanes": (int, float),
 }
 
 #: The values ``fleet simulate`` accepts for its options with choices.

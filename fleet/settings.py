@@ -74,6 +74,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "improve": (_seconds_from_zero, "a number of seconds >= 0"),
     "step_budget": (_positive_seconds, "a number of seconds > 0"),
     "step_iterations": (_at_least(0), "a whole number >= 0"),
+    "lanes": (_seconds_from_zero, "a cost in steps >= 0"),
 }
 
 
@@ -86,6 +87,9 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = optio
     if values.get("step_budget") is not None and values.get("step_iterations") is not None:
         raise FleetError(f"{name('step_budget')} and {name('step_iterations')} are two budgets for the same "
                          "planning: give one")
+    if values.get("lanes") is not None and values.get("step_budget") is None and values.get("step_iterations") is None:
+        raise FleetError(f"{name('lanes')} guides the anytime planner: give {name('step_budget')} or "
+                         f"{name('step_iterations')} too")
     step = values.get("step_seconds") or 1.0
     for key in ("pick_time", "drop_time"):
         value = values.get(key)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS, TURN_WAIT, resolve_targets
-from envs.errors import EnvError
+from envs.errors import EnvError, FleetError
 from envs.faults import FOREVER, FaultModel
 from envs.maps import Warehouse, load_map
 from envs.tasks import PickPackTasks
@@ -154,6 +154,7 @@ def simulate(
     record_process: bool = True,
     step_budget: float | None = None,
     step_iterations: int | None = None,
+    lanes: float | None = None,
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
@@ -205,6 +206,9 @@ def simulate(
     EPIBT alone. The summary's ``step_budget`` then says which budget ran
     and how many steps took longer, and ``planner_ms`` holds every step's
     planning time (the policy's whole call, as the budget counts it).
+    ``lanes`` is the anytime planner's guidance (``planners.guidance``): the
+    cost of a move against its crisscross lane, 0 for none, None for lanes
+    on a dense floor only; the summary's ``guidance`` says which ran.
     """
     w = load_map(map)
     table = table or goal_table(w, tasks, route_memory, dense=learn_congestion, motion=motion)
@@ -222,11 +226,13 @@ def simulate(
     env = parallel_env(map=w, n_robots=robots, tasks=source, starts=starts, max_cycles=steps, shelves="block",
                        faults=faults, motion=motion, agent_counter=agent_counter, max_ticks=ticks)
     anytime = step_budget is not None or step_iterations is not None
+    if lanes is not None and not anytime:
+        raise FleetError("lanes guide the anytime planner: give a step_budget or step_iterations too")
     if anytime:
         from planners.operations import OperationScheduler
 
         scheduler = OperationScheduler(w, table, step_budget=step_budget, step_iterations=step_iterations, seed=seed,
-                                       motion=motion)
+                                       motion=motion, lanes=lanes)
     else:
         scheduler = LifelongScheduler(w, table, window=window, replan=replan, seed=seed, motion=motion)
     obs, infos = env.reset(seed=seed)
@@ -344,6 +350,7 @@ def simulate(
             "steps_over_10pct": int(np.count_nonzero(took > 1.1 * step_budget)) if step_budget else 0,
             "lns_neighbourhoods_per_step": scheduler.stats["lns_tried"] / max(1, metrics.steps)}
         summary["planner_ms"] = [round(1000.0 * v, 3) for v in metrics.planner_step_seconds]
+        summary["guidance"] = {"lanes": scheduler.lane_cost}  # planners.guidance: what a move against its lane cost
     if getattr(getattr(source, "problem", None), "edition", None) == 2026:  # the task pool: tasks of several errands
         summary["pool"] = {"tasks_finished": source.finished, "errands": len(source.events), "ticks": env.ticks,
                            "ticks_per_action": agent_counter}

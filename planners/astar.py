@@ -9,7 +9,9 @@ through a cost-to-go row (the shared route table's steps to the goal).
 * A state is ``(t, cell)``; a step moves to a 4-neighbour or waits, and costs
   one time step plus ``weight`` for every planned move of another robot still
   to come over the same edge the other way (``flow``): robots keep to lanes
-  that flow their way, as traffic flow optimisation does (Chen et al. 2024).
+  that flow their way, as traffic flow optimisation does (Chen et al. 2024),
+  plus, with guidance (``lanes``), the fixed cost of the move's direction
+  there (``planners.guidance``).
 * The search ends at the goal, if the robot can be there for the step after
   (a lifelong robot only touches its goal and gets its next task), provided
   the goal is within ``window`` steps of the route table; else at the
@@ -125,7 +127,7 @@ def _heap_pop(heap, size, entry, ecell):
 
 @numba.njit(cache=True)
 def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, weight, tie, max_expansions,
-                   work, out, heading=-1):
+                   work, out, heading=-1, lanes=None):
     """The path of ``robot`` from ``start`` at ``t0``, written to ``out[0:L]``
     (``out[k]`` its cell at ``t0 + k``); returns ``L``, or -1 when no path fits
     the reservations within ``max_expansions`` expanded states.
@@ -144,6 +146,10 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             (and ``headings=4`` for a search with a heading).
         heading: the robot's heading at ``t0`` (0 N, 1 E, 2 S, 3 W) in the
             turn model; -1 (the default) for grid moves.
+        lanes: guidance (``planners.guidance``), ``(n_cells * 4,)`` the extra
+            cost of a move from cell ``c`` in direction ``d`` at ``c * 4 + d``;
+            None (the default) for none. It is never negative, so the route
+            table's cost-to-go stays a lower bound.
     """
     seen, best, entry, ecell, heap, counter = work
     n = nbr.shape[0]
@@ -209,6 +215,8 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
                 if v == n or v == cell:
                     continue
                 g = g_here + 1.0 + weight * flow[v * 4 + (way + 2) % 4]
+                if lanes is not None:
+                    g += lanes[cell * 4 + way]
             else:
                 v = cell
                 g = g_here + 1.0

@@ -186,7 +186,7 @@ def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
 @numba.njit(cache=True)
 def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool, big, view, nbr, flow, weight, t,
                  window, hold_for, max_expansions, tie, plans, work, replanned, counts, bump_held, headings, tpool,
-                 trows):
+                 trows, lanes):
     """Plan the robots of ``todo`` in priority order; returns how many got a
     plan (their ids in ``replanned``). ``counts`` += [searches, no path, bumped].
 
@@ -204,6 +204,9 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
     is. Without it (planning from scratch, the table emptied but for every
     robot's cell at ``t``) only the old plans' moves still to come are dropped
     as each robot is planned: until then they still steer the contraflow cost.
+
+    ``lanes``: guidance, the extra cost of a move by ``cell * 4 + direction``
+    (``planners.guidance``), or None.
     """
     path, t0, length, kind, hold_steps, work_until = plans
     soft = has_priorities(view)
@@ -263,10 +266,10 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
         counts[0] += 1
         if headings.shape[0] > 0:  # the turn model: over (cell, heading), by the turn table's costs
             n_out = windowed_astar(view, nbr, tpool[trows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
-                                   max_expansions, work, out, headings[i])
+                                   max_expansions, work, out, headings[i], lanes)
         else:
             n_out = windowed_astar(view, nbr, pool[rows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
-                                   max_expansions, work, out)
+                                   max_expansions, work, out, -1, lanes)
         if n_out < 0:
             counts[1] += 1
             _stand(i, cell, t, _NONE, view, path, t0, length, kind)
@@ -409,6 +412,8 @@ class LifelongScheduler:
         self._on_station[warehouse.station_ids] = True
         #: cost-to-go of a robot with no goal: anywhere will do, but off the stations, which others need
         self._free_cost = self._on_station.astype(np.int64)
+        #: guidance (``planners.guidance``): the extra cost of a move by ``cell * 4 + direction``, None for none
+        self._lanes: np.ndarray | None = None
         self.set_table(table)
         self.rng = np.random.default_rng(seed)
         # Random tie-breaking between equally good cells spreads traffic over
@@ -751,7 +756,7 @@ class LifelongScheduler:
         m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
                          rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
                          self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
-                         self._replanned, self._counts, BUMP_HELD, self._headings, *turn_rows[:2])
+                         self._replanned, self._counts, BUMP_HELD, self._headings, *turn_rows[:2], self._lanes)
         self.replanned = self._replanned[:m].tolist()
         self.stats["robot_replans"] += int(self._counts[0] - before[0])
         self.stats["no_path"] += int(self._counts[1] - before[1])

@@ -66,6 +66,7 @@ import numpy as np
 from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, WAIT
 from envs.maps import Warehouse
 from planners.errors import SchedulerError
+from planners.guidance import DENSE, LANE_COST, crisscross
 from planners.lifelong import LifelongScheduler
 
 __all__ = ["OperationScheduler", "operation_table"]
@@ -176,15 +177,26 @@ def _trace(i, o, cells, heads, nbr, dirs, opheads, out):
 
 
 @numba.njit(cache=True)
-def _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, free_cost, guide, penalty):
+def _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, dirs, free_cost, guide, penalty):
     """The windowed cost of robot ``i``'s operation ``o`` along ``path``: the
     step the goal is reached, else the window plus the route's remaining
     length; ``penalty`` more if it leaves the robot's guide path (its
     windowed plan's next cells; ``guide[i, 1] < 0``: none); a quarter step a
     turn, and ``_FLIP_COST`` more if its first action turns the robot back
-    to ``guide[i, depth + 1]``, the heading it turned from last step."""
+    to ``guide[i, depth + 1]``, the heading it turned from last step; and
+    the guidance of every move it makes.
+
+    ``free_cost`` is ``(5 * n_cells,)``: first, by cell, what ending there
+    costs a robot with no goal; then, at ``n_cells + cell * 4 + direction``,
+    the guidance, what a move from that cell that way costs more
+    (``planners.guidance``; zeros for none)."""
     depth = path.shape[0] - 1
     extra = 0.0
+    nc = free_cost.shape[0] // 5
+    for k in range(depth):
+        d = dirs[heads[i], o, k]
+        if d >= 0:
+            extra += free_cost[nc + path[k] * 4 + d]
     if guide[i, 1] >= 0:
         for k in range(1, depth + 1):
             if path[k] != guide[i, k]:
@@ -250,7 +262,7 @@ def _candidates(i, cells, heads, goals, rows, pool, big, n_heads, nbr, dirs, oph
     for o in range(count[h]):
         if not _trace(i, o, cells, heads, nbr, dirs, opheads, path):
             continue
-        c = _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, free_cost, guide, penalty)
+        c = _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, dirs, free_cost, guide, penalty)
         key = c + (0.5 * tie[path[depth]] if o != prefer[i] else 0.0)
         j = m  # insertion sort
         while j > 0 and keys[j - 1] > key:
@@ -400,7 +412,7 @@ def _choose(i0, cells, heads, goals, rows, pool, big, n_heads, nbr, dirs, ophead
             decided[i] = True
             op_of[i] = o
             plan[i] = path
-            cost_of[i] = _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, free_cost, guide,
+            cost_of[i] = _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, dirs, free_cost, guide,
                                   penalty)
         sp -= 1
         mode = 3
@@ -609,8 +621,8 @@ def _best_costs(cells, heads, goals, rows, pool, big, n_heads, nbr, dirs, ophead
         if not fixed[i]:
             for o in range(count[heads[i]]):
                 if _trace(i, o, cells, heads, nbr, dirs, opheads, path):
-                    best = min(best, _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, free_cost,
-                                              guide, penalty))
+                    best = min(best, _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, dirs,
+                                              free_cost, guide, penalty))
         out[i] = best
 
 
@@ -665,6 +677,11 @@ class OperationScheduler(LifelongScheduler):
             (numba's; on a map of fewer than ``threads * (2 * depth + 2)``
             rows, one). The plan depends on it, not on the machine's cores:
             with fewer cores the bands take turns.
+        lanes: guidance (``planners.guidance.crisscross``): what a move
+            against its lane costs, in steps, in the windowed searches and
+            the operations' costs; 0 for none. None (the default) lays lanes
+            of ``LANE_COST`` where the fleet fills ``DENSE`` of the free
+            cells (decided at ``reset``), none below; ``lane_cost`` says which.
 
     Attributes:
         actions: after each step, every robot's action in the world's codes
@@ -693,8 +710,8 @@ class OperationScheduler(LifelongScheduler):
 
     def __init__(self, warehouse: Warehouse, table, *, window: int = 32, replan: int = 16, depth: int | None = None,
                  step_budget: float | None = None, step_iterations: int | None = None, neighbourhood: int = 8,
-                 penalty: float = 10.0, threads: int = 2, stuck_window: int = 20, seed: int = 0,
-                 motion: str = "grid") -> None:
+                 penalty: float = 10.0, threads: int = 2, lanes: float | None = None, stuck_window: int = 20,
+                 seed: int = 0, motion: str = "grid") -> None:
         if step_budget is not None and (isinstance(step_budget, bool) or not isinstance(step_budget, (int, float))
                                         or not 0 < step_budget < 1e6):
             raise SchedulerError(f"step_budget must be a number of seconds above 0, got {step_budget!r}")
@@ -705,6 +722,9 @@ class OperationScheduler(LifelongScheduler):
             raise SchedulerError("give a step budget in seconds or in iterations, not both")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise SchedulerError(f"threads must be a whole number >= 1, got {threads!r}")
+        if lanes is not None and (isinstance(lanes, bool) or not isinstance(lanes, (int, float))
+                                  or not 0 <= lanes < 1e6):
+            raise SchedulerError(f"lanes must be a cost in steps >= 0 (0: none), got {lanes!r}")
         if not (isinstance(neighbourhood, int) and neighbourhood >= 2):
             raise SchedulerError(f"neighbourhood must be a whole number >= 2, got {neighbourhood!r}")
         d = 3 if depth is None and motion == "turn" else 2 if depth is None else depth
@@ -716,6 +736,7 @@ class OperationScheduler(LifelongScheduler):
         self.neighbourhood = neighbourhood
         self.penalty = float(penalty)
         self.threads = threads
+        self.lanes = None if lanes is None else float(lanes)
         self._table = operation_table(motion, d)
         self._cont = continuations(self._table[0], self._table[1], self._table[3])
         self._chunk = 16  # LNS neighbourhoods per kernel call under a budget in seconds (adapted)
@@ -738,6 +759,12 @@ class OperationScheduler(LifelongScheduler):
         self._moved_at = np.zeros(n, dtype=np.int64)  # the last step each robot moved (or was at work or at rest)
         self._last_cells = np.full(n, -1, dtype=np.int64)
         self._per_search = None  # the seconds a windowed search takes (a running mean), None before the first
+        cost = self.lanes if self.lanes is not None else LANE_COST if n >= DENSE * self.n_cells else 0.0
+        self.lane_cost = float(cost)  # the lanes' cost in force (0: none)
+        self._lanes = crisscross(self.w, cost) if cost > 0 else None
+        #: the kernels' ``free_cost``: what ending on a cell costs a robot with no goal, then the guidance
+        self._op_costs = np.concatenate([self._free_cost.astype(np.float64),
+                                         np.zeros(4 * self.n_cells) if self._lanes is None else self._lanes])
         self._prefer = np.full(n, -1, dtype=np.int64)  # each robot's last operation gone on with (-1: none)
         self._lns_state = int(self.rng.integers(1, 1 << 62))
         self.actions = np.zeros(0, dtype=np.int64)
@@ -809,7 +836,7 @@ class OperationScheduler(LifelongScheduler):
         guide = self._guide(cells, t)
         stats = np.zeros(4, dtype=np.int64)
         args = (cells, heads, goals, crows, cpool, cbig, 4 if turn else 1, self._nbr, dirs, opheads, count)
-        _epibt(*args, wait, self._free_cost, guide, self.penalty, tie, prefer, order, working, self._occ,
+        _epibt(*args, wait, self._op_costs, guide, self.penalty, tie, prefer, order, working, self._occ,
                self._op_of, self._ops_plan, self._cost, stats, _CALLS)
         for key, v in zip(("chosen", "inherited", "no_operation", "choices"), stats.tolist(), strict=True):
             self.stats[key] += v
@@ -844,7 +871,7 @@ class OperationScheduler(LifelongScheduler):
         """One call of the LNS kernels: ``iterations`` neighbourhoods in all
         (one thread: ``_lns`` over the map; more: ``_lns_bands``, shared
         between the bands)."""
-        more = (self._free_cost, guide, self.penalty, working, self._occ, self._op_of, self._ops_plan, self._cost,
+        more = (self._op_costs, guide, self.penalty, working, self._occ, self._op_of, self._ops_plan, self._cost,
                 self._best_cost)
         lo, hi = self._bands(self._lns_state)
         if len(lo) == 1:
@@ -864,7 +891,7 @@ class OperationScheduler(LifelongScheduler):
         step's budget is spent (less a reserve for the step's last work)."""
         if self.step_iterations is None and self.step_budget is None or self.step_iterations == 0:
             return
-        _best_costs(*args, self._free_cost, guide, self.penalty, working, self._best_cost)
+        _best_costs(*args, self._op_costs, guide, self.penalty, working, self._best_cost)
         stats = np.zeros((self.threads, 3), dtype=np.float64)
         if self.step_iterations is not None:
             self._lns_call(self.step_iterations, args, guide, working, stats)

@@ -208,7 +208,7 @@ def test_an_operation_that_turns_straight_back_costs_the_flip_cost_more():
             for turned_from in (-1, back):
                 guide = np.array([[-1] * (s.depth + 1) + [turned_from]], dtype=np.int64)
                 costs.append(ops._op_cost(0, o, path, np.array([goal]), np.asarray(crows), cpool, cbig, 4, heads,
-                                          opheads, s._free_cost, guide, 10.0))
+                                          opheads, dirs, s._op_costs, guide, 10.0))
             flips = opheads[1, o, 0] == back
             assert costs[1] - costs[0] == pytest.approx(ops._FLIP_COST if flips else 0.0), (back, o)
             checked[bool(flips)] += 1
