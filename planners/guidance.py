@@ -13,15 +13,25 @@ units of half a step.)
 
 The costs are a function of the map's grid only, so they cost nothing to
 compute and need not be saved: ``crisscross`` builds them when a scheduler
-is made. Measured, turning robots on random-32-32-20 (819 free cells), the
-anytime planner at 0.25 s a step, 300 steps, one run each (``python
-bench/anytime.py``'s instances; these machines are noisy, about 20 %): 600
-robots finished 441 tasks without lanes and 530 / 640 / 558 / 565 with a
-cost of 0.5 / 1 / 2 / 4; ``warehouse_small_800`` (1,277 cells) 827 without
-and 1,096 with a cost of 1. At lower density the lanes cost more detour than
-they save: 400 robots 1,484 without, 1,452 with; 200 robots 1,517 and 1,440.
-Hence ``DENSE``: schedulers lay lanes by default only where the robots fill
-that share of the free cells.
+is made. Measured with turning robots, the anytime planner at 0.25 s a
+step, two runs at a time, one core each (``fleet simulate --problem FILE
+--step-budget 0.25 [--lanes 1 | --lanes 0] --record none --json``; the
+random-32-32-20 instances, 819 free cells, from ``bench/instances.py``;
+single runs at this density vary by about a fifth):
+
+============================  =====  ==========  =======  ==============
+tasks a step                  steps  with lanes  without  robots / cells
+============================  =====  ==========  =======  ==============
+random-32-32-20, 600 robots   1,000  1.90        1.73     0.73
+warehouse_small_800           600    2.48        1.90     0.63
+random-32-32-20, 400 robots   300    4.65        5.07     0.49
+random-32-32-20, 200 robots   300    4.81        4.98     0.24
+============================  =====  ==========  =======  ==============
+
+(the 600-robot row from ``bench/anytime.py --robots 600 --no-lanes-too``.)
+Below about half the floor the lanes cost more detour than they save;
+hence ``DENSE``: schedulers lay lanes by default only where the
+robots fill that share of the free cells.
 """
 
 from __future__ import annotations
@@ -33,7 +43,7 @@ from envs.maps import Warehouse
 __all__ = ["DENSE", "LANE_COST", "crisscross"]
 
 #: Robots per free cell from which the anytime planner lays lanes by default
-#: (400 of 819 cells, 0.49, gained nothing; 600, 0.73, and 800 of 1,277, 0.63, gained a fifth or more).
+#: (between the 0.49 where they lost and the 0.63 where they gained, in the table above).
 DENSE = 0.55
 #: What a move against its lane costs by default, in steps.
 LANE_COST = 1.0
