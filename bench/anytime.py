@@ -7,13 +7,13 @@ processes of their own: once with the default planner (WHCA* plans executed
 by PIBT), once with the anytime planner (``--step-budget SECONDS`` or
 ``--step-iterations N``: EPIBT over operations guided by the same plans,
 then windowed LNS; with ``--no-lanes-too`` a third time, without its
-crisscross lanes, ``planners.guidance``). Per run: tasks per step, the issue's target rate (the
+crisscross lanes, ``fleet.planners.guidance``). Per run: tasks per step, the issue's target rate (the
 best known per step on the competition's own instances of that size),
 deadlock breaks (stalls), collisions, mean / 99th percentile / longest
 planning time per step, for a budget in seconds the steps over it, and the
-lone-robot bound (``planners.bfs.lone_tasks``: the tasks a step if every
+lone-robot bound (``fleet.planners.bfs.lone_tasks``: the tasks a step if every
 robot were alone on the map, following its round-robin tasks at full speed,
-turns counted). Every trajectory is checked by ``planners.validate`` inside the run.
+turns counted). Every trajectory is checked by ``fleet.planners.validate`` inside the run.
 
 Run from the repository root::
 
@@ -49,9 +49,9 @@ TARGET = {200: 6.1, 400: 7.4, 600: 5.9, 800: 3.0}
 _RUN = """
 import json, sys
 import numpy as np
-from envs.lorr import LoRRTasks, read_problem
+from fleet.envs.lorr import LoRRTasks, read_problem
 from fleet.sim import simulate
-from planners.bfs import lone_tasks
+from fleet.planners.bfs import lone_tasks
 p = read_problem(sys.argv[1])
 kw = json.loads(sys.argv[3])
 lone = int(lone_tasks(p.warehouse, p.starts, np.ones(p.team_size, dtype=np.int64), p.tasks, int(sys.argv[2])).sum())
@@ -68,9 +68,9 @@ print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_complet
 _RATE = """
 import json, sys, time
 import numpy as np
-from envs.lorr import LoRRTasks, read_problem
+from fleet.envs.lorr import LoRRTasks, read_problem
 from fleet.sim import simulate
-from planners.operations import OperationScheduler
+from fleet.planners.operations import OperationScheduler
 made = []
 class Kept(OperationScheduler):
     def __init__(self, *a, **k):
@@ -79,8 +79,8 @@ class Kept(OperationScheduler):
     def _improve(self, t_in, args, guide, working):
         self.kept = (args, guide, working)
         super()._improve(t_in, args, guide, working)
-import planners.operations
-planners.operations.OperationScheduler = Kept  # what fleet.sim imports when a budget is set
+import fleet.planners.operations
+fleet.planners.operations.OperationScheduler = Kept  # what fleet.sim imports when a budget is set
 p = read_problem(sys.argv[1])
 r = simulate(p.warehouse, p.team_size, int(sys.argv[2]), tasks=LoRRTasks(p), starts=p.start_cells, record=None,
              motion="turn", step_iterations=50)
@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     print_columns(["problem", "planner", "steps", "tasks/step", "stalls", "collisions", "ms mean/p99/max",
                    "steps >10% over", "target", "lone-robot bound"], rows)
     print("\nlone-robot bound: tasks a step if every robot were alone on the map, at full speed, turns counted "
-          "(planners.bfs.lone_tasks)\n")
+          "(fleet.planners.bfs.lone_tasks)\n")
     print_verdicts(targets)
     return 0
 

@@ -5,10 +5,10 @@ forward (towards its goal or away from it, by the route table's distance), a
 turn (and a turn that undoes the robot's last step's turn: a flip), or a
 wait, and each "deadlock" the scheduler breaks (more than half the fleet
 without progress for 20 steps) is printed with the robots that had not moved
-at all in the last 10 steps. The planner is ``planners.operations.OperationScheduler``
+at all in the last 10 steps. The planner is ``fleet.planners.operations.OperationScheduler``
 with ``--iterations`` LNS neighbourhoods a step (a count: the same run every
 time), driven here step by step with the world's own move rule
-(``envs.dynamics.turn_move``), robots starting east as in the env, tasks
+(``fleet.envs.dynamics.turn_move``), robots starting east as in the env, tasks
 round-robin from the problem's task file.
 
 The issue's figure (600 robots on random-32-32-20, 100 steps) came from::
@@ -34,11 +34,11 @@ def main() -> int:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--iterations", type=int, default=100, help="LNS neighbourhoods a step (default 100)")
     args = ap.parse_args()
-    from envs.dynamics import CLOCKWISE, COUNTER, turn_move
-    from envs.errors import EnvError
-    from envs.lorr import read_problem
-    from planners.operations import OperationScheduler
-    from planners.routes import RouteTable
+    from fleet.envs.dynamics import CLOCKWISE, COUNTER, turn_move
+    from fleet.envs.errors import EnvError
+    from fleet.envs.lorr import read_problem
+    from fleet.planners.operations import OperationScheduler
+    from fleet.planners.routes import RouteTable
 
     try:
         p = read_problem(args.problem)

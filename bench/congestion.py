@@ -1,7 +1,7 @@
 """Benchmark: learned congestion-aware routes against plain shortest routes, lifelong on kiva-33x46.
 
 What it measures: whether re-learning the shared Q-table from where robots
-wait (``planners.congestion.CongestionLearner``, the ``retable`` hook of
+wait (``fleet.planners.congestion.CongestionLearner``, the ``retable`` hook of
 ``fleet.sim.simulate``) raises throughput over the plain shortest-route table.
 
 Protocol (the RHCR protocol of ``bench/lifelong.py``), per robot count (60,
@@ -25,7 +25,7 @@ by default 0 .. 2):
   to read a gain against; collisions come from the env and must be 0;
   "relearn s" is the median time of one re-learning.
 
-``simulate`` checks every trajectory with ``planners.validate`` (no code
+``simulate`` checks every trajectory with ``fleet.planners.validate`` (no code
 shared with the scheduler or the learner); a broken one is a correctness
 failure: the script prints it and exits 1.
 
@@ -58,10 +58,10 @@ from typing import Any
 
 from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import read_map
+from fleet.envs.maps import read_map
+from fleet.planners.congestion import CongestionLearner
+from fleet.planners.validate import PlanError
 from fleet.sim import goal_table, simulate
-from planners.congestion import CongestionLearner
-from planners.validate import PlanError
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 MAP_NAME = "kiva-33x46.map"

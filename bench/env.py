@@ -8,7 +8,7 @@ Protocol, the same for every environment:
 
 - map: ``../shared/maps/kiva-33x46.map`` (33 x 46; ``@`` shelves are the only
   obstacles, ``.``, ``e`` and ``r`` cells are free);
-- ours: ``envs.warehouse_v0.parallel_env(map=..., n_robots=n, tasks="endpoints",
+- ours: ``fleet.envs.warehouse_v0.parallel_env(map=..., n_robots=n, tasks="endpoints",
   starts="random", shelves="block", max_cycles=10**9)`` (lifelong: a robot that
   reaches its pick endpoint gets another; random distinct start cells; a move
   into a shelf leaves the robot in place);
@@ -73,7 +73,7 @@ from typing import Any
 import numpy as np
 from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
 
-from envs.warehouse_v0 import parallel_env
+from fleet.envs.warehouse_v0 import parallel_env
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 MAP_NAME = "kiva-33x46.map"

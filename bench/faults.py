@@ -2,7 +2,7 @@
 
 What it measures: on ``kiva-33x46.map`` under the RHCR protocol (homes,
 endpoint tasks, 1000 steps, seeds 0..4) at 100 and 200 robots, with the
-faults of ``envs.faults``:
+faults of ``fleet.envs.faults``:
 
 - random delays (Bernoulli, durations uniform in 2..8 steps, LoRR's warehouse
   example) at p = 0, 0.001, 0.003, 0.01, 0.03 per robot-step: the throughput
@@ -22,7 +22,7 @@ Figures per (robots, case, response), medians over the seeds: tasks per step,
 its share of the fault-free throughput (same response, same run), the
 scheduler's ms per step and its ratio to the fault-free ms per step,
 collisions (the env's count), stalls (deadlock breaks), robot-steps lost to
-faults. ``simulate`` checks every trajectory with ``planners.validate`` and
+faults. ``simulate`` checks every trajectory with ``fleet.planners.validate`` and
 the fault rules (nobody moves while delayed or stopped, nobody enters a
 closed cell) on every step; a broken one fails the script (exit 1).
 
@@ -75,8 +75,8 @@ _table: dict = {}
 def _warm_up() -> None:
     """Per worker: the map, the route table, and the compiled kernels (a short
     run with faults), so that no run's ms per step carries numba's compile."""
-    from envs.faults import FaultModel
-    from envs.maps import load_map
+    from fleet.envs.faults import FaultModel
+    from fleet.envs.maps import load_map
     from fleet.sim import goal_table, simulate
 
     _table["w"] = load_map(str(MAP))
@@ -86,7 +86,7 @@ def _warm_up() -> None:
 
 
 def run_one(robots: int, case: str, response: str, seed: int, steps: int) -> dict:
-    from envs.faults import FaultModel
+    from fleet.envs.faults import FaultModel
     from fleet.sim import simulate
 
     if "w" not in _table:
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     if not MAP.is_file():
         print(f"bench/faults.py needs {MAP} (the ../shared/maps/ folder beside the repository); it is absent, skipping")
         return 0
-    from planners.validate import PlanError
+    from fleet.planners.validate import PlanError
 
     jobs = [(n, c, resp, s, args.steps) for n in args.robots for c in CASES for resp in args.responses
             for s in range(args.seeds)]

@@ -37,7 +37,7 @@ def write_instance(base: Path, robots: int, out: Path, seed: int = 0, keep_start
     ``out``; returns the problem file. Every robot starts at a seeded random
     free cell, all distinct; with ``keep_starts`` the base's robots keep
     their starts, in order, and only the robots beyond them are placed so."""
-    from envs.lorr import read_problem
+    from fleet.envs.lorr import read_problem
 
     problem = read_problem(base)
     w = problem.warehouse

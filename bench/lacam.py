@@ -1,4 +1,4 @@
-"""Benchmark: LaCAM (``planners.lacam``) against lacam3 (C++) on large MovingAI instances.
+"""Benchmark: LaCAM (``fleet.planners.lacam``) against lacam3 (C++) on large MovingAI instances.
 
 What it measures: how long ``lacam`` takes to its plan, and the plan's sum of
 costs against the BFS lower bound, beside lacam3 (Okumura, AAMAS 2024) run on
@@ -35,10 +35,10 @@ Protocol, per instance:
 - figures are medians over the runs with min..max; the sum of costs counts
   each robot's last arrival at its goal (lacam3's definition too).
 
-Every plan of ours is checked here, independently of ``planners.lacam``: cells
+Every plan of ours is checked here, independently of ``fleet.planners.lacam``: cells
 on the map text, moves to 4-neighbours or waits, no two robots in one cell,
 no two exchanging cells, starts and goals (vectorised, every run); the seed-0
-plan of each mode also goes through ``planners.validate.validate_paths``.
+plan of each mode also goes through ``fleet.planners.validate.validate_paths``.
 lacam3's lower bound must equal ours (same instance). A failure prints
 ``CORRECTNESS FAILURE`` and exits 1.
 
@@ -90,10 +90,10 @@ import numpy as np
 from _oracle import OBSTACLES, grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
 from _report import finish, print_columns, print_verdicts, spread  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import Warehouse, read_map
-from envs.scenarios import read_scen
-from planners.lacam import lacam
-from planners.validate import PlanError, validate_paths
+from fleet.envs.maps import Warehouse, read_map
+from fleet.envs.scenarios import read_scen
+from fleet.planners.lacam import lacam
+from fleet.planners.validate import PlanError, validate_paths
 
 ROOT = Path(__file__).resolve().parents[1].parent
 PEERS_MAPS = Path(os.environ.get("FLEET_PEERS_MAPS", ROOT / "peers" / "maps"))

@@ -25,7 +25,7 @@ Protocol, per robot count (60, 100, 140, 200) and seed (0 .. ``--seeds`` - 1):
   Q-table once (``fleet.sim.goal_table(w, "endpoints")``, all 480 endpoints);
 - figures are the median over the seeds, with min..max.
 
-``simulate`` checks every trajectory with ``planners.validate`` (no code
+``simulate`` checks every trajectory with ``fleet.planners.validate`` (no code
 shared with the scheduler); a broken one is a correctness failure: the script
 prints it and exits 1.
 
@@ -63,10 +63,10 @@ from typing import Any
 
 from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import Warehouse, read_map
+from fleet.envs.maps import Warehouse, read_map
+from fleet.planners.qlearning import QTable
+from fleet.planners.validate import PlanError
 from fleet.sim import _free_flow, goal_table, simulate
-from planners.qlearning import QTable
-from planners.validate import PlanError
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 MAP_NAME = "kiva-33x46.map"

@@ -3,7 +3,7 @@
 What it measures, by default: each problem of ``../shared/lorr/2023/`` named
 below is run as ``fleet simulate --problem FILE.json --steps 1000 --record
 none --json`` does it (``fleet.sim.simulate`` with the problem's map, starts
-and round-robin tasks, ``envs.lorr.LoRRTasks``; ``--motion grid`` (the
+and round-robin tasks, ``fleet.envs.lorr.LoRRTasks``; ``--motion grid`` (the
 default here) or ``turn``, the competition's turning robots), each run in a
 child process of its own so that its peak memory (``ru_maxrss``) is its own.
 Figures per run: tasks finished per step, the scheduler's time per step
@@ -11,7 +11,7 @@ Figures per run: tasks finished per step, the scheduler's time per step
 collisions (from the env), deadlock breaks (the scheduler's "more than half
 the fleet without progress for 20 steps"), the time to the first step and
 the peak memory. Every trajectory is checked step by step by
-``planners.validate`` (no code shared with the scheduler) inside the run; a
+``fleet.planners.validate`` (no code shared with the scheduler) inside the run; a
 broken one fails the run, and the script exits 1.
 
 Targets (the issues'): ``warehouse_large`` with 2,000, 4,000 and 8,000 robots
@@ -77,9 +77,9 @@ _RUN = """
 import json, resource, sys, time
 t0 = time.perf_counter()
 import numpy as np
-from envs.lorr import LoRRTasks, read_problem
+from fleet.envs.lorr import LoRRTasks, read_problem
 from fleet.sim import simulate
-from planners.bfs import lone_tasks
+from fleet.planners.bfs import lone_tasks
 problem = read_problem(sys.argv[1])
 steps, motion, budget = int(sys.argv[2]), sys.argv[3], float(sys.argv[6]) if sys.argv[6] else None
 first = []
@@ -198,8 +198,8 @@ Build it outside the project (set FLEET_STARTKIT to its lifelong binary if elsew
 _RUN26 = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from envs.faults import FaultModel
-from envs.lorr import LoRRPool, read_problem
+from fleet.envs.faults import FaultModel
+from fleet.envs.lorr import LoRRPool, read_problem
 from fleet.sim import simulate
 problem = read_problem(sys.argv[1])
 ticks, out, sk = int(sys.argv[2]), sys.argv[3], sys.argv[4]
@@ -394,7 +394,7 @@ def main() -> int:
         print(f"\n{res['steps']} steps each, {res['motion']} moves, {budget}, {res['jobs']} run(s) at a time; "
               f"peer: the competition's limit of {MS_LIMIT:g} ms per step; best known: the published best over the "
               f"problem's own steps (a share against a shorter run is not comparable); lone-robot bound: the tasks "
-              f"each robot would finish alone on the map at full speed, turns counted (planners.bfs.lone_tasks)")
+              f"each robot would finish alone on the map at full speed, turns counted (fleet.planners.bfs.lone_tasks)")
         print_verdicts(targets)
 
     finish(res, targets, table, args.json)

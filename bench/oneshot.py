@@ -1,4 +1,4 @@
-"""Benchmark: one-shot planning at scale, ``planners.oneshot.Scheduler`` against lacam3.
+"""Benchmark: one-shot planning at scale, ``fleet.planners.oneshot.Scheduler`` against lacam3.
 
 What it measures: for each instance, the sum of costs of the plan against
 the BFS lower bound (the sum of the robots' route lengths), and the wall time
@@ -22,7 +22,7 @@ Protocol, per instance:
   goals, time_limit=..., improve=...)``, with the time limit the target's
   wall time less the learning, and improvement until 60 % of that
   where the target is a ratio, the first plan (``improve=0``) where it is
-  "solved"; every plan is checked by ``planners.validate.validate_paths``
+  "solved"; every plan is checked by ``fleet.planners.validate.validate_paths``
   and its sum of costs recomputed from the paths;
 - lacam3 (C++, ``$FLEET_LACAM3``, default ``/work/peers/lacam3/build/main``,
   if built; its first solution, as the issue quotes it) runs on the same
@@ -108,7 +108,7 @@ def log(msg: str) -> None:
 def random_scen(map_path: Path, n: int, seed: int, folder: Path) -> Path:
     """A MovingAI ``.scen`` of ``n`` agents with distinct starts and distinct
     goals drawn from the map's largest connected part (x = column, y = row)."""
-    from envs.maps import read_map
+    from fleet.envs.maps import read_map
 
     w = read_map(map_path)
     part = w.largest_component()
@@ -160,11 +160,11 @@ def run_child(cmd: list[str], timeout: float, memory: int | None) -> tuple[int |
 def worker(map_path: str, scen: str, n: int, seconds: float, share: float) -> None:
     """One guarded run in this process: learn, plan, check; prints one JSON line."""
     sys.path.insert(0, str(ROOT))
-    from envs.maps import read_map
-    from envs.scenarios import read_scen
-    from planners.oneshot import Scheduler
-    from planners.routes import RouteTable
-    from planners.validate import PlanError, validate_paths
+    from fleet.envs.maps import read_map
+    from fleet.envs.scenarios import read_scen
+    from fleet.planners.oneshot import Scheduler
+    from fleet.planners.routes import RouteTable
+    from fleet.planners.validate import PlanError, validate_paths
 
     w = read_map(map_path)
     agents = read_scen(scen)[:n]

@@ -10,7 +10,7 @@ Protocol, per instance:
   with ``random-32-32-10-random-1.scen``, the first 200 agents (robots move in
   4 directions or wait; MovingAI's octile lengths in the scenario are ignored);
 - the shared route table learns the agents' goals ahead
-  (``planners.routes.RouteTable(w).learn(goal ids)``, prioritised sweeping, as
+  (``fleet.planners.routes.RouteTable(w).learn(goal ids)``, prioritised sweeping, as
   ``fleet plan`` does), timed on its own and reported as "training s";
 - the first plan: ``Scheduler(w, table).solve(starts, goals, time_limit=30.0)``
   with the default ``improve=0.0``; "planning s" is the wall time around
@@ -32,7 +32,7 @@ N = 400; solved and at most 1.25 x the bound on random-32-32-10 at 200. A
 missed target is printed as MISSED with its figure; the script still exits 0.
 
 Correctness, checked independently of the scheduler, for every plan: the
-paths pass ``planners.validate.validate_paths`` (moves to neighbours, free
+paths pass ``fleet.planners.validate.validate_paths`` (moves to neighbours, free
 cells, no vertex conflict, no swap) with the plan's makespan; every path
 starts at its robot's start and, when solved, ends at its goal; the sum of
 costs recomputed from the paths is the plan's; and the lower bound is
@@ -62,11 +62,11 @@ import networkx as nx
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
 from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import Cell, Warehouse, read_map
-from envs.scenarios import read_scen
-from planners.routes import RouteTable
-from planners.scheduler import Plan, Scheduler
-from planners.validate import PlanError, validate_paths
+from fleet.envs.maps import Cell, Warehouse, read_map
+from fleet.envs.scenarios import read_scen
+from fleet.planners.routes import RouteTable
+from fleet.planners.scheduler import Plan, Scheduler
+from fleet.planners.validate import PlanError, validate_paths
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 TIME_LIMIT = 30.0  # seconds for one solve

@@ -12,7 +12,7 @@ What it measures, in one run:
    (``get_shortest_path``) are shortest (checked every 10 episodes, the check
    not timed, up to 20,000 episodes), the episodes that took, the plain
    1000-episode time and the share of cells on a shortest route after those
-   1000 episodes. Against it: ``planners.qlearning.train(load_map("seed"),
+   1000 episodes. Against it: ``fleet.planners.qlearning.train(load_map("seed"),
    mode="sweep", until_optimal=True)`` (and ``mode="tutorial"``), timed
    around the whole call. Medians (min, max) over ``--runs`` seeds.
    Targets: 100 % shortest routes, baseline median / project median >= 20.
@@ -20,7 +20,7 @@ What it measures, in one run:
    until optimal). Targets: <= 2 s, <= 50 MB, 100 % shortest.
 3. ``warehouse-20-40-10-2-1.map`` (123 x 321) with 8 packaging stations on
    its left and right edges. Target: <= 10 s, 100 % shortest; plus the time
-   ``envs.maps.read_map`` takes to load it (target: under 0.5 s).
+   ``fleet.envs.maps.read_map`` takes to load it (target: under 0.5 s).
 
 Every route length is checked against networkx BFS on a 4-neighbour graph
 built straight from the map text, not through the project's own code. A
@@ -54,8 +54,8 @@ import numpy as np
 from _oracle import grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
 from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import Cell, Warehouse, load_map, read_map
-from planners.qlearning import QTable, RouteError, train
+from fleet.envs.maps import Cell, Warehouse, load_map, read_map
+from fleet.planners.qlearning import QTable, RouteError, train
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 SEED_GOAL: Cell = (0, 5)
@@ -253,7 +253,7 @@ def run_baseline(seed: int, bfs: dict[Cell, int]) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ parts
 def part_seed(runs: int) -> dict[str, Any]:
-    text = resources.files("envs").joinpath("data", "seed.map").read_text(encoding="utf-8")
+    text = resources.files("fleet.envs").joinpath("data", "seed.map").read_text(encoding="utf-8")
     graph = grid_graph(text)
     dist = nx.single_source_shortest_path_length(graph, SEED_GOAL)
     bfs = {cell: d for cell, d in dist.items() if cell != SEED_GOAL}

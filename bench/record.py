@@ -5,7 +5,7 @@ endpoint goals, 1000 steps, seed 0, through ``fleet.sim.simulate``; the same
 run with ``record=None`` and with ``record=FILE``, ``--repeats`` pairs in one
 process, the Q-table built once beforehand, the order within a pair swapped
 from pair to pair. The recorder writes from a second process
-(``logs.background``; ``--inline`` records in the loop's thread instead).
+(``fleet.logs.background``; ``--inline`` records in the loop's thread instead).
 
 Figures: the overhead is the median recorded wall time over the median bare
 one (the target: at most 15 % more); beside it, the median of the pairs' own
@@ -39,10 +39,10 @@ from pathlib import Path
 
 from _report import print_verdicts  # bench/ is on sys.path when a script in it runs
 
-from envs.maps import read_map
+from fleet.envs.maps import read_map
+from fleet.logs import inspect
+from fleet.planners.validate import validate_paths
 from fleet.sim import goal_table, simulate
-from logs import inspect
-from planners.validate import validate_paths
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 ROBOTS, STEPS = 100, 1000

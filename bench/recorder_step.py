@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.maps import Warehouse, load_map
-from logs import Event, Recorder, RobotState, inspect
+from fleet.envs.maps import Warehouse, load_map
+from fleet.logs import Event, Recorder, RobotState, inspect
 
 PHASES = ("to_pick", "to_station", "waiting", "parked")
 _KIVA = Path(__file__).resolve().parents[2] / "shared" / "maps" / "kiva-33x46.map"

@@ -1,4 +1,4 @@
-"""Benchmark: learned routes on demand (``planners.routes.RouteTable``) at real-warehouse scale.
+"""Benchmark: learned routes on demand (``fleet.planners.routes.RouteTable``) at real-warehouse scale.
 
 What it measures, in one run:
 
@@ -49,8 +49,8 @@ import numpy as np
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
 from _report import finish, print_verdicts
 
-from envs.maps import read_map
-from planners.routes import RouteTable
+from fleet.envs.maps import read_map
+from fleet.planners.routes import RouteTable
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
@@ -64,8 +64,8 @@ TIMEOUT = 900
 _TOUCH_ALL = """
 import resource, sys, time
 import numpy as np
-from envs.maps import Kind, read_map
-from planners.routes import RouteTable
+from fleet.envs.maps import Kind, read_map
+from fleet.planners.routes import RouteTable
 w = read_map(sys.argv[1])
 table = RouteTable(w)
 locations = np.flatnonzero(w.kind_of == Kind.ENDPOINT)

@@ -42,7 +42,7 @@ prints MISSED with its figure; the script still exits 0. A run that does not
 finish within ``--timeout`` seconds is stopped and counts as missed.
 
 ``--profile N`` adds, per run, N steps of the scheduler alone
-(``LifelongScheduler.step`` fed by ``envs.tasks.EndpointTasks``, no env):
+(``LifelongScheduler.step`` fed by ``fleet.envs.tasks.EndpointTasks``, no env):
 its time per step without the route table's learning, mean and max, and
 where it goes (``LifelongScheduler.seconds``: routes, planning, pibt,
 bookkeeping), with the searches per step.
@@ -89,9 +89,9 @@ _COMPILE = """
 import sys, time
 t0 = time.perf_counter()
 import numpy as np
-from envs.maps import load_map
-from planners.lifelong import LifelongScheduler
-from planners.routes import RouteTable
+from fleet.envs.maps import load_map
+from fleet.planners.lifelong import LifelongScheduler
+from fleet.planners.routes import RouteTable
 t1 = time.perf_counter()
 w = load_map("seed")
 s = LifelongScheduler(w, RouteTable(w), seed=0)
@@ -116,9 +116,9 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
 
         import numpy as np
 
-        from envs.maps import read_map
+        from fleet.envs.maps import read_map
+        from fleet.planners.routes import RouteTable
         from fleet.sim import _free_flow, simulate
-        from planners.routes import RouteTable
 
         path, robots, _, _ = RUNS[name]
         t0 = time.perf_counter()
@@ -155,9 +155,9 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
 def _profile(w, robots: int, steps: int, seed: int, np) -> dict[str, Any]:
     """The scheduler alone for ``steps`` steps: per-step time without the route
     table's learning, and its split."""
-    from envs.tasks import EndpointTasks
-    from planners.lifelong import LifelongScheduler
-    from planners.routes import RouteTable
+    from fleet.envs.tasks import EndpointTasks
+    from fleet.planners.lifelong import LifelongScheduler
+    from fleet.planners.routes import RouteTable
 
     rng = np.random.default_rng(seed)
     table = RouteTable(w)

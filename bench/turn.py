@@ -38,7 +38,7 @@ _worker: dict = {}
 
 
 def _init(path: str) -> None:
-    from envs.maps import read_map
+    from fleet.envs.maps import read_map
     from fleet.sim import goal_table, simulate
 
     w = read_map(path)

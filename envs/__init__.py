@@ -1,11 +1,22 @@
 """The world: warehouse maps, grid dynamics, scenarios, tasks and orders, League
 of Robot Runners problems, and
-the PettingZoo environment (``envs.warehouse_v0``, imported on its own)."""
+the PettingZoo environment (``fleet.envs.warehouse_v0``, imported on its own)."""
 
-from envs.errors import EnvError, FleetError, MapError, ScenarioError
-from envs.lorr import LoRRTasks, Problem, read_problem
-from envs.maps import ACTIONS, BUILTIN_MAPS, OFFSETS, Cell, Kind, Warehouse, load_map, parse_cells, parse_map, read_map
-from envs.tasks import EndpointTasks, Order, PickPackTasks, SingleTrip, TaskSource
+from fleet.envs.errors import EnvError, FleetError, MapError, ScenarioError
+from fleet.envs.lorr import LoRRTasks, Problem, read_problem
+from fleet.envs.maps import (
+    ACTIONS,
+    BUILTIN_MAPS,
+    OFFSETS,
+    Cell,
+    Kind,
+    Warehouse,
+    load_map,
+    parse_cells,
+    parse_map,
+    read_map,
+)
+from fleet.envs.tasks import EndpointTasks, Order, PickPackTasks, SingleTrip, TaskSource
 
 __all__ = [
     "ACTIONS",

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.maps import Warehouse
+from fleet.envs.maps import Warehouse
 
 __all__ = [
     "CLOCKWISE",
@@ -43,7 +43,7 @@ WAIT = 4
 #: The turn model's actions (the League of Robot Runners' "MAPF_T"): drive one
 #: cell forward, turn clockwise or counter-clockwise in place, wait.
 FORWARD, CLOCKWISE, COUNTER, TURN_WAIT = 0, 1, 2, 3
-#: Headings, in the order of the grid moves (``envs.maps.OFFSETS``: up, right,
+#: Headings, in the order of the grid moves (``fleet.envs.maps.OFFSETS``: up, right,
 #: down, left): heading ``h`` drives the way grid action ``h`` moves.
 HEADINGS = ("N", "E", "S", "W")
 
@@ -90,7 +90,7 @@ def turn_move(
     Returns:
         ``(next_cells, next_headings, hit_shelf)``.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map("...\\n.@.\\n")
     >>> turn_move(w, np.array([0, 0]), np.array([1, 2]), np.array([FORWARD, CLOCKWISE]))
     (array([1, 0]), array([1, 3]), array([False, False]))
@@ -145,7 +145,7 @@ def resolve(
         step (a crashed robot's entry is ``warehouse.shelf``), which robots'
         moves failed on a conflict, and which crashed into a shelf.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map("....")
     >>> resolve(w, np.array([0, 1]), np.array([1, 3]))[1].tolist()  # a head-on swap
     [True, True]
@@ -227,7 +227,7 @@ def resolve_ticks(
     Returns:
         ``(n,)`` bool: the drives that advance.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map("....")
     >>> go = np.array([True, True])
     >>> resolve_ticks(w, np.array([0, 1]), np.array([1, 1]), np.array([0, 0]), go, 3, go).tolist()  # following

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs.errors import EnvError
+from fleet.envs.errors import EnvError
 
 __all__ = ["FaultModel", "Faults", "parse_closure", "parse_steps"]
 

@@ -2,7 +2,7 @@
 
 The generator is fully deterministic: the same parameters always give the
 same grid (there is no randomness anywhere). The layout is built as MovingAI
-text and read back through ``envs.maps.parse_map``, so the generator and the
+text and read back through ``fleet.envs.maps.parse_map``, so the generator and the
 parser cannot disagree about what a letter means.
 
 Layout rules
@@ -88,8 +88,8 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 
-from envs.errors import MapError
-from envs.maps import Warehouse, parse_map
+from fleet.envs.errors import MapError
+from fleet.envs.maps import Warehouse, parse_map
 
 __all__ = ["WALLS", "kiva_layout", "kiva_text", "parse_size", "parse_walls"]
 

@@ -72,10 +72,10 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.errors import EnvError, FleetError
-from envs.faults import FaultModel
-from envs.maps import Cell, Warehouse, read_map
-from envs.tasks import IDLE, TO_PICK
+from fleet.envs.errors import EnvError, FleetError
+from fleet.envs.faults import FaultModel
+from fleet.envs.maps import Cell, Warehouse, read_map
+from fleet.envs.tasks import IDLE, TO_PICK
 
 __all__ = ["STRATEGIES", "DelayConfig", "LoRRPool", "LoRRTasks", "Problem", "read_problem"]
 
@@ -148,7 +148,7 @@ class Problem:
         tasks_reveal: how many tasks each robot knows at a time (``numTasksReveal``).
         source: the problem's JSON file.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> Problem(parse_map("..."), np.array([0]), np.array([2, 1]), "greedy", 1, 1, Path("p.json"))
     Problem(source='p.json', map=Warehouse(name='map', shape=(1, 3), cells=3, stations=0), team_size=1, tasks=2, \
 strategy='greedy', tasks_reveal=1)
@@ -195,7 +195,7 @@ strategy='greedy', tasks_reveal=1)
         object.__setattr__(self, "source", Path(self.source))
 
     def fault_model(self, **more) -> FaultModel | None:
-        """The ``delayConfig`` as an ``envs.faults.FaultModel`` whose steps are
+        """The ``delayConfig`` as an ``fleet.envs.faults.FaultModel`` whose steps are
         execution ticks (None for a problem without delays); ``more`` adds
         other faults (breakdowns, closures). The draws are fleet's, from
         the run's seed and the config's: the same model, not the Start-Kit's
@@ -526,7 +526,7 @@ def _check_env(p: Problem, warehouse: Warehouse, n_robots: int) -> None:
 class LoRRTasks:
     """The tasks of a LoRR problem, handed out as its ``taskAssignmentStrategy`` says.
 
-    A ``TaskSource`` (``envs.tasks``): every goal is a ``to_pick`` goal. Each
+    A ``TaskSource`` (``fleet.envs.tasks``): every goal is a ``to_pick`` goal. Each
     robot holds ``problem.tasks_reveal`` revealed tasks and works on the first;
     when it reaches it the next one becomes its goal and one more is revealed.
     ``roundrobin`` is lifelong (the file wraps round); under ``greedy`` and
@@ -534,7 +534,7 @@ class LoRRTasks:
     rules and task ids are listed in the module's docstring. Assignment is
     deterministic: the generator the environment passes is not used.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> problem = Problem(parse_map("....."), np.array([0, 1]), np.array([4, 3, 2, 1, 0]), "roundrobin-fixed",
     ...                   2, 1, Path("p.json"))
     >>> src, rng = LoRRTasks(problem), np.random.default_rng(0)
@@ -671,7 +671,7 @@ class LoRRPool:
     pairs are taken best first, one task per robot. ``events`` logs
     ``(tick, robot, task id, errands done)`` as the Start-Kit's output does.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map(".....\\n.....")
     >>> problem = Problem(w, np.array([0, 9]), np.array([4, 5, 1, 8]), "pool", 2, 1.0, Path("p.json"),
     ...                   errands=np.array([0, 2, 3, 4]), edition=2026)

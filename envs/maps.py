@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.errors import MapError
+from fleet.envs.errors import MapError
 
 __all__ = [
     "ACTIONS",
@@ -494,7 +494,7 @@ def read_map(path: str | Path) -> Warehouse:
 
 @functools.cache
 def _builtin_text(name: str) -> str:
-    return resources.files("envs").joinpath("data", f"{name}.map").read_text(encoding="utf-8")
+    return resources.files("fleet.envs").joinpath("data", f"{name}.map").read_text(encoding="utf-8")
 
 
 def load_map(spec: str | Path | Warehouse, stations: Sequence[Cell] | None = None) -> Warehouse:

@@ -17,8 +17,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from envs.errors import ScenarioError
-from envs.maps import Cell, Warehouse
+from fleet.envs.errors import ScenarioError
+from fleet.envs.maps import Cell, Warehouse
 
 __all__ = ["ScenarioAgent", "check_scen", "parse_scen", "read_scen"]
 

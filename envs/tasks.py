@@ -37,8 +37,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from envs.errors import EnvError
-from envs.maps import Warehouse
+from fleet.envs.errors import EnvError
+from fleet.envs.maps import Warehouse
 
 __all__ = [
     "IDLE",
@@ -184,7 +184,7 @@ class PickPackTasks:
     dispatcher would; with the endless backlog a free robot simply takes a
     new order.
 
-    >>> from envs.maps import load_map
+    >>> from fleet.envs.maps import load_map
     >>> w = load_map("seed")
     >>> src = PickPackTasks(pick_steps=2, backlog=1)
     >>> rng = np.random.default_rng(0)

@@ -2,9 +2,9 @@
 
 ``parallel_env(**kwargs)`` is the native ``ParallelEnv``; ``raw_env(**kwargs)``
 its AEC conversion (``parallel_to_aec``) and ``env(**kwargs)`` that conversion
-with PettingZoo's usual wrappers. The rules live in ``envs.dynamics`` (the
+with PettingZoo's usual wrappers. The rules live in ``fleet.envs.dynamics`` (the
 same ``move`` that Q-learning trains on, and ``resolve`` for conflicts between
-robots) and ``envs.tasks``; this module adapts them to PettingZoo.
+robots) and ``fleet.envs.tasks``; this module adapts them to PettingZoo.
 
 >>> e = parallel_env(map="seed", n_robots=2, tasks="single")
 >>> obs, infos = e.reset(seed=0)
@@ -25,7 +25,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions, wrappers
 
-from envs.dynamics import (
+from fleet.envs.dynamics import (
     CLOCKWISE,
     COUNTER,
     CRASH_REWARD,
@@ -40,10 +40,10 @@ from envs.dynamics import (
     resolve_ticks,
     turn_move,
 )
-from envs.errors import EnvError, FleetError
-from envs.faults import FOREVER, FaultModel, Faults
-from envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
-from envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
+from fleet.envs.errors import EnvError, FleetError
+from fleet.envs.faults import FOREVER, FaultModel, Faults
+from fleet.envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
+from fleet.envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
 
 __all__ = ["WarehouseEnv", "env", "infos_from_arrays", "parallel_env", "raw_env"]
 
@@ -122,7 +122,7 @@ class WarehouseEnv(ParallelEnv):
     the only action of a busy robot).
 
     ## Faults
-    ``faults``: an ``envs.faults.FaultModel`` (delays, breakdowns, closed
+    ``faults``: an ``fleet.envs.faults.FaultModel`` (delays, breakdowns, closed
     cells). The faults of a step are drawn when the step before it ends (at
     reset for the first) and reported in the infos and the state before the
     policy acts; a delayed or stopped robot waits whatever it is told (its
@@ -137,7 +137,7 @@ class WarehouseEnv(ParallelEnv):
     move it is given is a wait. A source may also answer "nothing to do" (the
     robot is ``idle``, with no goal, and is asked again every step, or handed
     with the other idle robots to the source's ``dispatch`` once per step) and
-    be told each step has begun (``tick``: orders arrive). See ``envs.tasks``.
+    be told each step has begun (``tick``: orders arrive). See ``fleet.envs.tasks``.
 
     ## Rewards
     The tutorial's: -1 for each step, +100 for reaching the current goal (a
@@ -164,7 +164,7 @@ class WarehouseEnv(ParallelEnv):
     tutorial's rule) or ``block`` (the robot stays put); ``collision_reward``
     (default -10); ``view_radius`` (default 5); ``stations``: cells to add as
     packaging stations; ``render_mode``: ``None``, ``ansi``, ``rgb_array``,
-    ``human`` (needs matplotlib); ``faults``: an ``envs.faults.FaultModel``;
+    ``human`` (needs matplotlib); ``faults``: an ``fleet.envs.faults.FaultModel``;
     ``motion``: ``grid`` (default) or ``turn`` (headings, see Action Space);
     ``agent_counter`` (turn model only, default 1): execution ticks a forward
     drive or a turn takes, the League of Robot Runners 2026 model (see
@@ -174,7 +174,7 @@ class WarehouseEnv(ParallelEnv):
     With ``agent_counter`` k > 1 a step is k ticks. Each robot's action
     begins at the first tick it can and takes k ticks; a drive moves the
     robot's square a k-th of a cell a tick and changes its cell on the last,
-    and advances only as ``envs.dynamics.resolve_ticks`` allows (into a free
+    and advances only as ``fleet.envs.dynamics.resolve_ticks`` allows (into a free
     cell nobody else is driving into, or behind a robot driving out the same
     way, never closing the gap below a cell); a refused drive waits and
     tries again next tick, and one not begun when the step ends is dropped.
@@ -188,7 +188,7 @@ class WarehouseEnv(ParallelEnv):
     every tick, and the task source's ``tick`` is called every tick.
 
     ## Collision rules
-    Moves are resolved simultaneously (``envs.dynamics.resolve``):
+    Moves are resolved simultaneously (``fleet.envs.dynamics.resolve``):
 
     ======================================== ==================================
     case                                     outcome
@@ -259,7 +259,7 @@ class WarehouseEnv(ParallelEnv):
         self.collision_reward = float(collision_reward)
         self.tasks = make_tasks(tasks)
         if faults is not None and not isinstance(faults, FaultModel):
-            raise EnvError(f"faults must be an envs.faults.FaultModel, got {faults!r}")
+            raise EnvError(f"faults must be an fleet.envs.faults.FaultModel, got {faults!r}")
         self.fault_model = faults if faults is not None and faults.active else None
         self._faults: Faults | None = None
         self.fault_events: list[tuple[str, int, int]] = []
@@ -529,7 +529,7 @@ class WarehouseEnv(ParallelEnv):
         progress kept, and goes on when it can: so a robot may be part way
         through an action when a step ends, and it then goes on with it
         whatever it is told next. Drives advance tick by tick as
-        ``envs.dynamics.resolve_ticks`` allows; a refused drive waits and
+        ``fleet.envs.dynamics.resolve_ticks`` allows; a refused drive waits and
         tries again next tick, and one that has not begun when the step ends
         is dropped. A drive refused for a reason other than a delayed or
         stopped robot in the way (one that would have been refused with
@@ -744,7 +744,7 @@ class WarehouseEnv(ParallelEnv):
         """The cells and the infos a recording uses of ``agents`` (default: the
         live ones; after the last step, the robots of its infos), as arrays in
         that order: ``rc`` ``(n, 2)``, ``goal`` (cell id, -1 for none),
-        ``phase`` (index into ``envs.tasks.PHASES``), ``tasks_completed``,
+        ``phase`` (index into ``fleet.envs.tasks.PHASES``), ``tasks_completed``,
         ``collided``, ``busy``, ``delayed``, ``stopped`` (-1: for good) and, in
         the turn model, ``heading`` (index into ``HEADINGS``). A few numpy
         calls, where the infos dict costs a Python loop over the robots; for

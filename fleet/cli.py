@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.errors import FleetError
-from envs.faults import DELAY_MODELS, DURATION_MODELS
-from envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet import __version__
 from fleet.config import SIMULATE_CHOICES
+from fleet.envs.errors import FleetError
+from fleet.envs.faults import DELAY_MODELS, DURATION_MODELS
+from fleet.envs.maps import Cell, Warehouse, load_map, parse_cells
 from fleet.settings import check_settings
 from fleet.sim import DROP_TIME, FAULT_RESPONSES, PICK_TIME
 
@@ -137,7 +137,7 @@ class _Progress:
 
 
 def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal: bool):
-    from planners.qlearning import train
+    from fleet.planners.qlearning import train
 
     mode = args.mode
     if mode == "auto":
@@ -165,9 +165,9 @@ def _train(args: argparse.Namespace, warehouse: Warehouse, goals, until_optimal:
 
 
 def _learn_routes(warehouse: Warehouse, goals, memory, quiet: bool = False):
-    """Every goal's routes learned ahead, by prioritised sweeping (``planners.routes``)."""
-    from planners.qlearning import goal_ids_of
-    from planners.routes import DEFAULT_MEMORY, RouteTable, parse_memory
+    """Every goal's routes learned ahead, by prioritised sweeping (``fleet.planners.routes``)."""
+    from fleet.planners.qlearning import goal_ids_of
+    from fleet.planners.routes import DEFAULT_MEMORY, RouteTable, parse_memory
 
     ids = goal_ids_of(warehouse, goals)
     memory = parse_memory(DEFAULT_MEMORY if memory is None else memory)
@@ -213,8 +213,8 @@ def route_memory_arg(p: argparse.ArgumentParser) -> None:
 
 
 def _cmd_train(args: argparse.Namespace) -> int:
-    from planners.bfs import distance_table, optimal_fraction
-    from planners.routes import RouteTable
+    from fleet.planners.bfs import distance_table, optimal_fraction
+    from fleet.planners.routes import RouteTable
 
     warehouse = _load(args)
     out = _output(args.out, "--out", {"--map": warehouse.source})  # before the training, not after it
@@ -255,7 +255,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _bfs_fraction(table) -> float:
     """Share of cells whose learned routes to every goal have the BFS length,
     checked a chunk of goals at a time."""
-    from planners.bfs import distance_table
+    from fleet.planners.bfs import distance_table
 
     w = table.warehouse
     ok = np.ones(w.n_cells, dtype=bool)
@@ -271,7 +271,7 @@ def _bfs_fraction(table) -> float:
 
 
 def _cmd_route(args: argparse.Namespace) -> int:
-    from planners.routes import DEFAULT_MEMORY, load_table
+    from fleet.planners.routes import DEFAULT_MEMORY, load_table
 
     warehouse = _load(args)
     goal = _cell(args.goal, "--goal") if args.goal else None
@@ -307,10 +307,10 @@ def _cmd_route(args: argparse.Namespace) -> int:
 def _cmd_plan(args: argparse.Namespace) -> int:
     import time
 
-    from envs.scenarios import check_scen, read_scen
-    from planners.routes import DEFAULT_MEMORY, RouteTable, load_table
-    from planners.scheduler import Scheduler, UnsolvableError
-    from planners.validate import validate_paths
+    from fleet.envs.scenarios import check_scen, read_scen
+    from fleet.planners.routes import DEFAULT_MEMORY, RouteTable, load_table
+    from fleet.planners.scheduler import Scheduler, UnsolvableError
+    from fleet.planners.validate import validate_paths
 
     check_settings({"seed": args.seed, "time_limit": args.time_limit, "improve": args.improve, "agents": args.agents})
     warehouse = _load(args)
@@ -413,7 +413,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         _apply_config(args)
     problem = None
     if args.problem:
-        from envs.lorr import LoRRTasks, read_problem
+        from fleet.envs.lorr import LoRRTasks, read_problem
 
         clash = _given(args, "--map", "--stations", "--robots", "--tasks", "--starts")
         if clash:
@@ -467,7 +467,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if problem is None:
             tasks, starts = args.tasks, args.starts
         else:
-            from envs.lorr import LoRRPool
+            from fleet.envs.lorr import LoRRPool
 
             tasks = LoRRPool(problem) if problem.edition == 2026 else LoRRTasks(problem)
             starts = problem.start_cells
@@ -574,7 +574,7 @@ def _numbers(text, what: str, kind=float, lo: float = 0.0, hi: float = float("in
 def _fault_model(args: argparse.Namespace, warehouse: Warehouse, sweep: bool = False):
     """The ``FaultModel`` the options describe (``None``: no faults), and for a
     sweep the fault axis: ``(model, axis name or None, values)``."""
-    from envs.faults import FaultModel, parse_closure, parse_steps
+    from fleet.envs.faults import FaultModel, parse_closure, parse_steps
 
     delay = _numbers(args.delay_p, "--delay-p", float, 0.0, 1.0) if args.delay_p not in (None, "") else [0.0]
     mtbf = (_numbers(args.breakdown_mtbf, "--breakdown-mtbf", float, 0.0) if args.breakdown_mtbf not in (None, "")
@@ -640,7 +640,7 @@ def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str, rou
     starts: the route table is set up as ``fleet simulate`` sets it up, and an
     environment of the largest fleet is set up and reset (their ``FleetError``
     is the one line the user sees, the same as ``fleet simulate``'s)."""
-    from envs.warehouse_v0 import parallel_env
+    from fleet.envs.warehouse_v0 import parallel_env
     from fleet.sim import goal_table
 
     _check_stations(warehouse, tasks)
@@ -653,8 +653,8 @@ def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str, rou
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
+    from fleet.planners.routes import parse_memory
     from fleet.sweep import SweepSpec, main_sweep, parse_counts
-    from planners.routes import parse_memory
 
     warehouse = _load(args)  # a bad map or station fails here, before any worker starts
     faults, axis, rates = _fault_model(args, warehouse, sweep=True)
@@ -710,7 +710,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 def _cmd_layout(args: argparse.Namespace) -> int:
     """Write the Foxglove layout shipped with the package (it lives inside the
     installed ``logs`` package, where a user of a wheel cannot see it)."""
-    from logs.layout import layout, shipped_text
+    from fleet.logs.layout import layout, shipped_text
 
     if args.map is None and args.tasks is None:
         text = shipped_text()
@@ -731,8 +731,8 @@ def _cmd_layout(args: argparse.Namespace) -> int:
 
 
 def _cmd_inspect(args: argparse.Namespace) -> int:
-    from logs import inspect, recover
-    from planners.validate import validate_paths
+    from fleet.logs import inspect, recover
+    from fleet.planners.validate import validate_paths
 
     if args.recover:
         _output(args.recover, "--recover", {"RUN.mcap": args.file})
@@ -759,7 +759,7 @@ def _cmd_map_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_map_generate(args: argparse.Namespace) -> int:
-    from envs.generate import kiva_text, parse_size, parse_walls
+    from fleet.envs.generate import kiva_text, parse_size, parse_walls
 
     text = kiva_text(
         blocks=parse_size(args.blocks, "--blocks"),
@@ -795,7 +795,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--stations", metavar="R,C;R,C", help="add packaging stations at these cells")
 
     def fault_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
-        g = p.add_argument_group("faults (envs.faults)")
+        g = p.add_argument_group("faults (fleet.envs.faults)")
         many = " (a list, e.g. 0,0.001,0.003: one sweep axis)" if sweep else ""
         g.add_argument("--delay-p", default=None, metavar="P",
                        help=f"chance per robot and step that a robot is delayed (default 0){many}")

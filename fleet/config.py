@@ -18,8 +18,8 @@ import re
 import sys
 from pathlib import Path
 
-from envs.errors import FleetError
-from envs.faults import DELAY_MODELS, DURATION_MODELS
+from fleet.envs.errors import FleetError
+from fleet.envs.faults import DELAY_MODELS, DURATION_MODELS
 from fleet.settings import check_settings
 from fleet.sim import FAULT_RESPONSES
 

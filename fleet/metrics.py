@@ -12,7 +12,7 @@ planner time. ``add_orders`` adds the order figures of a pick-and-pack run:
 orders arrived, delivered and still waiting, orders per hour, and the order
 cycle time from arrival to delivery (median and 95th percentile, seconds).
 
->>> from envs.maps import load_map
+>>> from fleet.envs.maps import load_map
 >>> m = FleetMetrics(load_map("seed"), ["robot_0"])
 >>> m.observe([(5, 0)], [(5, 1)], {"robot_0": {"goal": (5, 3), "collided": False}}, {"robot_0": -1.0})
 >>> m.summary()["robot_shares"]
@@ -25,7 +25,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from envs.maps import Cell, Warehouse
+from fleet.envs.maps import Cell, Warehouse
 
 __all__ = ["FleetMetrics", "is_waiting", "save_heatmap"]
 
@@ -114,7 +114,7 @@ class FleetMetrics:
 
     def add_orders(self, orders: Sequence, waiting: int) -> None:
         """The order figures, from a pick-and-pack source's order log
-        (``envs.tasks.Order`` records) and the orders still unassigned."""
+        (``fleet.envs.tasks.Order`` records) and the orders still unassigned."""
         cycles = np.array([o.cycle_time for o in orders if o.cycle_time is not None], dtype=float)
         cycles *= self.step_seconds
         span = max(self.steps, 1) * self.step_seconds
@@ -194,7 +194,7 @@ def heatmap_figure(warehouse: Warehouse, waits, title: str = "", plt=None):
         import matplotlib.pyplot as plt
     from mpl_toolkits.axes_grid1 import make_axes_locatable
 
-    from envs.maps import Kind
+    from fleet.envs.maps import Kind
 
     grid = np.asarray(waits, dtype=float)
     shelves = warehouse.kinds == Kind.SHELF

@@ -41,9 +41,9 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from envs.errors import FleetError
-from envs.maps import Warehouse, load_map, parse_map
 from fleet.config import read_text_file
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Warehouse, load_map, parse_map
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -168,9 +168,9 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def run_scenario(sc: Scenario) -> dict:
     """Run one scenario; returns its figures (the plan is validated first)."""
-    from planners.qlearning import train
-    from planners.scheduler import Scheduler, UnsolvableError
-    from planners.validate import validate_paths
+    from fleet.planners.qlearning import train
+    from fleet.planners.scheduler import Scheduler, UnsolvableError
+    from fleet.planners.validate import validate_paths
 
     if sc.mode == "one-shot":
         table = train(sc.warehouse, sc.goals, mode="sweep", until_optimal=True)

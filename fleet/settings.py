@@ -10,11 +10,11 @@ pick_time`` in a configuration file.
 >>> check_settings({"robots": 4, "seed": -1}, option)
 Traceback (most recent call last):
 ...
-envs.errors.FleetError: --seed must be a whole number >= 0, got -1
+fleet.envs.errors.FleetError: --seed must be a whole number >= 0, got -1
 >>> check_settings({"time_limit": float("nan")}, option)
 Traceback (most recent call last):
 ...
-envs.errors.FleetError: --time-limit must be a number of seconds > 0, got nan
+fleet.envs.errors.FleetError: --time-limit must be a number of seconds > 0, got nan
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from envs.errors import FleetError
+from fleet.envs.errors import FleetError
 
 __all__ = ["MAX_WORK_STEPS", "check_settings", "option"]
 

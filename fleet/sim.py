@@ -30,16 +30,16 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS, TURN_WAIT, resolve_targets
-from envs.errors import EnvError, FleetError
-from envs.faults import FOREVER, FaultModel
-from envs.maps import Warehouse, load_map
-from envs.tasks import PickPackTasks
-from envs.warehouse_v0 import parallel_env
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS, TURN_WAIT, resolve_targets
+from fleet.envs.errors import EnvError, FleetError
+from fleet.envs.faults import FOREVER, FaultModel
+from fleet.envs.maps import Warehouse, load_map
+from fleet.envs.tasks import PickPackTasks
+from fleet.envs.warehouse_v0 import parallel_env
 from fleet.metrics import FleetMetrics, is_waiting
-from planners.qlearning import train
-from planners.scheduler import LifelongScheduler
-from planners.validate import PlanError, StepValidator
+from fleet.planners.qlearning import train
+from fleet.planners.scheduler import LifelongScheduler
+from fleet.planners.validate import PlanError, StepValidator
 
 __all__ = ["SchedulerPolicy", "SimResult", "StepOutcome", "goal_table", "order_source", "simulate"]
 
@@ -82,14 +82,14 @@ def goal_table(warehouse: Warehouse, tasks: str, memory: int | str | None = None
     """The shared route table for a task mode: a ``RouteTable`` that learns
     each goal's routes the first time a robot is sent there, under the memory
     cap ``memory`` (bytes, or ``"512M"``, ``"2G"``; default
-    ``planners.routes.DEFAULT_MEMORY``, 1 GiB, and ``TURN_MEMORY``, 2 GiB, for
+    ``fleet.planners.routes.DEFAULT_MEMORY``, 1 GiB, and ``TURN_MEMORY``, 2 GiB, for
     turning robots, whose scheduler's table over headings takes the same
     cap). With ``dense`` the dense
     ``QTable`` over every pick endpoint (and the packaging stations, where
     tasks visit them), learned ahead by synchronous sweeps: what
     ``--learn-congestion`` learns again from."""
     if not dense:
-        from planners.routes import DEFAULT_MEMORY, TURN_MEMORY, RouteTable
+        from fleet.planners.routes import DEFAULT_MEMORY, TURN_MEMORY, RouteTable
 
         if memory is None:
             memory = TURN_MEMORY if motion == "turn" else DEFAULT_MEMORY
@@ -158,20 +158,20 @@ def simulate(
 ) -> SimResult:
     """Run the lifelong loop for ``steps`` steps and measure it.
 
-    The plan validator (``planners.validate``, no code shared with the
+    The plan validator (``fleet.planners.validate``, no code shared with the
     scheduler) checks the whole trajectory; a fleet counts as stalled when
     more than half the robots made no progress over the scheduler's stuck
     window at least once (the scheduler then breaks the jam). With ``record``
     a ``logs.Recorder`` observes every step and writes the run to that MCAP
     file; the file is closed, and valid, whatever stops the loop (what
     stopped it is logged as an ``interrupted`` event). The recorder runs in a
-    second process (``logs.background``), so the loop only hands each step
+    second process (``fleet.logs.background``), so the loop only hands each step
     over; ``record_process=False`` writes in the loop's own thread (the same
     bytes, more time per step).
 
     ``pick_time``, ``drop_time`` (seconds), ``order_rate`` (orders per hour,
     a Poisson stream) and ``backlog`` (orders waiting at the start) shape
-    ``pickpack`` runs (see ``envs.tasks.PickPackTasks``); with neither a
+    ``pickpack`` runs (see ``fleet.envs.tasks.PickPackTasks``); with neither a
     rate nor a backlog, robots always have an order.
 
     ``table`` is the shared route table (default: ``goal_table``, which
@@ -180,7 +180,7 @@ def simulate(
 
     ``learn_congestion`` keeps the shared Q-table learning from the run:
     every 100 steps it is learned again with each cell costing more the more
-    robots waited in it (``planners.congestion.CongestionLearner``), and the
+    robots waited in it (``fleet.planners.congestion.CongestionLearner``), and the
     scheduler routes by the new table.
 
     ``retable(step, waits)``, if given, is called after every step with the
@@ -188,7 +188,7 @@ def simulate(
     it returns replaces the scheduler's table from the next step on (the
     learned-congestion experiment's hook).
 
-    ``faults`` (an ``envs.faults.FaultModel``) makes robots late, break down
+    ``faults`` (an ``fleet.envs.faults.FaultModel``) makes robots late, break down
     and cells close; ``fault_response`` is how the fleet answers
     (``SchedulerPolicy``): ``robust`` (the default), or the two baselines
     ``replan`` (everybody planned afresh at every new fault) and ``wait``
@@ -201,19 +201,19 @@ def simulate(
 
     ``step_budget`` (seconds) or ``step_iterations`` (LNS neighbourhoods, for
     runs that a seed reproduces bit for bit) plans with the anytime planner
-    (``planners.operations.OperationScheduler``: EPIBT over short operations,
+    (``fleet.planners.operations.OperationScheduler``: EPIBT over short operations,
     then windowed LNS until the budget is spent); ``step_iterations=0`` is
     EPIBT alone. The summary's ``step_budget`` then says which budget ran
     and how many steps took longer, and ``planner_ms`` holds every step's
     planning time (the policy's whole call, as the budget counts it).
-    ``lanes`` is the anytime planner's guidance (``planners.guidance``): the
+    ``lanes`` is the anytime planner's guidance (``fleet.planners.guidance``): the
     cost of a move against its crisscross lane, 0 for none, None for lanes
     on a dense floor only; the summary's ``guidance`` says which ran.
     """
     w = load_map(map)
     table = table or goal_table(w, tasks, route_memory, dense=learn_congestion, motion=motion)
     if learn_congestion and retable is None:
-        from planners.congestion import CongestionLearner
+        from fleet.planners.congestion import CongestionLearner
 
         retable = CongestionLearner(table)
     source = tasks
@@ -229,7 +229,7 @@ def simulate(
     if lanes is not None and not anytime:
         raise FleetError("lanes guide the anytime planner: give a step_budget or step_iterations too")
     if anytime:
-        from planners.operations import OperationScheduler
+        from fleet.planners.operations import OperationScheduler
 
         scheduler = OperationScheduler(w, table, step_budget=step_budget, step_iterations=step_iterations, seed=seed,
                                        motion=motion, lanes=lanes)
@@ -253,7 +253,7 @@ def simulate(
             observers.append(_FaultCheckObserver(w, names, agent_counter))
     recorder = None
     if record is not None:
-        from logs import Recorder
+        from fleet.logs import Recorder
 
         meta = {"robots": robots, "seed": seed, "steps": steps, "tasks": _task_name(tasks),
                 "starts": starts if isinstance(starts, str) else "given",
@@ -264,7 +264,7 @@ def simulate(
         orders_of = source if tasks == "pickpack" else None
         errands = getattr(source, "errands_now", None)
         if record_process:  # the same file, written by a second process
-            from logs.background import BackgroundRecorder
+            from fleet.logs.background import BackgroundRecorder
 
             recorder = BackgroundRecorder(record, w, step_seconds=step_seconds, metadata=meta,
                                           builder=_StepBuilder(w, names))
@@ -279,7 +279,7 @@ def simulate(
                            "(--motion turn)")
         if not hasattr(source, "reveal_log"):
             raise EnvError("the LoRR output needs the tasks of a LoRR problem (--problem FILE.json)")
-        from logs.lorr import LoRROutput
+        from fleet.logs.lorr import LoRROutput
 
         lorr = LoRROutput(lorr_output, [obs[a]["cell"] for a in names],
                           [obs[a]["heading"] for a in names], agent_counter, time_limit,
@@ -350,7 +350,7 @@ def simulate(
             "steps_over_10pct": int(np.count_nonzero(took > 1.1 * step_budget)) if step_budget else 0,
             "lns_neighbourhoods_per_step": scheduler.stats["lns_tried"] / max(1, metrics.steps)}
         summary["planner_ms"] = [round(1000.0 * v, 3) for v in metrics.planner_step_seconds]
-        summary["guidance"] = {"lanes": scheduler.lane_cost}  # planners.guidance: what a move against its lane cost
+        summary["guidance"] = {"lanes": scheduler.lane_cost}  # what a move against its lane cost (0: none)
     if getattr(getattr(source, "problem", None), "edition", None) == 2026:  # the task pool: tasks of several errands
         summary["pool"] = {"tasks_finished": source.finished, "errands": len(source.events), "ticks": env.ticks,
                            "ticks_per_action": agent_counter}
@@ -395,7 +395,7 @@ class SchedulerPolicy:
     way of its next move drives forward; one that is not turns towards it
     (clockwise or counter-clockwise, whichever is shorter) and stays. Robots
     planned into the cell of a robot that stays stay too, down the chain
-    (``envs.dynamics.resolve_targets``, the env's own rule), and a robot
+    (``fleet.envs.dynamics.resolve_targets``, the env's own rule), and a robot
     that stays turns meanwhile towards where it is going, so no action sent
     can collide. Their plans broke, and the scheduler replans them.
     """
@@ -492,7 +492,7 @@ class SchedulerPolicy:
     def _tick_safe(self, cells, heading, driving, act) -> np.ndarray:
         """With actions that take several ticks, a drive may begin only into
         a free cell nobody else is driving into, or behind a robot driving
-        out of it the same way (``envs.dynamics.resolve_ticks``): other
+        out of it the same way (``fleet.envs.dynamics.resolve_ticks``): other
         drives wait, and so do the robots behind them, down the chain."""
         w = self.warehouse
         n = len(cells)
@@ -593,7 +593,7 @@ class _MetricsObserver(_Observer):
 
 
 class _ValidationObserver(_Observer):
-    """The plan validator (``planners.validate``, no code shared with the
+    """The plan validator (``fleet.planners.validate``, no code shared with the
     scheduler) on every step as it happens."""
 
     def __init__(self, warehouse: Warehouse, names: list[str]) -> None:
@@ -631,7 +631,7 @@ class _FaultCheckObserver(_Observer):
 
 
 class _LoRRObserver(_Observer):
-    """The ticks of each step, for the LoRR output (``logs.lorr``): from the
+    """The ticks of each step, for the LoRR output (``fleet.logs.lorr``): from the
     env's tick record, or, with one tick per action, from each robot's
     action and how its cell and heading changed."""
 
@@ -717,7 +717,7 @@ class _RecordingObserver(_Observer):
 
     def _faults(self, o: StepOutcome) -> list:
         """The env's fault events for the coming step, for /fleet/events."""
-        from logs import Event
+        from fleet.logs import Event
 
         out = []
         for kind, who, steps in o.fault_events:
@@ -816,8 +816,8 @@ class _StepBuilder:
     def __call__(self, payload: tuple) -> tuple:
         from types import SimpleNamespace
 
-        from envs.warehouse_v0 import infos_from_arrays
-        from logs import Event
+        from fleet.envs.warehouse_v0 import infos_from_arrays
+        from fleet.logs import Event
 
         step, keys, packed, replanned, tail, plans, extra, orders, errands, closed = payload
         names = self.names
@@ -857,7 +857,7 @@ def _states(names, cells, infos, waiting=None, errands=None, plain=False):
     drawn as ``waiting``; ``errands``: each robot's errand (tasks of several errands).
     ``plain``: as plain tuples in ``RobotState``'s order (what a ``BackgroundRecorder``
     sends on, built in a fifth of the time)."""
-    from logs import RobotState
+    from fleet.logs import RobotState
 
     out = []
     for k, a in enumerate(names):
@@ -890,7 +890,7 @@ class _OrderLog:
         self.delivered = 0
 
     def events(self, step: int) -> list:
-        from logs import Event
+        from fleet.logs import Event
 
         src, out = self.source, []
         orders = src.orders
@@ -921,7 +921,7 @@ class _OrderLog:
 
 def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     """What happened at a step, for /fleet/events."""
-    from logs import Event
+    from fleet.logs import Event
 
     out = []
     for a in finished:
@@ -958,7 +958,7 @@ def _free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work
     ``pickpack``: a task is a trip between a pick and its nearest station
     (either way), plus half an order's ``work_steps`` (pick and drop time).
     """
-    from planners.bfs import distance_table
+    from fleet.planners.bfs import distance_table
 
     ep = warehouse.endpoint_ids
     ep = ep[np.isin(ep, warehouse.largest_component())]

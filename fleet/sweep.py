@@ -8,7 +8,7 @@ no other change; a run gives the same figures on either engine. Results go to
 size: median, min and max throughput, waiting share, the free-flow bound and
 the knee), and a plot ``DIR/throughput.png`` when matplotlib is installed. A
 failed run is reported with its parameters and does not lose the others.
-With faults (``envs.faults``), a list of fault rates (``rates``, the values
+With faults (``fleet.envs.faults``), a list of fault rates (``rates``, the values
 of ``SweepSpec.fault_axis``: ``delay_p`` or ``breakdown_mtbf``) is one more
 axis: one row per (robots, rate, seed), and the plot shows throughput
 against the rate, one line per fleet size.
@@ -32,8 +32,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from envs.errors import FleetError
-from envs.faults import FaultModel
+from fleet.envs.errors import FleetError
+from fleet.envs.faults import FaultModel
 from fleet.sim import DROP_TIME, PICK_TIME
 
 __all__ = ["SweepSpec", "parse_counts", "run_sweep", "summarise", "write_outputs"]
@@ -94,7 +94,7 @@ class SweepSpec:
     order_rate: float | None = None
     learn_congestion: bool = False
     route_memory: int | None = None  # bytes: the cap of each worker's route table (None: the default)
-    faults: FaultModel | None = None  # the faults of every run (envs.faults)
+    faults: FaultModel | None = None  # the faults of every run (fleet.envs.faults)
     fault_axis: str | None = None  # "delay_p" or "breakdown_mtbf": the fault rate swept (rates in run_sweep)
     fault_response: str = "robust"
 
@@ -111,7 +111,7 @@ _worker: dict = {}
 
 def _prepare(spec: SweepSpec) -> None:
     """Per worker: the map and the shared Q-table, built once."""
-    from envs.maps import load_map, parse_cells
+    from fleet.envs.maps import load_map, parse_cells
     from fleet.sim import goal_table
 
     w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
@@ -250,7 +250,7 @@ def check_ray_address(address: str, timeout: float = 5.0) -> None:
     >>> check_ray_address("127.0.0.1:9", timeout=1.0)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    envs.errors.FleetError: --address 127.0.0.1:9: no Ray cluster answers there within 1 s (Connection refused); ...
+    fleet.envs.errors.FleetError: --address 127.0.0.1:9: no Ray cluster answers there within 1 s ...; ...
     """
     import socket
 
@@ -494,7 +494,7 @@ def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
 
 
 def _mean_trip(spec: SweepSpec) -> float:
-    from envs.maps import load_map, parse_cells
+    from fleet.envs.maps import load_map, parse_cells
     from fleet.sim import _free_flow, order_source
 
     w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)

@@ -2,15 +2,25 @@
 
 ``Recorder`` writes a run (the simulation loop calls ``Recorder.step`` once per
 step), ``BackgroundRecorder`` the same file from a second process, so that the
-loop only hands each step over; ``logs.reader`` reads it back (``iter_steps``, ``inspect``, ``recover``).
+loop only hands each step over; ``fleet.logs.reader`` reads it back (``iter_steps``, ``inspect``, ``recover``).
 ``foxglove-layout.json`` in this package is a Foxglove layout for the
 recordings: a 3D panel, a plot of throughput and waiting robots, and the event log.
 """
 
-from logs._types import Event, RecordingError, RobotState
-from logs.background import BackgroundRecorder
-from logs.reader import Check, Report, Step, TopicInfo, inspect, iter_steps, read_metadata, read_warehouse, recover
-from logs.recorder import Recorder
+from fleet.logs._types import Event, RecordingError, RobotState
+from fleet.logs.background import BackgroundRecorder
+from fleet.logs.reader import (
+    Check,
+    Report,
+    Step,
+    TopicInfo,
+    inspect,
+    iter_steps,
+    read_metadata,
+    read_warehouse,
+    recover,
+)
+from fleet.logs.recorder import Recorder
 
 __all__ = [
     "BackgroundRecorder",

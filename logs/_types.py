@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-from envs.errors import FleetError
-from envs.maps import Cell, Kind
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Kind
 
 __all__ = [
     "EVENT_KINDS",
@@ -101,7 +101,7 @@ PHASE_COLOURS: dict[str, tuple[float, float, float]] = {
     "working": (0.58, 0.30, 0.80),  # purple
     "parked": (0.55, 0.55, 0.60),  # grey
     "crashed": (0.86, 0.10, 0.12),  # red
-    "delayed": (0.93, 0.35, 0.75),  # pink: late (envs.faults), cannot move this step
+    "delayed": (0.93, 0.35, 0.75),  # pink: late (fleet.envs.faults), cannot move this step
     "stopped": (0.35, 0.12, 0.12),  # dark red: broken down, blocks its cell
 }
 
@@ -115,7 +115,7 @@ KIND_COLOURS: dict[Kind, tuple[int, int, int, int]] = {
     Kind.STATION: (90, 190, 110, 255),
 }
 
-#: RGBA of a closed cell on ``/map`` (``envs.faults``); its "kind" field keeps the map's kind.
+#: RGBA of a closed cell on ``/map`` (``fleet.envs.faults``); its "kind" field keeps the map's kind.
 CLOSED_COLOUR: tuple[int, int, int, int] = (230, 90, 30, 255)
 
 EVENT_LEVELS = ("info", "warning", "error")

@@ -32,7 +32,7 @@ refuses), ``BackgroundRecorder`` records in the caller's thread instead;
 
 Example::
 
-    from logs.background import BackgroundRecorder
+    from fleet.logs.background import BackgroundRecorder
     with BackgroundRecorder("run.mcap", warehouse) as rec:
         rec.step(0, [RobotState("robot_0", 3, 9, "to_pick", (1, 4))], metrics)
 """
@@ -50,9 +50,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from envs.maps import Cell, Warehouse
-from logs._types import Event, RecordingError, RobotState
-from logs.recorder import Recorder, hold_sigint, stop_reason
+from fleet.envs.maps import Cell, Warehouse
+from fleet.logs._types import Event, RecordingError, RobotState
+from fleet.logs.recorder import Recorder, hold_sigint, stop_reason
 
 __all__ = ["BackgroundRecorder"]
 

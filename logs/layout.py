@@ -8,7 +8,7 @@ map is centred on the world's origin, one cell per metre) and, for tasks that
 have no orders (``endpoints``), without the orders-waiting series that such a
 run never records.
 
->>> from envs.maps import parse_map
+>>> from fleet.envs.maps import parse_map
 >>> lay = layout(parse_map("." * 100), tasks="endpoints")
 >>> camera(lay)["distance"], [p["value"] for p in plot(lay, "waiting")["paths"]]
 (83, ['/fleet/metrics.waiting'])
@@ -20,7 +20,7 @@ import json
 import math
 from importlib import resources
 
-from envs.maps import Warehouse
+from fleet.envs.maps import Warehouse
 
 __all__ = ["camera", "layout", "plot", "shipped_text"]
 
@@ -29,7 +29,7 @@ _ASPECT = 1.6  # the 3D panel's width over its height, as the layout splits the 
 
 def shipped_text() -> str:
     """The layout file shipped inside the package, as it is."""
-    return resources.files("logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
+    return resources.files("fleet.logs").joinpath("foxglove-layout.json").read_text(encoding="utf-8")
 
 
 def camera(lay: dict) -> dict:

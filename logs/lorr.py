@@ -46,8 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.maps import OFFSETS
-from logs._types import RecordingError
+from fleet.envs.maps import OFFSETS
+from fleet.logs._types import RecordingError
 
 __all__ = ["LETTERS", "LoRROutput"]
 

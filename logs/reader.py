@@ -14,7 +14,7 @@ fleet inspect --recover``).
 
 Example::
 
-    from logs.reader import inspect, iter_steps
+    from fleet.logs.reader import inspect, iter_steps
     for step in iter_steps("run.mcap"):
         print(step.step, step.metrics["throughput"], len(step.robots))
     report = inspect("run.mcap")
@@ -45,9 +45,9 @@ from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
 
-from envs.errors import FleetError
-from envs.maps import Cell, Kind, Warehouse
-from logs._types import FLEET_WIDE, METADATA_NAME, TOPICS, Event, RecordingError, RobotState
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Kind, Warehouse
+from fleet.logs._types import FLEET_WIDE, METADATA_NAME, TOPICS, Event, RecordingError, RobotState
 
 __all__ = [
     "Check",
@@ -69,7 +69,7 @@ _EVERY_STEP = ("/scene", "/fleet/robots", "/fleet/metrics")
 # what mcap's reader raises on damaged bytes (CRC mismatches are ValueErrors)
 _CORRUPT = (McapError, struct.error, ValueError, KeyError, EOFError, zstandard.ZstdError)
 
-#: ``validate(warehouse, paths, names)``, as ``planners.validate.validate_paths``:
+#: ``validate(warehouse, paths, names)``, as ``fleet.planners.validate.validate_paths``:
 #: raises a ``FleetError`` naming the robots and ``t`` (from 0) of the first conflict.
 Validator = Callable[[Warehouse, Sequence[Sequence[Cell]], Sequence[str]], Any]
 
@@ -428,7 +428,7 @@ def inspect(path: str | Path, validate: Validator | None = None) -> Report:
         path: the ``.mcap`` file.
         validate: a plan validator, ``validate(warehouse, paths, names)``,
             raising a ``FleetError`` on a conflict (the CLI passes
-            ``planners.validate.validate_paths``); without one a built-in check
+            ``fleet.planners.validate.validate_paths``); without one a built-in check
             looks for robots on one cell, swaps, jumps and robots on shelves.
 
     Returns:

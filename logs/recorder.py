@@ -55,20 +55,20 @@ values 0.06 ms more), and the file holds 25 bytes per robot-step. In the
 lifelong loop (1.8-2.5 ms per step here) that is +29 % wall time
 (``bench/record.py --inline``; +49 to +66 % in later runs the same day);
 ``fleet.sim.simulate`` therefore runs the recorder in a second process
-(``logs.background``): a median of +9.4 % over six runs of the bench.
+(``fleet.logs.background``): a median of +9.4 % over six runs of the bench.
 
 Faults. On an exception or Ctrl-C inside ``with Recorder(...)`` the recorder
 logs an ``interrupted`` event and closes a valid file; a Ctrl-C that lands
 while a step is being written waits until that step is whole. Each completed
 chunk is flushed to the OS at once, so a killed process loses at most the
-chunk in progress (a few steps); ``logs.reader.recover`` gives back every
+chunk in progress (a few steps); ``fleet.logs.reader.recover`` gives back every
 complete chunk, that is, every step before it. A write that fails (a full
 disk) raises ``RecordingError`` naming the step, and the file is left as the
 OS holds it, for ``recover``.
 
 Example::
 
-    from logs import Event, Recorder, RobotState
+    from fleet.logs import Event, Recorder, RobotState
     with Recorder("run.mcap", warehouse, metadata={"robots": "2", "seed": "0"}) as rec:
         rec.step(0, [RobotState("robot_0", 3, 9, "to_pick", (1, 4))],
                  {"tasks_completed": 0, "throughput": 0.0, "waiting": 0, "collisions": 0},
@@ -103,9 +103,9 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from envs.maps import Cell, Kind, Warehouse
-from logs._schemas import METRICS_SCHEMA, ROBOT_STATES_SCHEMA, schema_bytes
-from logs._types import (
+from fleet.envs.maps import Cell, Kind, Warehouse
+from fleet.logs._schemas import METRICS_SCHEMA, ROBOT_STATES_SCHEMA, schema_bytes
+from fleet.logs._types import (
     CLOSED_COLOUR,
     EVENT_LEVELS,
     FLEET_WIDE,
@@ -481,7 +481,7 @@ class Recorder:
 
     def _abandon(self) -> None:
         """Close the file without its summary, after a write failed (what the OS
-        holds stays as it is: ``logs.reader.recover`` reads its whole chunks)."""
+        holds stays as it is: ``fleet.logs.reader.recover`` reads its whole chunks)."""
         self._closed = True
         try:
             self._fp.close()
@@ -509,7 +509,7 @@ class Recorder:
             events: what happened at this step.
             routes: robot name -> its newly planned path, for the robots that
                 replanned at this step (an empty path removes the route).
-            closed: the cells closed from this step on (``envs.faults``),
+            closed: the cells closed from this step on (``fleet.envs.faults``),
                 given when they change: ``/map`` is written again with them
                 in ``CLOSED_COLOUR`` (an empty list: every cell open again).
 

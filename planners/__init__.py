@@ -2,14 +2,21 @@
 table), congestion-aware re-learning, the reservation tables, the schedulers
 (one-shot and lifelong, with PIBT and LaCAM) and the plan validator."""
 
-from planners.bfs import distance_table, optimal_fraction
-from planners.congestion import CongestionLearner
-from planners.flat_reservations import FlatReservations
-from planners.intervals import IntervalTable
-from planners.qlearning import Hyperparameters, QTable, QTableError, RouteError, auto_precision, train
-from planners.routes import RouteMemoryError, RouteTable, load_table
-from planners.scheduler import LifelongScheduler, OperationScheduler, Plan, Scheduler, SchedulerError, UnsolvableError
-from planners.validate import PlanError, validate_paths
+from fleet.planners.bfs import distance_table, optimal_fraction
+from fleet.planners.congestion import CongestionLearner
+from fleet.planners.flat_reservations import FlatReservations
+from fleet.planners.intervals import IntervalTable
+from fleet.planners.qlearning import Hyperparameters, QTable, QTableError, RouteError, auto_precision, train
+from fleet.planners.routes import RouteMemoryError, RouteTable, load_table
+from fleet.planners.scheduler import (
+    LifelongScheduler,
+    OperationScheduler,
+    Plan,
+    Scheduler,
+    SchedulerError,
+    UnsolvableError,
+)
+from fleet.planners.validate import PlanError, validate_paths
 
 __all__ = [
     "CongestionLearner",

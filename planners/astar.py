@@ -2,7 +2,7 @@
 
 One robot's path from ``start`` at ``t0`` for up to ``window`` steps, against
 the reservations of the others, compiled with numba. The search knows the
-table only through ``planners.flat_reservations``' accessors (``move_free``,
+table only through ``fleet.planners.flat_reservations``' accessors (``move_free``,
 ``cell_free``), the map only through its neighbour table, and the goal only
 through a cost-to-go row (the shared route table's steps to the goal).
 
@@ -11,7 +11,7 @@ through a cost-to-go row (the shared route table's steps to the goal).
   to come over the same edge the other way (``flow``): robots keep to lanes
   that flow their way, as traffic flow optimisation does (Chen et al. 2024),
   plus, with guidance (``lanes``), the fixed cost of the move's direction
-  there (``planners.guidance``).
+  there (``fleet.planners.guidance``).
 * The search ends at the goal, if the robot can be there for the step after
   (a lifelong robot only touches its goal and gets its next task), provided
   the goal is within ``window`` steps of the route table; else at the
@@ -20,7 +20,7 @@ through a cost-to-go row (the shared route table's steps to the goal).
   random number drawn once per cell (``tie``), which spreads traffic over
   equally short routes instead of sending everybody the same way.
 
-* With a ``heading`` (robots of the turn model, ``envs.dynamics.turn_move``)
+* With a ``heading`` (robots of the turn model, ``fleet.envs.dynamics.turn_move``)
   a state is ``(t, cell, heading)``, and a step drives one cell the way the
   robot faces, turns it a quarter in place or waits, each one time step: the
   path comes back as cells (a turn stays in its cell), and the cost-to-go of
@@ -37,8 +37,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from planners import _jit, flat_reservations
-from planners.flat_reservations import cell_free, move_free
+from fleet.planners import _jit, flat_reservations
+from fleet.planners.flat_reservations import cell_free, move_free
 
 __all__ = ["NO_ROUTE", "SearchSpace", "windowed_astar"]
 
@@ -146,7 +146,7 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             (and ``headings=4`` for a search with a heading).
         heading: the robot's heading at ``t0`` (0 N, 1 E, 2 S, 3 W) in the
             turn model; -1 (the default) for grid moves.
-        lanes: guidance (``planners.guidance``), ``(n_cells * 4,)`` the extra
+        lanes: guidance (``fleet.planners.guidance``), ``(n_cells * 4,)`` the extra
             cost of a move from cell ``c`` in direction ``d`` at ``c * 4 + d``;
             None (the default) for none. It is never negative, so the route
             table's cost-to-go stays a lower bound.

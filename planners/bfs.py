@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from envs.maps import Warehouse
+from fleet.envs.maps import Warehouse
 
 __all__ = ["distance_table", "lone_tasks", "optimal_fraction"]
 
@@ -24,7 +24,7 @@ def distance_table(warehouse: Warehouse, goal_ids: Sequence[int]) -> np.ndarray:
     (``-1`` where unreachable); moves are symmetric, so this is one
     breadth-first flood per goal.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map("P..")
     >>> distance_table(w, [0]).tolist()
     [[0, 1, 2]]
@@ -122,7 +122,7 @@ def lone_tasks(warehouse: Warehouse, starts: Sequence[int], headings: Sequence[i
     Returns:
         ``(n,)`` int64: each robot's tasks finished.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> w = parse_map(".....")
     >>> lone_tasks(w, [0], [1], [4, 0], 16).tolist()  # 4 east; 2 turns, 4 west; 2 turns, 4 east
     [3]

@@ -8,9 +8,9 @@ routes spread over parallel aisles. Every cell gets a step cost
 ``rho(s)`` the robots waiting in ``s`` per step (an exponentially forgetting
 average over the learner's periods; at most 1, since a cell holds one robot),
 and the table ``Q[goal, cell, action]`` is learned again by synchronous
-Q-learning with a generative model, as ``planners.qlearning``'s ``sweep``
+Q-learning with a generative model, as ``fleet.planners.qlearning``'s ``sweep``
 mode learns it: every (cell, action) transition from the world's step
-function (``envs.dynamics.move``) once per pass, every goal's slice updated
+function (``fleet.envs.dynamics.move``) once per pass, every goal's slice updated
 from it. The reward for entering ``s'`` is ``-c(s')``; a move into a shelf is
 worth ``-1e9`` (never greedy) and the goal is terminal, worth 0, for its own
 slice. The update is *undiscounted*:
@@ -49,8 +49,8 @@ has to pass 2 before anything changes; hot cells on kiva-33x46 reach ``rho``
 of 0.2 to 0.35 with 200 robots, hence the large default ``alpha``.
 
 >>> import numpy as np
->>> from envs.maps import load_map
->>> from planners.qlearning import train
+>>> from fleet.envs.maps import load_map
+>>> from fleet.planners.qlearning import train
 >>> w = load_map("seed")
 >>> plain = train(w, "endpoints", mode="sweep", until_optimal=True)
 >>> learner = CongestionLearner(plain, alpha=4.0, period=10)
@@ -75,9 +75,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from envs.errors import FleetError
-from envs.maps import Warehouse
-from planners.qlearning import Hyperparameters, QTable, RouteError, transitions
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Warehouse
+from fleet.planners.qlearning import Hyperparameters, QTable, RouteError, transitions
 
 __all__ = ["CongestionLearner", "Relearn", "learn_routes"]
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from envs.errors import FleetError
+from fleet.envs.errors import FleetError
 
 __all__ = ["SchedulerError"]
 

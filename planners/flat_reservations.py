@@ -1,6 +1,6 @@
 """A flat space-time reservation table for compiled planners (cooperative A*, Silver 2005).
 
-The lifelong scheduler's table: the same rules as ``planners.reservations``,
+The lifelong scheduler's table: the same rules as ``fleet.planners.reservations``,
 laid out in flat numpy arrays so that numba kernels can read and write it.
 
 * A cell held at a time step lives in a ring of ``depth`` time steps per

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from envs.maps import Warehouse
+from fleet.envs.maps import Warehouse
 
 __all__ = ["DENSE", "LANE_COST", "crisscross"]
 
@@ -58,7 +58,7 @@ def crisscross(warehouse: Warehouse, cost: float = LANE_COST) -> np.ndarray:
     west; columns of even index run south, odd ones north. Every pair of
     opposite moves between two cells has exactly one of them priced.
 
-    >>> from envs.maps import load_map
+    >>> from fleet.envs.maps import load_map
     >>> w = load_map("seed")
     >>> lanes = crisscross(w)
     >>> c = w.cell_id((0, 5))

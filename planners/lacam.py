@@ -34,8 +34,8 @@ the low-level trees live in shared arrays, PIBT's recursion is an explicit
 stack. Distances come as a pool of rows shared by robots with one goal (the
 contract of the route tables, ``QTable.rows``).
 
->>> from envs.maps import parse_map
->>> from planners.bfs import distance_table
+>>> from fleet.envs.maps import parse_map
+>>> from fleet.planners.bfs import distance_table
 >>> w = parse_map(".........\\n@@@@.@@@@\\n")  # a corridor with one siding
 >>> a, b = w.cell_id((0, 0)), w.cell_id((0, 8))
 >>> configs = lacam(w.neighbors, [a, b], [b, a], distance_table(w, [b, a]), [0, 1])
@@ -51,7 +51,7 @@ is no plan:
 >>> lacam(line.neighbors, [0, 3], [3, 0], distance_table(line, [3, 0]), [0, 1])
 Traceback (most recent call last):
 ...
-planners.lacam.NoSolution: no plan exists: all 6 reachable configurations explored
+fleet.planners.lacam.NoSolution: no plan exists: all 6 reachable configurations explored
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from envs.errors import FleetError
+from fleet.envs.errors import FleetError
 
 __all__ = ["LaCAMError", "NoSolution", "lacam"]
 
@@ -117,7 +117,7 @@ def lacam(
             early when the plan is proven optimal in LaCAM*'s cost (the sum
             over steps of the robots not resting at their goals) and at the
             deadline. 0 returns the first solution, as lacam3 --no-star does.
-        guide: spread routes from ``planners.suo.scatter``: from a cell of
+        guide: spread routes from ``fleet.planners.suo.scatter``: from a cell of
             its spread route a robot tries that route's next cell first
             (lacam3's space-utilisation optimisation). ``None``: none.
 
@@ -456,7 +456,7 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
         u = nb[v, k] if k < deg[v] else v
         cand[i, k] = u
         key[k] = float(pool[r, u]) + _uniform(rng)
-    if guide[0].size:  # the robot's spread route from here goes first (planners.suo)
+    if guide[0].size:  # the robot's spread route from here goes first (fleet.planners.suo)
         w = _guided(guide[0], guide[1], np.int64(i) * nb.shape[0] + v)
         for k in range(k_n):
             if cand[i, k] == w:
@@ -477,13 +477,13 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
 
 @numba.njit(cache=True)
 def _guide_slot(key, mask):
-    """Home slot of ``key`` in a guide table (``planners.suo`` writes it, ``_guided`` reads it)."""
+    """Home slot of ``key`` in a guide table (``fleet.planners.suo`` writes it, ``_guided`` reads it)."""
     return (np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) >> np.uint64(17)) & np.uint64(mask)
 
 
 @numba.njit(cache=True)
 def _guided(keys, vals, key):
-    """The spread route's next cell stored under ``key`` (``planners.suo``'s table); -1 if none."""
+    """The spread route's next cell stored under ``key`` (``fleet.planners.suo``'s table); -1 if none."""
     mask = keys.shape[0] - 1
     s = _guide_slot(key, mask)
     while keys[s] != -1:

@@ -1,10 +1,10 @@
 """Lifelong planning: goals keep coming, and every step every robot moves.
 
 Robots are planned ``window`` steps ahead, one after another in priority
-order, each by space-time A* (``planners.astar``) against the reservations of
-the robots before it (``planners.flat_reservations``): windowed cooperative
+order, each by space-time A* (``fleet.planners.astar``) against the reservations of
+the robots before it (``fleet.planners.flat_reservations``): windowed cooperative
 A* (WHCA*, Silver 2005) in the rolling-horizon form of RHCR (Li et al.
-2021). The plans are executed through PIBT (``planners.pibt``, Okumura et al.
+2021). The plans are executed through PIBT (``fleet.planners.pibt``, Okumura et al.
 2022), which follows them where they agree and pushes robots aside with
 priority inheritance where they do not, so the fleet never collides and never
 waits for a plan.
@@ -43,12 +43,12 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from envs.errors import FleetError
-from envs.maps import Warehouse
-from planners import _jit, astar, flat_reservations
-from planners.astar import SearchSpace, windowed_astar
-from planners.errors import SchedulerError
-from planners.flat_reservations import (
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Warehouse
+from fleet.planners import _jit, astar, flat_reservations
+from fleet.planners.astar import SearchSpace, windowed_astar
+from fleet.planners.errors import SchedulerError
+from fleet.planners.flat_reservations import (
     EMPTY,
     FlatReservations,
     has_priorities,
@@ -59,8 +59,8 @@ from planners.flat_reservations import (
     step_holder,
     unhold,
 )
-from planners.pibt import _pibt
-from planners.routes import DEFAULT_MEMORY, RouteTable
+from fleet.planners.pibt import _pibt
+from fleet.planners.routes import DEFAULT_MEMORY, RouteTable
 
 __all__ = ["LifelongScheduler"]
 
@@ -206,7 +206,7 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
     as each robot is planned: until then they still steer the contraflow cost.
 
     ``lanes``: guidance, the extra cost of a move by ``cell * 4 + direction``
-    (``planners.guidance``), or None.
+    (``fleet.planners.guidance``), or None.
     """
     path, t0, length, kind, hold_steps, work_until = plans
     soft = has_priorities(view)
@@ -343,7 +343,7 @@ class LifelongScheduler:
 
     Args:
         warehouse: the map.
-        table: the shared route table (``planners.routes.RouteTable`` or a
+        table: the shared route table (``fleet.planners.routes.RouteTable`` or a
             ``QTable``): ``table.warehouse`` and ``table.rows(goal_ids) ->
             (pool, rows)``, ``pool[rows[k], c]`` the steps of the route from
             cell ``c`` to ``goal_ids[k]`` (the heuristic of A* and PIBT).
@@ -373,8 +373,8 @@ class LifelongScheduler:
         SchedulerError: a window or replan period out of range, a table of
             another map.
 
-    >>> from envs.maps import load_map
-    >>> from planners.qlearning import train
+    >>> from fleet.envs.maps import load_map
+    >>> from fleet.planners.qlearning import train
     >>> w = load_map("seed")
     >>> table = train(w, "endpoints", mode="sweep", until_optimal=True)
     >>> s = LifelongScheduler(w, table, seed=0)
@@ -412,7 +412,7 @@ class LifelongScheduler:
         self._on_station[warehouse.station_ids] = True
         #: cost-to-go of a robot with no goal: anywhere will do, but off the stations, which others need
         self._free_cost = self._on_station.astype(np.int64)
-        #: guidance (``planners.guidance``): the extra cost of a move by ``cell * 4 + direction``, None for none
+        #: guidance (``fleet.planners.guidance``): the extra cost of a move by ``cell * 4 + direction``, None for none
         self._lanes: np.ndarray | None = None
         self.set_table(table)
         self.rng = np.random.default_rng(seed)
@@ -711,7 +711,8 @@ class LifelongScheduler:
             bad = int(ids[0] if ids[0] < 0 else ids[-1])
             raise SchedulerError(f"closed cell id {bad} is not a cell of {self.w.name}")
         if not hasattr(self.table, "set_closed"):
-            raise SchedulerError("closing cells needs a route table learned on demand (planners.routes.RouteTable)")
+            raise SchedulerError("closing cells needs a route table learned on demand "
+                                 "(fleet.planners.routes.RouteTable)")
         self.table.set_closed(ids)
         if self.turn_table is not None:  # the searches' routes over headings too
             self.turn_table.set_closed(ids)

@@ -2,8 +2,8 @@
 
 Prioritised planning (Erdmann and Lozano-Perez 1987; cooperative A*, Silver
 2005): robots plan one after another, each by safe interval path planning
-(``planners.sipp``, Phillips and Likhachev 2011) against the occupied
-intervals of those before it (``planners.intervals``), the heuristic being
+(``fleet.planners.sipp``, Phillips and Likhachev 2011) against the occupied
+intervals of those before it (``fleet.planners.intervals``), the heuristic being
 the shared route table's cost-to-go. A robot's last cell is held for ever,
 so it can always stay there; cells are held over runs of time and a move is
 refused when it would swap with a robot coming the other way.
@@ -16,7 +16,7 @@ refused when it would swap with a robot coming the other way.
   without a path queues up again at the end. If that fails, it goes first
   next time (priority boosting) and planning starts over, until a
   quarter of the time limit has passed (a round may run to 40 %); then LaCAM
-  (``planners.lacam``), a complete search over joint configurations, finds a
+  (``fleet.planners.lacam``), a complete search over joint configurations, finds a
   plan or proves there is none.
 * **Improvement** (``improve``): large-neighbourhood search on the sum of
   costs (MAPF-LNS, Li et al. 2021), from whichever plan came first: take a
@@ -35,13 +35,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from envs.errors import FleetError
-from envs.maps import Cell, Warehouse
-from planners.errors import SchedulerError
-from planners.intervals import FOREVER, IntervalTable, occupant
-from planners.lacam import NoSolution, lacam
-from planners.sipp import FOUND, GROW, SippSpace, sipp
-from planners.suo import scatter
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Warehouse
+from fleet.planners.errors import SchedulerError
+from fleet.planners.intervals import FOREVER, IntervalTable, occupant
+from fleet.planners.lacam import NoSolution, lacam
+from fleet.planners.sipp import FOUND, GROW, SippSpace, sipp
+from fleet.planners.suo import scatter
 
 __all__ = ["Plan", "Scheduler", "UnsolvableError"]
 
@@ -94,13 +94,13 @@ class Scheduler:
 
     Args:
         warehouse: the map.
-        table: the shared routes (a ``planners.routes.RouteTable`` or a
+        table: the shared routes (a ``fleet.planners.routes.RouteTable`` or a
             ``QTable`` of this map); its cost-to-go guides the search.
         seed: seeds tie-breaking, restarts and the improvement; one seed
             gives one plan.
 
-    >>> from envs.maps import load_map
-    >>> from planners.routes import RouteTable
+    >>> from fleet.envs.maps import load_map
+    >>> from fleet.planners.routes import RouteTable
     >>> w = load_map("seed")
     >>> starts, goals = [(5, 0), (5, 10)], [(5, 10), (5, 0)]
     >>> plan = Scheduler(w, RouteTable(w)).solve(starts, goals)
@@ -403,12 +403,12 @@ class Scheduler:
 
     def _complete(self, deadline: float) -> tuple[list[np.ndarray] | None, str]:
         """Fallback when prioritised planning keeps failing: LaCAM, a complete
-        search over joint configurations (``planners.lacam``). Each path is
+        search over joint configurations (``fleet.planners.lacam``). Each path is
         cut at its last arrival (it stays at its goal from then on)."""
         seed = int(self.rng.integers(1 << 31))
         # Spread routes first (lacam3's space-utilisation optimisation), with
         # at most half the time left: at high density they cut the cost of
-        # LaCAM's first plan by a fifth or more (planners.suo).
+        # LaCAM's first plan by a fifth or more (fleet.planners.suo).
         now = time.perf_counter()
         guide = scatter(self.w.neighbors, self._s, self._g, self._pool, self._rows,
                         deadline=now + (deadline - now) / 2, seed=seed)

@@ -69,11 +69,11 @@ import time
 import numba
 import numpy as np
 
-from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, WAIT
-from envs.maps import Warehouse
-from planners.errors import SchedulerError
-from planners.guidance import DENSE, LANE_COST, crisscross
-from planners.lifelong import LifelongScheduler
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, WAIT
+from fleet.envs.maps import Warehouse
+from fleet.planners.errors import SchedulerError
+from fleet.planners.guidance import DENSE, LANE_COST, crisscross
+from fleet.planners.lifelong import LifelongScheduler
 
 __all__ = ["OperationScheduler", "operation_table"]
 
@@ -195,7 +195,7 @@ def _op_cost(i, o, path, goals, rows, pool, big, n_heads, heads, opheads, dirs, 
     ``free_cost`` is ``(5 * n_cells,)``: first, by cell, what ending there
     costs a robot with no goal; then, at ``n_cells + cell * 4 + direction``,
     the guidance, what a move from that cell that way costs more
-    (``planners.guidance``; zeros for none)."""
+    (``fleet.planners.guidance``; zeros for none)."""
     depth = path.shape[0] - 1
     extra = 0.0
     nc = free_cost.shape[0] // 5
@@ -683,7 +683,7 @@ class OperationScheduler(LifelongScheduler):
             (numba's; on a map of fewer than ``threads * (2 * depth + 2)``
             rows, one). The plan depends on it, not on the machine's cores:
             with fewer cores the bands take turns.
-        lanes: guidance (``planners.guidance.crisscross``): what a move
+        lanes: guidance (``fleet.planners.guidance.crisscross``): what a move
             against its lane costs, in steps, in the windowed searches and
             the operations' costs; 0 for none. None (the default) lays lanes
             of ``LANE_COST`` where the fleet fills ``DENSE`` of the free
@@ -691,7 +691,7 @@ class OperationScheduler(LifelongScheduler):
 
     Attributes:
         actions: after each step, every robot's action in the world's codes
-            (``envs.dynamics``: the turn model's ``FORWARD``, ``CLOCKWISE``,
+            (``fleet.envs.dynamics``: the turn model's ``FORWARD``, ``CLOCKWISE``,
             ``COUNTER``, ``TURN_WAIT``; the grid's moves 0-3 and ``WAIT``).
         stats: ``LifelongScheduler``'s and ``chosen`` (robots EPIBT chose for
             at the top of a chain), ``inherited`` (choices asked for by
@@ -701,8 +701,8 @@ class OperationScheduler(LifelongScheduler):
             (windowed cost saved), ``cost`` (the windowed cost, summed over
             the steps).
 
-    >>> from envs.maps import load_map
-    >>> from planners.routes import RouteTable
+    >>> from fleet.envs.maps import load_map
+    >>> from fleet.planners.routes import RouteTable
     >>> w = load_map("seed")
     >>> s = OperationScheduler(w, RouteTable(w), step_iterations=10, seed=0)
     >>> cells = [w.cell_id((5, 0)), w.cell_id((5, 10))]

@@ -7,7 +7,7 @@ greedy action; the trip out of a station is the reversed trip in, as in the
 tutorial.
 
 Three training modes, all temporal-difference updates on transitions produced
-by the world's own step function (``envs.dynamics.move``):
+by the world's own step function (``fleet.envs.dynamics.move``):
 
 ``tutorial``
     The tutorial's algorithm exactly (the default): one walker, each episode
@@ -44,7 +44,7 @@ up to 555, 0.99 in float64 up to 2555 (``auto_precision``). 0.99 is the
 largest discount for which driving into a shelf (-100) never looks better
 than a long route.
 
->>> from envs.maps import load_map
+>>> from fleet.envs.maps import load_map
 >>> table = train(load_map("seed"), until_optimal=True)
 >>> table.route_to((3, 9))
 [(3, 9), (2, 9), (1, 9), (1, 8), (1, 7), (1, 6), (1, 5), (0, 5)]
@@ -61,13 +61,13 @@ from pathlib import Path
 
 import numpy as np
 
-from envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, move, reward
-from envs.errors import FleetError
-from envs.maps import Cell, Warehouse
+from fleet.envs.dynamics import CRASH_REWARD, GOAL_REWARD, STEP_REWARD, move, reward
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Warehouse
 
 __all__ = ["Hyperparameters", "QTable", "QTableError", "RouteError", "auto_precision", "goal_ids_of", "train"]
 
-MODES = ("tutorial", "walkers", "sweep")  # the dense modes; "prioritised" is planners.routes
+MODES = ("tutorial", "walkers", "sweep")  # the dense modes; "prioritised" is fleet.planners.routes
 _MARGIN = 1e3  # how many float ulps the smallest action gap must span
 _EXACT_BOUND_GOALS = 16  # up to this many goals, route bounds come from one flood fill each
 _TUTORIAL_CHECK_EVERY = 25  # episodes between optimality checks in tutorial mode
@@ -183,7 +183,7 @@ def greedy_steps(successor: np.ndarray, goal_ids: np.ndarray, shelf: int, horizo
 
 def transitions(w: Warehouse) -> np.ndarray:
     """``(n_cells, 4)`` the cell each (cell, action) leads to, from the world's
-    step function (``envs.dynamics.move``; ``w.shelf`` for a move into a shelf)."""
+    step function (``fleet.envs.dynamics.move``; ``w.shelf`` for a move into a shelf)."""
     n = w.n_cells
     nxt, _ = move(w, np.repeat(np.arange(n), 4), np.tile(np.arange(4), n))
     return nxt.reshape(n, 4)
@@ -275,7 +275,7 @@ class QTable:
         """Cost-to-go rows for the planners: ``(pool, rows)``, ``pool`` a 2-D
         integer array and ``pool[rows[k], c]`` the steps of the greedy route
         from cell ``c`` to goal ``goal_ids[k]``, ``np.iinfo(pool.dtype).max``
-        where it crashes or loops (the contract ``planners.routes.RouteTable``
+        where it crashes or loops (the contract ``fleet.planners.routes.RouteTable``
         keeps too). A ``RouteError`` for a goal that is not in the table."""
         if self._cost is None:
             big = np.iinfo(np.int32).max

@@ -1,6 +1,6 @@
 """Learned routes on demand: the shared Q-table, one goal's slice at a time.
 
-One table serves the whole fleet, as in ``planners.qlearning``, but a goal's
+One table serves the whole fleet, as in ``fleet.planners.qlearning``, but a goal's
 slice is learned the first time a robot is sent there, kept compactly, and
 evicted least-recently-used under a memory cap. This is what lets fleet run
 warehouses with tens of thousands of pick locations: the dense
@@ -9,13 +9,13 @@ for the 10,356 endpoints of ``warehouse-20-40-10-2-1``), while a fleet only
 ever needs the goals its robots are heading for.
 
 The learning is Q-learning on the world's own transitions
-(``planners.qlearning.transitions``, from ``envs.dynamics.move``), in the
-undiscounted step-cost form that ``planners.congestion`` learns by: every
+(``fleet.planners.qlearning.transitions``, from ``fleet.envs.dynamics.move``), in the
+undiscounted step-cost form that ``fleet.planners.congestion`` learns by: every
 step earns -1, the goal is terminal and worth 0, a move into a shelf is never
 worth taking. Undiscounted values stay exact integers at any route length,
 so no discount or float precision limits the map's size (the tutorial's
 discounted rewards cannot tell the best action from the second best past a
-few hundred steps; see ``planners.qlearning``).
+few hundred steps; see ``fleet.planners.qlearning``).
 
 The updates are ordered by prioritised sweeping (Moore and Atkeson 1993): a
 state is backed up when the value of a state it leads to has changed, the
@@ -35,7 +35,7 @@ Compact storage. For deterministic moves ``Q(s, a) = -1 + V(s')``, so a goal's
 slice is kept as the route length ``-V`` of every cell, one ``uint16`` per
 cell (``uint32`` on maps of 65,535 cells or more), and ``Q`` is recovered from
 it exactly (``q``). The lengths kept are those of the greedy routes, checked
-by the BFS-free certificate of ``planners.qlearning``: following the greedy
+by the BFS-free certificate of ``fleet.planners.qlearning``: following the greedy
 actions gives each cell's route length ``L``; if ``L(goal) = 0`` and
 ``L(s) <= 1 + L(n)`` for every cell ``n`` with a route that a cell ``s`` with
 a route can move to, and no cell without a route can move to a cell with one,
@@ -45,7 +45,7 @@ closed cells (``set_closed``: moves into them are waits, so moves become
 one-way), hold ``unreachable``. BFS is never used here; the tests check every learned
 route against networkx.
 
->>> from envs.maps import load_map
+>>> from fleet.envs.maps import load_map
 >>> routes = RouteTable(load_map("seed"))
 >>> routes.route_to((3, 9), (0, 5))
 [(3, 9), (2, 9), (1, 9), (1, 8), (1, 7), (1, 6), (1, 5), (0, 5)]
@@ -66,10 +66,10 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from envs.dynamics import HEADINGS, TURN_WAIT, turn_move
-from envs.errors import FleetError
-from envs.maps import Cell, Warehouse
-from planners.qlearning import QTable, QTableError, RouteError, read_table_file, transitions
+from fleet.envs.dynamics import HEADINGS, TURN_WAIT, turn_move
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Warehouse
+from fleet.planners.qlearning import QTable, QTableError, RouteError, read_table_file, transitions
 
 __all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory", "turn_transitions"]
 
@@ -108,7 +108,7 @@ def parse_memory(text: str | int) -> int:
 
 def turn_transitions(w: Warehouse) -> np.ndarray:
     """``(4 * n_cells, 4)`` the state each (state, action) of the turn model
-    leads to, from the world's own step (``envs.dynamics.turn_move``): state
+    leads to, from the world's own step (``fleet.envs.dynamics.turn_move``): state
     ``cell * 4 + heading``, actions forward, clockwise, counter-clockwise,
     wait; ``4 * n_cells`` for a drive into a shelf."""
     n = w.n_cells
@@ -283,7 +283,7 @@ class RouteTable:
             asked for.
         motion: ``grid`` (the default: states are cells, actions the four
             moves) or ``turn`` (the League of Robot Runners' model, as
-            ``envs.dynamics.turn_move``: states are ``cell * 4 + heading``,
+            ``fleet.envs.dynamics.turn_move``: states are ``cell * 4 + heading``,
             actions forward, clockwise, counter-clockwise, and a goal cell is
             reached under any heading). Slices, rows and costs are then per
             state, ``4 * n_cells`` of them.
@@ -358,7 +358,7 @@ class RouteTable:
     # ------------------------------------------------------------ closures
     def set_closed(self, cell_ids: Sequence[int] | np.ndarray) -> bool:
         """Close these cells (and open every other): a move into a closed cell
-        is a wait, as in the world (``envs.faults``). Every slice held is
+        is a wait, as in the world (``fleet.envs.faults``). Every slice held is
         dropped and learned again, on the new transitions, when next asked
         for; a cell cut off from a goal by the closures holds
         ``unreachable``. True if the closed cells changed."""

@@ -5,25 +5,25 @@ against the reservations of robots that planned before them (cooperative A*,
 Silver 2005; prioritised planning), with the shared route table's cost-to-go
 as the heuristic, exact because the table is certified optimal:
 
-* **One-shot** (``planners.oneshot.Scheduler``): every robot to its own goal,
-  then parked there; safe interval path planning (``planners.sipp``) against
-  occupied intervals (``planners.intervals``), local repair, large-neighbourhood
-  search, and LaCAM (``planners.lacam``) as the complete fallback.
-* **Lifelong** (``planners.lifelong.LifelongScheduler``): goals keep coming;
+* **One-shot** (``fleet.planners.oneshot.Scheduler``): every robot to its own goal,
+  then parked there; safe interval path planning (``fleet.planners.sipp``) against
+  occupied intervals (``fleet.planners.intervals``), local repair, large-neighbourhood
+  search, and LaCAM (``fleet.planners.lacam``) as the complete fallback.
+* **Lifelong** (``fleet.planners.lifelong.LifelongScheduler``): goals keep coming;
   robots are planned ``window`` steps ahead (WHCA*, Silver 2005; RHCR, Li et
-  al. 2021) by ``planners.astar`` against ``planners.flat_reservations``, when
+  al. 2021) by ``fleet.planners.astar`` against ``fleet.planners.flat_reservations``, when
   their plan broke, their goal changed or their plan is oldest, and PIBT
-  (``planners.pibt``, Okumura et al. 2022) executes one step. Its anytime
-  form (``planners.operations.OperationScheduler``, a step budget) executes
+  (``fleet.planners.pibt``, Okumura et al. 2022) executes one step. Its anytime
+  form (``fleet.planners.operations.OperationScheduler``, a step budget) executes
   the same plans by EPIBT over short operations and improves them by
   windowed LNS.
 
 This module keeps the names importable from one place.
 """
 
-from planners.errors import SchedulerError
-from planners.lifelong import LifelongScheduler
-from planners.oneshot import Plan, Scheduler, UnsolvableError
-from planners.operations import OperationScheduler
+from fleet.planners.errors import SchedulerError
+from fleet.planners.lifelong import LifelongScheduler
+from fleet.planners.oneshot import Plan, Scheduler, UnsolvableError
+from fleet.planners.operations import OperationScheduler
 
 __all__ = ["LifelongScheduler", "OperationScheduler", "Plan", "Scheduler", "SchedulerError", "UnsolvableError"]

@@ -10,7 +10,7 @@ as good as arriving later (the robot can wait), so each state keeps only its
 earliest arrival, and time leaves the state.
 
 The search knows the reservations only through the accessors of
-``planners.intervals`` (``first_safe``, ``free_from``, ``swap_free``), the
+``fleet.planners.intervals`` (``first_safe``, ``free_from``, ``swap_free``), the
 map only through a compact neighbour table, and the goal only through a
 cost-to-go row (the shared route table's steps to the goal).
 
@@ -39,8 +39,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from planners import _jit, intervals
-from planners.intervals import FOREVER, first_safe, free_from, swap_free
+from fleet.planners import _jit, intervals
+from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
 __all__ = ["FOUND", "GROW", "NO_PATH", "SippSpace", "sipp"]
 
@@ -207,7 +207,7 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
     arrival on) against the reservation table ``view``.
 
     Args:
-        view: a ``planners.intervals.IntervalTable`` view.
+        view: a ``fleet.planners.intervals.IntervalTable`` view.
         nb, deg: ``nb[c, :deg[c]]`` the cells one move from ``c``.
         h_pool, h_row: ``h_pool[h_row, c]`` the cost-to-go from ``c`` to
             ``goal`` (the dtype's maximum where there is none).

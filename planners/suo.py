@@ -10,7 +10,7 @@ robots' routes as it can, counting a meeting wherever two routes would take
 one cell at one time step, swap two cells, or pass a robot already resting
 at its goal. The pass repeats, in a new random order each time, while the
 count of meetings drops (twice at least). PIBT then prefers, from a cell of
-a robot's spread route, that route's next cell (``planners.lacam``'s
+a robot's spread route, that route's next cell (``fleet.planners.lacam``'s
 ``guide``).
 
 Each robot's search is an A* over cells, not over time (time is the depth:
@@ -22,8 +22,8 @@ The meeting counts live in flat arrays indexed by ``(t, cell)``: a count of
 routes and the last robot enrolled there (an exact count of swaps would need
 every robot, one is enough to steer by).
 
->>> from envs.maps import parse_map
->>> from planners.bfs import distance_table
+>>> from fleet.envs.maps import parse_map
+>>> from fleet.planners.bfs import distance_table
 >>> w = parse_map("....\\n....\\n")
 >>> a, b = w.cell_id((0, 0)), w.cell_id((0, 3))
 >>> keys, nxt = scatter(w.neighbors, [a, b], [b, a], distance_table(w, [b, a]), [0, 1])
@@ -44,8 +44,8 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from planners import _jit, lacam
-from planners.lacam import _guide_slot, _guided, _rand
+from fleet.planners import _jit, lacam
+from fleet.planners.lacam import _guide_slot, _guided, _rand
 
 __all__ = ["scatter", "spread_route"]
 
@@ -93,7 +93,7 @@ def scatter(
         and ``next_cells`` (int32) of an open-addressing table whose size is
         a power of two: the spread route of ``robot`` goes from ``cell`` to
         ``next_cells[slot]``. Read it with ``spread_route`` or in
-        ``planners.lacam``. Empty (every key -1) when the counts would take
+        ``fleet.planners.lacam``. Empty (every key -1) when the counts would take
         more than ``MAX_ENTRIES``.
     """
     nbrs = np.ascontiguousarray(neighbors, dtype=np.int32)

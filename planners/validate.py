@@ -11,11 +11,11 @@ Errors name the robot(s), the time step and the cells.
 It reads the map's letters through ``Warehouse.kinds`` only, and works on
 plain tuples, so that a bug in the scheduler's id arithmetic cannot hide.
 
->>> from envs.maps import parse_map
+>>> from fleet.envs.maps import parse_map
 >>> validate_paths(parse_map("...."), [[(0, 0), (0, 1)], [(0, 1), (0, 0)]])
 Traceback (most recent call last):
 ...
-planners.validate.PlanError: robots 0 and 1 swap cells (0, 0) and (0, 1) between t=0 and t=1
+fleet.planners.validate.PlanError: robots 0 and 1 swap cells (0, 0) and (0, 1) between t=0 and t=1
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from envs.errors import FleetError
-from envs.maps import Cell, Kind, Warehouse
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Cell, Kind, Warehouse
 
 __all__ = ["PlanError", "StepValidator", "validate_paths"]
 
@@ -147,13 +147,13 @@ class StepValidator:
     robot's ``(row, col)`` at step ``t = 0, 1, 2, ...``; a ``PlanError`` on
     the first broken rule, worded as ``validate_paths`` words it.
 
-    >>> from envs.maps import parse_map
+    >>> from fleet.envs.maps import parse_map
     >>> v = StepValidator(parse_map("...."), ["a", "b"])
     >>> v.check(0, [(0, 0), (0, 2)])
     >>> v.check(1, [(0, 1), (0, 1)])
     Traceback (most recent call last):
     ...
-    planners.validate.PlanError: a and b are both at (0, 1) at t=1
+    fleet.planners.validate.PlanError: a and b are both at (0, 1) at t=1
     """
 
     def __init__(self, warehouse: Warehouse, names: Sequence[str] | None = None) -> None:

@@ -1,4 +1,4 @@
-"""The recorder in a second process (``logs.background``): the same file as
+"""The recorder in a second process (``fleet.logs.background``): the same file as
 ``Recorder`` writes in the loop's thread, errors surfaced, and a complete
 file whatever happens to the loop's process. The oracle is the file itself:
 its bytes against the in-thread recorder's, and the mcap reader's checks."""
@@ -17,11 +17,11 @@ import time
 import numpy as np
 import pytest
 
-from envs.faults import FaultModel
-from envs.maps import parse_map
+from fleet.envs.faults import FaultModel
+from fleet.envs.maps import parse_map
+from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, recover
+from fleet.logs.background import BackgroundRecorder
 from fleet.sim import simulate
-from logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, recover
-from logs.background import BackgroundRecorder
 
 MAP = parse_map(
     """\
@@ -249,7 +249,7 @@ def test_a_disk_that_fills_mid_run_is_one_error_line_and_the_steps_before_are_re
                                                                                          "leaving"])
 def test_the_env_arrays_give_back_its_infos(kw):
     # what the loop hands the writing process, against the env's own infos, step by step
-    from envs.warehouse_v0 import infos_from_arrays, parallel_env
+    from fleet.envs.warehouse_v0 import infos_from_arrays, parallel_env
 
     env = parallel_env(map="seed", n_robots=6, max_cycles=120, **kw)
     _, infos = env.reset(seed=2)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from fleet.cli import main
-from logs import inspect, iter_steps
+from fleet.logs import inspect, iter_steps
 
 SEED_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n"
 
@@ -252,9 +252,9 @@ def test_recover_skips_a_damaged_chunk_and_keeps_the_ones_after_it(tmp_path, cap
 
 
 def test_a_working_robots_plan_is_bounded_whatever_its_work_time():
-    from envs.maps import load_map
-    from planners.lifelong import LifelongScheduler
-    from planners.routes import RouteTable
+    from fleet.envs.maps import load_map
+    from fleet.planners.lifelong import LifelongScheduler
+    from fleet.planners.routes import RouteTable
 
     w = load_map("seed")
     s = LifelongScheduler(w, RouteTable(w), window=16)

@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from envs.maps import parse_map, read_map
 from fleet.cli import main
+from fleet.envs.maps import parse_map, read_map
 from tests.oracle import bfs_table, passable_cells
 
 TUTORIAL_3_9 = "[[3, 9], [2, 9], [1, 9], [1, 8], [1, 7], [1, 6], [1, 5], [0, 5]]"
@@ -60,7 +60,7 @@ def test_route_all_covers_every_aisle_cell_with_a_shortest_route(capsys):
 def read_map_text() -> str:
     from importlib import resources
 
-    return resources.files("envs").joinpath("data", "seed.map").read_text()
+    return resources.files("fleet.envs").joinpath("data", "seed.map").read_text()
 
 
 def test_route_to_any_goal_cell(capsys):
@@ -144,7 +144,7 @@ def test_simulate_records_and_inspect_checks(capsys, tmp_path):
     data = json.loads(out)
     assert code == 0 and data["steps"] == 40 and data["collisions"] == 0 and "ms_per_step" in data
     assert data["tasks_completed"] >= 1 and run_file.exists()
-    from logs import iter_steps
+    from fleet.logs import iter_steps
 
     steps = list(iter_steps(run_file))
     assert len(steps) == 41 and steps[-1].metrics["tasks_completed"] == data["tasks_completed"]
@@ -178,7 +178,7 @@ def test_readme_first_command_runs_the_simulation_with_its_defaults(capsys, tmp_
     lines = out.splitlines()
     assert code == 0 and lines[0] == "seed: 4 robots, pickpack tasks, 500 steps, seed 0"
     assert "collisions       0" in out and "recording        runs/seed.mcap" in out
-    from logs import iter_steps
+    from fleet.logs import iter_steps
 
     steps = list(iter_steps(tmp_path / "runs" / "seed.mcap"))
     assert len(steps) == 501 and len(steps[-1].robots) == 4
@@ -324,7 +324,7 @@ def test_plan_calls_the_bound_a_lower_bound_only_for_a_certified_table(capsys, t
 def test_layout_writes_the_shipped_layout(capsys, tmp_path):
     from importlib import resources
 
-    shipped = resources.files("logs").joinpath("foxglove-layout.json").read_text()
+    shipped = resources.files("fleet.logs").joinpath("foxglove-layout.json").read_text()
     code, out, _ = run(capsys, "layout", "--out", str(tmp_path / "l.json"))
     assert code == 0 and (tmp_path / "l.json").read_text() == shipped and "Import from file" in out
     code, _, _ = run(capsys, "layout", "--out", str(tmp_path))  # a folder: the file in it

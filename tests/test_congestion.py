@@ -14,14 +14,14 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from envs.errors import FleetError
-from envs.maps import load_map, parse_map, read_map
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import load_map, parse_map, read_map
+from fleet.planners.congestion import CongestionLearner, learn_routes
+from fleet.planners.qlearning import QTable, train
 from fleet.sim import simulate
-from planners.congestion import CongestionLearner, learn_routes
-from planners.qlearning import QTable, train
 from tests.oracle import SHELF_LETTERS, bfs_table, greedy_lengths, grid_graph, grid_rows, passable_cells
 
-SEED_TEXT = resources.files("envs").joinpath("data", "seed.map").read_text()
+SEED_TEXT = resources.files("fleet.envs").joinpath("data", "seed.map").read_text()
 KIVA_TEXT = (Path(__file__).parent / "scenarios" / "kiva-3x2.map").read_text()
 MAPS = {"seed": SEED_TEXT, "kiva-3x2": KIVA_TEXT}
 

@@ -11,12 +11,12 @@ import pytest
 from gymnasium.utils.env_checker import data_equivalence
 from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, render_test
 
-from envs import warehouse_v0
-from envs.dynamics import WAIT
-from envs.errors import EnvError, MapError
-from envs.maps import load_map
-from envs.warehouse_v0 import parallel_env
-from planners.qlearning import train
+from fleet.envs import warehouse_v0
+from fleet.envs.dynamics import WAIT
+from fleet.envs.errors import EnvError, MapError
+from fleet.envs.maps import load_map
+from fleet.envs.warehouse_v0 import parallel_env
+from fleet.planners.qlearning import train
 from tests.oracle import grid_rows
 
 UP, RIGHT, DOWN, LEFT = 0, 1, 2, 3
@@ -99,7 +99,7 @@ def _one_step(grid: str, starts, actions, **kwargs):
 
 
 def _inline(grid: str):
-    from envs.maps import parse_map
+    from fleet.envs.maps import parse_map
 
     return parse_map(grid)
 

@@ -1,9 +1,9 @@
-"""Faults (``envs.faults``) in the world, the loop and the scheduler.
+"""Faults (``fleet.envs.faults``) in the world, the loop and the scheduler.
 
 Oracles that share no code with the scheduler or the env's fault code:
 
 * PettingZoo's own API and seed tests on an env with faults;
-* ``planners.validate.validate_paths`` on the whole trajectory, with
+* ``fleet.planners.validate.validate_paths`` on the whole trajectory, with
   positions read from the observations;
 * the robots' infos before a step (``delayed``, ``stopped``) against their
   positions after it, and the closed cells from the global state's layer:
@@ -23,16 +23,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
-from envs import warehouse_v0
-from envs.errors import EnvError
-from envs.faults import FaultModel, Faults, parse_closure, parse_steps
-from envs.generate import kiva_layout
-from envs.maps import Kind, parse_map
-from envs.warehouse_v0 import parallel_env
 from fleet.cli import main
+from fleet.envs import warehouse_v0
+from fleet.envs.errors import EnvError
+from fleet.envs.faults import FaultModel, Faults, parse_closure, parse_steps
+from fleet.envs.generate import kiva_layout
+from fleet.envs.maps import Kind, parse_map
+from fleet.envs.warehouse_v0 import parallel_env
+from fleet.planners.lifelong import LifelongScheduler
+from fleet.planners.validate import validate_paths
 from fleet.sim import SchedulerPolicy, goal_table, simulate
-from planners.lifelong import LifelongScheduler
-from planners.validate import validate_paths
 from tests.oracle import grid_graph
 from tests.test_env import _quiet
 
@@ -228,7 +228,7 @@ def test_a_delay_mid_corridor_with_a_queue_behind_and_robots_coming_the_other_wa
     w = parse_map(text)
     env_starts = [(0, 3), (0, 2), (0, 1), (0, 7), (0, 8)]  # three heading right, two heading left
     goals = {0: (0, 10), 1: (0, 10), 2: (0, 10), 3: (0, 0), 4: (0, 0)}
-    from envs.tasks import SingleTrip
+    from fleet.envs.tasks import SingleTrip
 
     class Fixed(SingleTrip):
         def assign(self, robot, cell, rng):
@@ -343,7 +343,7 @@ def test_faults_from_a_config_file(tmp_path, capsys, shared_map):
 def test_the_recording_shows_the_faults(tmp_path, shared_map):
     from mcap.reader import make_reader
 
-    from logs import iter_steps, read_warehouse
+    from fleet.logs import iter_steps, read_warehouse
 
     w = parse_map(shared_map("kiva-33x46.map").read_text())
     path = tmp_path / "run.mcap"

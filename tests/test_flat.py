@@ -12,9 +12,9 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from supersuit import black_death_v3, concat_vec_envs_v1, pettingzoo_env_to_vec_env_v1
 
-from envs import warehouse_v0
-from envs.errors import EnvError
-from envs.warehouse_v0 import parallel_env
+from fleet.envs import warehouse_v0
+from fleet.envs.errors import EnvError
+from fleet.envs.warehouse_v0 import parallel_env
 
 MODES = {
     "grid": {},

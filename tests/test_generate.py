@@ -2,7 +2,7 @@
 
 Connectivity comes from networkx on a grid graph built straight from the
 letters (everything but ``@`` is passable), not from the project's neighbour
-table; shapes and counts come from the formulas in ``envs.generate``'s
+table; shapes and counts come from the formulas in ``fleet.envs.generate``'s
 docstring, written out again here.
 """
 
@@ -15,9 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.errors import MapError
-from envs.generate import WALLS, kiva_layout, kiva_text, parse_size, parse_walls
-from envs.maps import parse_map, read_map
+from fleet.envs.errors import MapError
+from fleet.envs.generate import WALLS, kiva_layout, kiva_text, parse_size, parse_walls
+from fleet.envs.maps import parse_map, read_map
 from tests.oracle import grid_graph
 
 

@@ -12,12 +12,12 @@ import json
 import numpy as np
 import pytest
 
-from envs.maps import parse_map
+from fleet.envs.maps import parse_map
+from fleet.planners.errors import SchedulerError
+from fleet.planners.guidance import DENSE, LANE_COST, crisscross
+from fleet.planners.operations import OperationScheduler
+from fleet.planners.routes import RouteTable
 from fleet.sim import simulate
-from planners.errors import SchedulerError
-from planners.guidance import DENSE, LANE_COST, crisscross
-from planners.operations import OperationScheduler
-from planners.routes import RouteTable
 
 OPEN = "\n".join(["." * 10] * 5) + "\n"  # 5 rows of 10 free cells
 STEP = {0: (-1, 0), 1: (0, 1), 2: (1, 0), 3: (0, -1)}

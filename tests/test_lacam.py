@@ -1,6 +1,6 @@
-"""LaCAM (``planners.lacam``), against oracles that share no code with it.
+"""LaCAM (``fleet.planners.lacam``), against oracles that share no code with it.
 
-* Plans are checked by ``planners.validate.validate_paths``, on (row, col)
+* Plans are checked by ``fleet.planners.validate.validate_paths``, on (row, col)
   cells taken from the map text (``tests.oracle.passable_cells``), not from
   the project's parser.
 * Solvability comes from a brute-force breadth-first search over joint
@@ -21,11 +21,11 @@ import time
 import numpy as np
 import pytest
 
-from envs.maps import parse_map
-from envs.scenarios import read_scen
-from planners.bfs import distance_table
-from planners.lacam import LaCAMError, NoSolution, lacam
-from planners.validate import validate_paths
+from fleet.envs.maps import parse_map
+from fleet.envs.scenarios import read_scen
+from fleet.planners.bfs import distance_table
+from fleet.planners.lacam import LaCAMError, NoSolution, lacam
+from fleet.planners.validate import validate_paths
 from tests.oracle import SHELF_LETTERS, grid_rows, passable_cells
 
 Cell = tuple[int, int]

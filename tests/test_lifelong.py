@@ -7,7 +7,7 @@
   checker written here from the map text.
 * Space-time A* path lengths against networkx BFS over a time-expanded graph
   built here from the map text and the reservations.
-* Whole runs through ``planners.validate`` (its own module) and a checker of
+* Whole runs through ``fleet.planners.validate`` (its own module) and a checker of
   this file; the same seed gives the same rollout.
 """
 
@@ -23,17 +23,17 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from envs.generate import kiva_layout
-from envs.maps import load_map, parse_map
-from envs.tasks import EndpointTasks
+from fleet.envs.generate import kiva_layout
+from fleet.envs.maps import load_map, parse_map
+from fleet.envs.tasks import EndpointTasks
+from fleet.planners.astar import SearchSpace, windowed_astar
+from fleet.planners.errors import SchedulerError
+from fleet.planners.flat_reservations import FlatReservations
+from fleet.planners.lifelong import LifelongScheduler
+from fleet.planners.pibt import pibt_step
+from fleet.planners.qlearning import train
+from fleet.planners.validate import validate_paths
 from fleet.sim import goal_table, simulate
-from planners.astar import SearchSpace, windowed_astar
-from planners.errors import SchedulerError
-from planners.flat_reservations import FlatReservations
-from planners.lifelong import LifelongScheduler
-from planners.pibt import pibt_step
-from planners.qlearning import train
-from planners.validate import validate_paths
 from tests.oracle import grid_graph, passable_cells
 
 
@@ -357,7 +357,7 @@ def test_windowed_astar_keeps_out_of_contraflow():
 # ============================================================ whole runs
 def run_steps(w, robots: int, steps: int, seed: int, table=None, **kw):
     """The lifelong loop straight on ``step``: endpoint tasks from
-    ``envs.tasks.EndpointTasks``, random distinct starts; returns the paths."""
+    ``fleet.envs.tasks.EndpointTasks``, random distinct starts; returns the paths."""
     rng = np.random.default_rng(seed)
     tasks = EndpointTasks()
     tasks.reset(w, robots, rng)
@@ -470,7 +470,7 @@ def test_lifelong_errors_are_named():
 
 # ============================================================ numba cache
 def test_a_kernel_cache_follows_the_modules_it_calls(tmp_path):
-    """numba keys a cached kernel on its own file only; ``planners._jit.refresh``
+    """numba keys a cached kernel on its own file only; ``fleet.planners._jit.refresh``
     flushes it when a module whose kernels it calls changes (else the second
     run below would load the stale machine code and print 20 again)."""
     (tmp_path / "dep.py").write_text("import numba\n\n\n@numba.njit(cache=True)\ndef g(x):\n    return x + 1\n")

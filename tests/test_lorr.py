@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from envs.errors import EnvError, FleetError
-from envs.lorr import LoRRTasks, Problem, read_problem
-from envs.maps import parse_map
-from envs.tasks import TO_PICK, TaskSource
-from envs.warehouse_v0 import parallel_env
+from fleet.envs.errors import EnvError, FleetError
+from fleet.envs.lorr import LoRRTasks, Problem, read_problem
+from fleet.envs.maps import parse_map
+from fleet.envs.tasks import TO_PICK, TaskSource
+from fleet.envs.warehouse_v0 import parallel_env
 from tests.oracle import grid_rows, passable_cells
 from tests.test_env import _quiet
 

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
-from envs.dynamics import CLOCKWISE, FORWARD, TURN_WAIT, resolve_ticks
-from envs.errors import EnvError
-from envs.faults import FaultModel
-from envs.lorr import LoRRPool, Problem, read_problem
-from envs.maps import parse_map
-from envs.warehouse_v0 import parallel_env
+from fleet.envs.dynamics import CLOCKWISE, FORWARD, TURN_WAIT, resolve_ticks
+from fleet.envs.errors import EnvError
+from fleet.envs.faults import FaultModel
+from fleet.envs.lorr import LoRRPool, Problem, read_problem
+from fleet.envs.maps import parse_map
+from fleet.envs.warehouse_v0 import parallel_env
 from fleet.sim import simulate
 from tests.oracle import grid_rows, passable_cells
 from tests.test_env import _quiet

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.dynamics import move
-from envs.errors import MapError
-from envs.maps import Kind, load_map, parse_cells, parse_map, read_map
+from fleet.envs.dynamics import move
+from fleet.envs.errors import MapError
+from fleet.envs.maps import Kind, load_map, parse_cells, parse_map, read_map
 from tests.oracle import grid_graph, passable_cells
 
 TINY = """

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.maps import load_map
+from fleet.envs.maps import load_map
 from fleet.metrics import FleetMetrics
 from fleet.sim import simulate
 
@@ -76,7 +76,7 @@ def test_the_heatmap_marks_stations_and_homes_and_its_colour_bar_is_the_maps_hei
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from envs.maps import parse_map
+    from fleet.envs.maps import parse_map
     from fleet.metrics import heatmap_figure
 
     text = "P....\n.@@@.\n....r\n"  # a station at (0, 0), a home at (2, 4)

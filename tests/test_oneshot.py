@@ -1,6 +1,6 @@
-"""The one-shot scheduler (``planners.oneshot``) and its search, against oracles that share no code with them.
+"""The one-shot scheduler (``fleet.planners.oneshot``) and its search, against oracles that share no code with them.
 
-* Plans are checked by ``planners.validate`` (its own module, no code shared
+* Plans are checked by ``fleet.planners.validate`` (its own module, no code shared
   with the scheduler).
 * Lower bounds are sums of networkx BFS distances on a graph built straight
   from the map text (``tests.oracle``), not the route table's cost-to-go.
@@ -25,18 +25,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from envs.errors import MapError
-from envs.maps import Warehouse, load_map, parse_map
-from planners.errors import SchedulerError
-from planners.intervals import FOREVER, IntervalTable
-from planners.oneshot import Plan, Scheduler, UnsolvableError, _compact_neighbors
-from planners.qlearning import QTable, train
-from planners.routes import RouteTable
-from planners.sipp import FOUND, GROW, SippSpace, sipp
-from planners.validate import validate_paths
+from fleet.envs.errors import MapError
+from fleet.envs.maps import Warehouse, load_map, parse_map
+from fleet.planners.errors import SchedulerError
+from fleet.planners.intervals import FOREVER, IntervalTable
+from fleet.planners.oneshot import Plan, Scheduler, UnsolvableError, _compact_neighbors
+from fleet.planners.qlearning import QTable, train
+from fleet.planners.routes import RouteTable
+from fleet.planners.sipp import FOUND, GROW, SippSpace, sipp
+from fleet.planners.validate import validate_paths
 from tests.oracle import grid_graph
 
-SEED_TEXT = resources.files("envs").joinpath("data", "seed.map").read_text()
+SEED_TEXT = resources.files("fleet.envs").joinpath("data", "seed.map").read_text()
 CASES = Path(__file__).resolve().parent / "scenarios" / "cases"
 
 Cell = tuple[int, int]

@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from envs.dynamics import turn_move
-from envs.maps import parse_map
 from fleet.cli import main
+from fleet.envs.dynamics import turn_move
+from fleet.envs.maps import parse_map
+from fleet.planners.errors import SchedulerError
+from fleet.planners.operations import OperationScheduler, operation_table
+from fleet.planners.routes import RouteTable
 from fleet.sim import simulate
-from planners.errors import SchedulerError
-from planners.operations import OperationScheduler, operation_table
-from planners.routes import RouteTable
 from tests.test_turn import SMALL, assert_lone_trips_are_shortest
 
 LORR = Path(__file__).resolve().parents[2] / "shared" / "lorr"
@@ -108,7 +108,7 @@ def test_the_planned_window_is_free_of_conflicts_and_the_actions_follow_it(rows,
 
 
 def _dense(robots: int, steps: int, **kw):
-    from envs.lorr import LoRRTasks, read_problem
+    from fleet.envs.lorr import LoRRTasks, read_problem
 
     if not TR23_RANDOM.exists():
         pytest.skip(f"{TR23_RANDOM} is absent (the LoRR problems live in ../shared/lorr)")
@@ -188,7 +188,7 @@ def test_an_operation_that_turns_straight_back_costs_the_flip_cost_more():
     """A robot that turned last step commits to its heading: every operation
     whose first action turns it back to where it faced costs ``_FLIP_COST``
     more, and no other operation's cost changes."""
-    from planners import operations as ops
+    from fleet.planners import operations as ops
 
     w = parse_map(SMALL)
     s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=0)
@@ -221,7 +221,7 @@ def test_under_a_budget_in_seconds_the_searches_stop_by_their_share_of_it():
     beyond the step's start, which is now)."""
     import time
 
-    from planners import operations as ops
+    from fleet.planners import operations as ops
 
     w = parse_map(SMALL)
     timed = OperationScheduler(w, RouteTable(w), motion="turn", step_budget=0.25)
@@ -241,7 +241,7 @@ def test_the_anytime_planner_breaks_a_deadlock_only_where_the_fleet_stands_still
     fleet made no progress for the stuck window; the anytime planner only
     where more than half has not moved for half of it, as the scheduler
     counted (a robot at work or at rest is not still)."""
-    from planners.lifelong import LifelongScheduler
+    from fleet.planners.lifelong import LifelongScheduler
 
     w = parse_map(SMALL)
     s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=0, stuck_window=20)

@@ -14,15 +14,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test
 
-from envs import warehouse_v0
-from envs.dynamics import WAIT
-from envs.errors import EnvError
-from envs.maps import load_map, parse_map
-from envs.tasks import TO_PICK, PickPackTasks
-from envs.warehouse_v0 import parallel_env
+from fleet.envs import warehouse_v0
+from fleet.envs.dynamics import WAIT
+from fleet.envs.errors import EnvError
+from fleet.envs.maps import load_map, parse_map
+from fleet.envs.tasks import TO_PICK, PickPackTasks
+from fleet.envs.warehouse_v0 import parallel_env
+from fleet.logs import iter_steps
+from fleet.planners.scheduler import LifelongScheduler
 from fleet.sim import SchedulerPolicy, goal_table, order_source, simulate
-from logs import iter_steps
-from planners.scheduler import LifelongScheduler
 from tests.oracle import grid_graph
 from tests.test_cli import run
 from tests.test_env import DICT_OBS_WARNINGS

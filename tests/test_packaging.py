@@ -9,6 +9,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 
+import pytest
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
@@ -61,3 +63,56 @@ def test_every_third_party_import_is_a_declared_dependency():
                     if not owners & (declared | extras):
                         missing.append(f"{path.relative_to(ROOT)}:{node.lineno}: {top} ({', '.join(owners)})")
     assert not missing, "imported but not declared in pyproject.toml:\n" + "\n".join(missing)
+
+
+def test_the_distribution_installs_one_import_package_fleet():
+    """No import name of another distribution: envs/, planners/ and logs/
+    install as fleet.envs, fleet.planners and fleet.logs."""
+    import fleet.envs
+    import fleet.logs
+    import fleet.planners
+
+    assert tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"] == [
+        "fleet", "fleet.envs", "fleet.planners", "fleet.logs"]
+    for package, folder in ((fleet.envs, "envs"), (fleet.planners, "planners"), (fleet.logs, "logs")):
+        assert Path(package.__file__).resolve() == ROOT / folder / "__init__.py"
+    for path in sorted(ROOT.glob("*/*.py")):
+        if path.parent.name in PACKAGES:
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    assert node.module.split(".")[0] not in ("envs", "planners", "logs"), \
+                        f"{path.relative_to(ROOT)}:{node.lineno}: imports {node.module}, not fleet.{node.module}"
+
+
+def test_the_wheel_lives_beside_pypis_envs_and_planners_and_outlives_their_removal(tmp_path):
+    """The built wheel in a fresh environment, with the index's ``envs`` and
+    ``planners`` (import names fleet once installed) beside it: all three
+    work, and removing the other two leaves fleet whole."""
+    import subprocess
+    import venv
+
+    def run(*argv, check=True):
+        # from the scratch folder: from the repository's root, "import envs" finds the folder envs/ there
+        done = subprocess.run(argv, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+        assert not check or done.returncode == 0, f"{' '.join(map(str, argv))}:\n{done.stdout}\n{done.stderr}"
+        return done
+
+    run(sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path / "w"),
+        str(ROOT))
+    wheel = next((tmp_path / "w").glob("fleet_planner-*.whl"))
+    venv.create(tmp_path / "env", system_site_packages=True, with_pip=True)  # fleet's dependencies from here
+    py = str(tmp_path / "env" / ("Scripts" if sys.platform == "win32" else "bin") / "python")
+    run(py, "-m", "pip", "install", "-q", "--no-deps", "--force-reinstall", str(wheel))
+    others = run(py, "-m", "pip", "install", "-q", "envs", "planners", check=False)
+    if others.returncode != 0:
+        pytest.skip(f"the package index is out of reach: {others.stderr.strip().splitlines()[-1:]}")
+    site = run(py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])").stdout.strip()
+    probe = ("import envs, planners, fleet.envs, fleet.planners, fleet.logs; "
+             "print(envs.__file__); print(planners.__file__); "
+             "from fleet.envs import load_map; print(load_map('seed').n_cells)")
+    out = run(py, "-c", probe).stdout.split()
+    assert out[0].startswith(site) and out[1].startswith(site) and int(out[2]) > 0
+    argv = (py, "-m", "fleet", "simulate", "--steps", "5", "--record", "none")
+    assert "tasks completed" in run(*argv).stdout
+    run(py, "-m", "pip", "uninstall", "-y", "-q", "envs", "planners")
+    assert "tasks completed" in run(*argv).stdout

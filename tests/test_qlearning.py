@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from envs.errors import FleetError, MapError
-from envs.generate import kiva_text
-from envs.maps import load_map, parse_map, read_map
-from planners.qlearning import QTable, QTableError, RouteError, auto_precision, train
+from fleet.envs.errors import FleetError, MapError
+from fleet.envs.generate import kiva_text
+from fleet.envs.maps import load_map, parse_map, read_map
+from fleet.planners.qlearning import QTable, QTableError, RouteError, auto_precision, train
 from tests.oracle import bfs_table, greedy_lengths, passable_cells
 from tests.test_generate import layouts
 
-SEED_TEXT = resources.files("envs").joinpath("data", "seed.map").read_text()
+SEED_TEXT = resources.files("fleet.envs").joinpath("data", "seed.map").read_text()
 
 
 def assert_all_routes_shortest(text: str, table: QTable) -> None:

@@ -24,11 +24,11 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
-from envs.errors import FleetError
-from envs.maps import Kind, load_map, parse_map
-from logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
-from logs.reader import recover
-from planners.validate import validate_paths
+from fleet.envs.errors import FleetError
+from fleet.envs.maps import Kind, load_map, parse_map
+from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
+from fleet.logs.reader import recover
+from fleet.planners.validate import validate_paths
 
 # Shelves around the edge and in the middle; one of each other kind of cell.
 MAP = parse_map(
@@ -632,7 +632,7 @@ def test_steps_must_increase_and_a_closed_recorder_refuses(tmp_path):
 
 # ------------------------------------------------------------ the layout
 def test_the_foxglove_layout_is_importable_and_uses_the_topics():
-    layout = json.loads(resources.files("logs").joinpath("foxglove-layout.json").read_text())
+    layout = json.loads(resources.files("fleet.logs").joinpath("foxglove-layout.json").read_text())
     assert {"configById", "layout", "globalVariables", "userNodes", "playbackConfig"} <= layout.keys()
 
     def leaves(node):
@@ -659,8 +659,8 @@ def test_the_layout_frames_the_map_and_fits_the_task_mode(tmp_path):
     never records."""
     import math
 
-    from envs.maps import parse_map
-    from logs.layout import camera, layout, plot
+    from fleet.envs.maps import parse_map
+    from fleet.logs.layout import camera, layout, plot
 
     for rows, cols in ((11, 11), (33, 46), (140, 500)):
         lay = layout(parse_map("\n".join("." * cols for _ in range(rows))), tasks="endpoints")
@@ -674,7 +674,7 @@ def test_the_layout_frames_the_map_and_fits_the_task_mode(tmp_path):
 def test_congestion_map_is_written_at_the_last_step(tmp_path):
     from foxglove_schemas_protobuf.Grid_pb2 import Grid
 
-    from envs.maps import load_map
+    from fleet.envs.maps import load_map
     from fleet.sim import simulate
 
     path = tmp_path / "run.mcap"
@@ -695,8 +695,8 @@ def test_recorded_waiting_count_agrees_with_the_robots_drawn_waiting(tmp_path):
     """One definition of waiting: /fleet/metrics' count equals the robots drawn as waiting in
     /fleet/robots at every step of a pickpack run (robots at work on a pick or a drop are not
     waiting), and both equal the run's own waiting share."""
+    from fleet.logs import iter_steps
     from fleet.sim import simulate
-    from logs import iter_steps
 
     path = tmp_path / "run.mcap"
     r = simulate("seed", robots=6, steps=150, tasks="pickpack", starts="random", seed=4, record=path)
@@ -725,7 +725,7 @@ def test_every_grid_in_the_layout_names_a_field_the_recording_has(tmp_path):
     with open(path, "rb") as fp:
         for _, ch, m in make_reader(fp).iter_messages(topics=["/map", "/fleet/congestion"]):
             fields[ch.topic] = [f.name for f in Grid.FromString(m.data).fields]
-    layout = json.loads(resources.files("logs").joinpath("foxglove-layout.json").read_text())
+    layout = json.loads(resources.files("fleet.logs").joinpath("foxglove-layout.json").read_text())
     topics = next(c["topics"] for k, c in layout["configById"].items() if k.startswith("3D"))
     assert {"red", "green", "blue", "alpha"} <= set(fields["/map"]) and topics["/map"]["colorMode"] == "rgba-fields"
     for topic in ("/map", "/fleet/congestion"):

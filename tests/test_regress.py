@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from envs.maps import read_map
 from fleet.cli import main
+from fleet.envs.maps import read_map
+from fleet.planners.validate import validate_paths
 from fleet.regress import ScenarioFileError, load_scenario
-from planners.validate import validate_paths
 from tests.oracle import bfs_table
 
 SCENARIOS = Path(__file__).parent / "scenarios"

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from envs.generate import kiva_text
-from envs.maps import load_map, parse_map, read_map
-from planners import routes as routes_mod
-from planners.qlearning import QTableError, RouteError, train
-from planners.routes import RouteMemoryError, RouteTable, load_table, parse_memory
+from fleet.envs.generate import kiva_text
+from fleet.envs.maps import load_map, parse_map, read_map
+from fleet.planners import routes as routes_mod
+from fleet.planners.qlearning import QTableError, RouteError, train
+from fleet.planners.routes import RouteMemoryError, RouteTable, load_table, parse_memory
 from tests.oracle import bfs_table, greedy_lengths, passable_cells
 
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from envs.errors import ScenarioError
-from envs.maps import parse_map, read_map
-from envs.scenarios import check_scen, parse_scen, read_scen
+from fleet.envs.errors import ScenarioError
+from fleet.envs.maps import parse_map, read_map
+from fleet.envs.scenarios import check_scen, parse_scen, read_scen
 
 
 def test_reads_the_benchmark_scenario(shared_map):

@@ -2,7 +2,7 @@
 
 Each run goes through the PettingZoo environment with the loop's
 ``fleet.sim.SchedulerPolicy``; the checker below shares no code with the
-scheduler or with ``planners.validate``. The one-shot scheduler's tests are
+scheduler or with ``fleet.planners.validate``. The one-shot scheduler's tests are
 in ``tests/test_oneshot.py``, the compiled kernels' in ``tests/test_lifelong.py``.
 """
 
@@ -13,20 +13,20 @@ from importlib import resources
 
 import pytest
 
-from envs.generate import kiva_layout, kiva_text
-from envs.maps import Warehouse, load_map
-from envs.warehouse_v0 import parallel_env
+from fleet.envs.generate import kiva_layout, kiva_text
+from fleet.envs.maps import Warehouse, load_map
+from fleet.envs.warehouse_v0 import parallel_env
+from fleet.planners.scheduler import LifelongScheduler
 from fleet.sim import SchedulerPolicy, goal_table, simulate
-from planners.scheduler import LifelongScheduler
 from tests.oracle import passable_cells
 
-SEED_TEXT = resources.files("envs").joinpath("data", "seed.map").read_text()
+SEED_TEXT = resources.files("fleet.envs").joinpath("data", "seed.map").read_text()
 
 Cell = tuple[int, int]
 
 
 def check_trajectory(text: str, trajectory: list[list[Cell]]) -> None:
-    """A checker of its own (not planners.validate): every robot on a passable
+    """A checker of its own (not fleet.planners.validate): every robot on a passable
     cell of the text, moving at most one cell per step, no two in one cell,
     no two exchanging cells."""
     free = set(passable_cells(text))
@@ -92,7 +92,7 @@ def test_lifelong_runs_without_collisions(run):
     assert len(trajectory) == STEPS + 1
     assert collided == 0
     check_trajectory(TEXTS[w.name], trajectory)
-    # simulate() runs the same loop and validates it with planners.validate
+    # simulate() runs the same loop and validates it with fleet.planners.validate
     result = simulate(spec, robots=robots, steps=STEPS, tasks="endpoints", starts=starts, seed=seed)
     assert result.collisions == 0 and result.steps == STEPS
     assert result.tasks_completed == sum(len(f) for f in finished.values())

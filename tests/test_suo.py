@@ -1,4 +1,4 @@
-"""Spread routes (``planners.suo``) and LaCAM guided by them, against oracles
+"""Spread routes (``fleet.planners.suo``) and LaCAM guided by them, against oracles
 that share no code with either.
 
 * Routes are walked on a networkx graph built from the map text
@@ -9,7 +9,7 @@ that share no code with either.
 * Guided LaCAM must stay complete: on random small instances it solves
   exactly those that a brute-force search over joint configurations
   (``tests.test_lacam.reachable``) can solve, and its plans pass
-  ``planners.validate.validate_paths``.
+  ``fleet.planners.validate.validate_paths``.
 """
 
 from __future__ import annotations
@@ -21,11 +21,11 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from envs.maps import parse_map
-from envs.scenarios import read_scen
-from planners import suo
-from planners.lacam import NoSolution, lacam
-from planners.suo import scatter, spread_route
+from fleet.envs.maps import parse_map
+from fleet.envs.scenarios import read_scen
+from fleet.planners import suo
+from fleet.planners.lacam import NoSolution, lacam
+from fleet.planners.suo import scatter, spread_route
 from tests.oracle import grid_graph, passable_cells
 from tests.test_lacam import check, pool_of, random_instance, reachable
 

@@ -7,8 +7,8 @@ import json
 
 import pytest
 
-from envs.errors import FleetError
 from fleet.cli import main
+from fleet.envs.errors import FleetError
 from fleet.sweep import SweepSpec, main_sweep, parse_counts, run_sweep
 
 
@@ -68,7 +68,7 @@ def test_local_and_ray_engines_agree():
 def test_pickpack_sweep_reports_orders_and_its_free_flow_bound(tmp_path, capsys):
     import networkx as nx
 
-    from envs.maps import load_map
+    from fleet.envs.maps import load_map
     from fleet.sim import simulate
     from tests.oracle import grid_graph
 

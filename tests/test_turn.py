@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
 
-from envs import warehouse_v0
-from envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT
-from envs.errors import EnvError
-from envs.faults import FaultModel
-from envs.warehouse_v0 import parallel_env
+from fleet.envs import warehouse_v0
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT
+from fleet.envs.errors import EnvError
+from fleet.envs.faults import FaultModel
+from fleet.envs.warehouse_v0 import parallel_env
 from tests.oracle import SHELF_LETTERS, grid_rows, passable_cells
 from tests.test_env import _quiet
 
@@ -69,7 +69,7 @@ def expected(text, cell, heading, action):
 def test_every_lone_move_follows_the_rules():
     text = ".....\n.@@..\n...@.\n"
     rng = np.random.default_rng(5)
-    from envs.maps import parse_map
+    from fleet.envs.maps import parse_map
 
     w = parse_map(text)
     e = parallel_env(map=w, n_robots=1, tasks="endpoints", motion="turn", shelves="block", max_cycles=400)
@@ -88,7 +88,7 @@ def test_every_lone_move_follows_the_rules():
 
 
 def test_conflicts_a_turning_robot_holds_its_cell_and_a_head_on_drive_collides():
-    from envs.maps import parse_map
+    from fleet.envs.maps import parse_map
 
     w = parse_map(".....\n.eeee\n")
     # robot 0 at (0,1) facing east, robot 1 at (0,2) facing east
@@ -145,8 +145,8 @@ SMALL = "..........\n.@@@.@@@..\n..........\n.@@.@@@@@.\n....@.....\n"
 
 @pytest.mark.parametrize("name", ["small", "kiva"])
 def test_learned_routes_with_turns_are_as_short_as_networkx_says(name, shared_map):
-    from envs.maps import parse_map
-    from planners.routes import RouteTable
+    from fleet.envs.maps import parse_map
+    from fleet.planners.routes import RouteTable
 
     text = shared_map("kiva-33x46.map").read_text() if name == "kiva" else SMALL
     w = parse_map(text)
@@ -167,8 +167,8 @@ def test_learned_routes_with_turns_are_as_short_as_networkx_says(name, shared_ma
 
 
 def test_routes_with_turns_round_a_closed_cell():
-    from envs.maps import parse_map
-    from planners.routes import RouteTable
+    from fleet.envs.maps import parse_map
+    from fleet.planners.routes import RouteTable
 
     text = ".....\n.@.@.\n.....\n"
     w = parse_map(text)
@@ -183,8 +183,8 @@ def test_routes_with_turns_round_a_closed_cell():
 
 
 def test_a_turn_table_saves_and_loads(tmp_path):
-    from envs.maps import parse_map
-    from planners.routes import RouteTable, load_table
+    from fleet.envs.maps import parse_map
+    from fleet.planners.routes import RouteTable, load_table
 
     w = parse_map(SMALL)
     table = RouteTable(w, motion="turn")
@@ -203,9 +203,9 @@ def test_simulate_with_turning_robots_never_collides_and_records_headings(tmp_pa
     import jsonschema
     from mcap.reader import make_reader
 
+    from fleet.logs import iter_steps
+    from fleet.logs._schemas import ROBOT_STATES_SCHEMA
     from fleet.sim import simulate
-    from logs import iter_steps
-    from logs._schemas import ROBOT_STATES_SCHEMA
 
     path = tmp_path / "turn.mcap"
     r = simulate(str(shared_map("kiva-33x46.map")), 40, 150, seed=2, tasks="endpoints", starts="homes",
@@ -279,10 +279,10 @@ def lone_trip_steps(w, scheduler, start: int, goal: int) -> int:
 def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
     """The scheduler plans over (cell, heading): a robot alone gets there in
     as many steps as networkx's shortest path on the heading graph."""
-    from envs.maps import parse_map
-    from planners.errors import SchedulerError
-    from planners.lifelong import LifelongScheduler
-    from planners.routes import RouteTable
+    from fleet.envs.maps import parse_map
+    from fleet.planners.errors import SchedulerError
+    from fleet.planners.lifelong import LifelongScheduler
+    from fleet.planners.routes import RouteTable
 
     w = parse_map(SMALL)
     assert_lone_trips_are_shortest(w, lambda: LifelongScheduler(w, RouteTable(w), motion="turn"), seed=4)
@@ -291,7 +291,7 @@ def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
 
 
 def test_turning_robots_route_round_closed_cells():
-    from envs.maps import parse_map
+    from fleet.envs.maps import parse_map
     from fleet.sim import simulate
 
     w = parse_map(SMALL)
@@ -302,9 +302,9 @@ def test_turning_robots_route_round_closed_cells():
 
 
 def test_the_turn_table_closes_with_the_grid_table():
-    from envs.maps import parse_map
-    from planners.lifelong import LifelongScheduler
-    from planners.routes import RouteTable
+    from fleet.envs.maps import parse_map
+    from fleet.planners.lifelong import LifelongScheduler
+    from fleet.planners.routes import RouteTable
 
     w = parse_map(SMALL)
     sched = LifelongScheduler(w, RouteTable(w), motion="turn")
@@ -314,13 +314,13 @@ def test_the_turn_table_closes_with_the_grid_table():
 
 
 def test_the_lone_robot_task_bound_is_networkx_bfs_over_headings_with_the_heading_carried_on():
-    """``planners.bfs.lone_tasks`` (the fleet's physical limit) against a
+    """``fleet.planners.bfs.lone_tasks`` (the fleet's physical limit) against a
     dynamic programme over networkx BFS distances on the heading graph: each
     trip's shortest steps from every heading the last trip could end with, to
     each heading on the task's cell (one step at least: a task on the robot's
     own cell takes a step), round-robin tasks, the count that fits the steps."""
-    from envs.maps import parse_map
-    from planners.bfs import lone_tasks
+    from fleet.envs.maps import parse_map
+    from fleet.planners.bfs import lone_tasks
 
     w = parse_map(SMALL)
     g = heading_graph(SMALL)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from envs.maps import parse_map
-from planners.validate import PlanError, validate_paths
+from fleet.envs.maps import parse_map
+from fleet.planners.validate import PlanError, validate_paths
 
 # (0, 1) is a shelf; everything else is aisle.
 MAP = parse_map(
@@ -218,7 +218,7 @@ def _first_error_by_step(paths):
 
 @pytest.mark.parametrize("seed", range(300))
 def test_the_step_validator_agrees_with_the_plain_rules(seed):
-    from planners.validate import StepValidator
+    from fleet.planners.validate import StepValidator
 
     paths = _random_plan(np.random.default_rng(seed), seed)
     want = _first_error_by_step(paths)
