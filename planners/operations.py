@@ -29,10 +29,10 @@ what a dense floor wastes most: at 600 robots on random-32-32-20, 100 steps,
 step's turn; the flip cost brings those to 5.9 %, and 400 robots finished
 4.92 tasks a step against 4.59 without it, 300 steps at 0.25 s.)
 
-On a dense floor (robots on ``planners.guidance.DENSE`` of the free cells or
+On a dense floor (robots on ``fleet.planners.guidance.DENSE`` of the free cells or
 more, by default) the searches and the operations' costs also price each
 move by its direction: crisscross lanes, every row and column one way,
-alternately, a move against its lane a step more (``planners.guidance``,
+alternately, a move against its lane a step more (``fleet.planners.guidance``,
 which has the figures), so that robots meet head on less often.
 
 Under a budget in seconds the windowed searches that make the plans stop by
