@@ -1,11 +1,13 @@
-"""The benchmarks' shared ending: the met / MISSED lines, and JSON or the table."""
+"""The benchmarks' shared parts: the met / MISSED lines, JSON or the table, and finding the peers."""
 
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
-__all__ = ["finish", "print_verdicts"]
+__all__ = ["finish", "missing_peer", "peer", "print_verdicts"]
 
 Target = tuple[str, bool, str]  # (target, met, figure)
 
@@ -51,3 +53,19 @@ def finish(res: dict, targets: Sequence[Target], print_table: Callable[[dict], N
     else:
         print_table(res)
     return 0
+
+
+def peer(variable: str) -> Path | None:
+    """The peer (a binary, a folder, a file) that the environment variable
+    ``variable`` names, or None where it is unset or names nothing: no
+    benchmark looks for a peer in a folder of its own choosing."""
+    value = os.environ.get(variable, "").strip()
+    return Path(value).expanduser() if value and Path(value).expanduser().exists() else None
+
+
+def missing_peer(variable: str, what: str) -> str:
+    """What a benchmark says where a peer is not set: the variable to set, and to what."""
+    value = os.environ.get(variable, "").strip()
+    if value:
+        return f"{what}: ${variable} is {value!r}, which does not exist; skipped"
+    return f"{what}: set ${variable} to it to run it beside fleet; skipped"

@@ -40,7 +40,7 @@ with its figure; the script still exits 0.
 
 POGEMA runs in its own virtual environment (its pins, e.g. pydantic 1 and
 gymnasium 0.28, should not touch the project's): ``$POGEMA_VENV``, by default
-``/tmp/fleet-pogema-venv``. If that venv's python cannot import pogema 1.4.0,
+``~/.cache/fleet/pogema-venv`` (under ``$XDG_CACHE_HOME`` where set). If that venv's python cannot import pogema 1.4.0,
 the script makes it (``python -m venv DIR``, then ``DIR/bin/pip install
 pogema==1.4.0``, which needs PyPI); if that fails it prints ``POGEMA: not
 available (reason)`` and reports ours beside the published figures only. The
@@ -86,7 +86,8 @@ PUBLISHED = {  # POGEMA's published steps/s on this map (other hardware)
     192: {"native": 674.0, "pettingzoo": 390.0},
 }
 POGEMA_VERSION = "1.4.0"
-DEFAULT_VENV = Path("/tmp/fleet-pogema-venv")
+#: where the script makes POGEMA's virtual environment unless $POGEMA_VENV names one: the user's cache
+DEFAULT_VENV = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "fleet" / "pogema-venv"
 N_ACTIONS = 5  # both envs: ours 0 up, 1 right, 2 down, 3 left, 4 wait; POGEMA 0 wait and 4 moves
 OBSTACLE = "@"  # the only obstacle letter in kiva-33x46
 

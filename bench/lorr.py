@@ -29,8 +29,8 @@ runs fleet alone where it is not built) and then with fleet, the Start-Kit
 run's own delays replayed (its ``delayIntervals``, as scripted delays), and
 prints tasks finished by each, fleet's planning calls (the Start-Kit's limit
 per call is its ``planCommTimeLimit``, 1 s), errors and collisions. fleet's
-output file (``--lorr-output``) is checked by ``/work/peers/startkit_paths.py``
-where it exists (a decoder written from the Start-Kit's source: events on
+output file (``--lorr-output``) is checked by the decoder that
+``$FLEET_STARTKIT_DECODER`` names, where it is set (a decoder written from the Start-Kit's source: events on
 their errand cells, delayed ticks waits). Target: at least 1.25 times the
 Start-Kit's tasks, zero errors, every call inside 1 s.
 
@@ -54,7 +54,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import resource
 import subprocess
 import sys
@@ -63,7 +62,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    finish,
+    missing_peer,
+    peer,
+    print_columns,
+    print_verdicts,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 LORR = ROOT.parent / "shared" / "lorr" / "2023"
@@ -147,7 +152,7 @@ def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str
     return res
 
 
-REPLAY_2023 = Path(os.environ.get("FLEET_STARTKIT2023", "/work/peers/startkit2023-replay/build/lifelong"))
+REPLAY_2023 = "FLEET_STARTKIT2023"  # the variable naming the 2023 Start-Kit's lifelong binary, built for replays
 
 
 def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
@@ -162,13 +167,14 @@ def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
     key) and an ``--evaluationOutput`` option that saves the replay with the
     kit's own ``saveResults``, it replays the file's plannerPaths through the
     kit's unchanged simulator (point ``FLEET_STARTKIT2023`` at that binary)."""
-    if not REPLAY_2023.exists():
-        return {"error": f"not built ({REPLAY_2023})"}
+    binary = peer(REPLAY_2023)
+    if binary is None:
+        return {"error": missing_peer(REPLAY_2023, "the 2023 Start-Kit built for replays")}
     again = out.with_name(out.stem + ".replayed.json")
     try:
-        subprocess.run([str(REPLAY_2023), "-i", str(problem), "-o", str(out), "--evaluationMode", "true",
+        subprocess.run([str(binary), "-i", str(problem), "-o", str(out), "--evaluationMode", "true",
                         "--simulationTime", str(steps), "--evaluationOutput", str(again)], capture_output=True,
-                       timeout=timeout, cwd=REPLAY_2023.parent)
+                       timeout=timeout, cwd=binary.parent)
     except subprocess.TimeoutExpired:
         return {"error": f"stopped after {timeout:g} s"}
     if not again.exists():
@@ -181,19 +187,21 @@ def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
 
 # ------------------------------------------------- 2026, beside the Start-Kit
 LORR26 = ROOT.parent / "shared" / "lorr" / "2026"
-START_KIT = Path(os.environ.get("FLEET_STARTKIT", "/work/peers/startkit/build/lifelong"))
-DECODER = Path(os.environ.get("FLEET_STARTKIT_DECODER", "/work/peers/startkit_paths.py"))
+START_KIT = "FLEET_STARTKIT"  # the variable naming the 2026 Start-Kit's lifelong binary
+DECODER = "FLEET_STARTKIT_DECODER"  # the variable naming a decoder of the Start-Kit's output
 RATIO = 1.25  # the issue's target: fleet finishes at least 1.25 times the Start-Kit's tasks
 CALL_LIMIT_MS = 1000.0  # the Start-Kit's planCommTimeLimit (its default)
-BUILD = """The Start-Kit (github.com/MAPF-Competition/Start-Kit, tag v3.1.0, MIT) is not built at {path}.
-Build it outside the project (set FLEET_STARTKIT to its lifelong binary if elsewhere):
-    git clone https://github.com/MAPF-Competition/Start-Kit /work/peers/startkit   (or the fetch tool's snapshot)
+BUILD = """{missing}
+The Start-Kit (github.com/MAPF-Competition/Start-Kit, tag v3.1.0, MIT) builds outside the project,
+in a folder of your choosing (PEERS below), and FLEET_STARTKIT then names its binary:
+    git clone https://github.com/MAPF-Competition/Start-Kit PEERS/startkit   (or the fetch tool's snapshot)
     apt-get install -y libboost-program-options-dev libboost-system-dev libboost-filesystem-dev libboost-log-dev
-    python -m venv /work/peers/venv && /work/peers/venv/bin/pip install pybind11
-    cd /work/peers/startkit && cmake -B build . -DCMAKE_BUILD_TYPE=Release \\
-        -Dpybind11_DIR=$(/work/peers/venv/bin/python -c 'import pybind11; print(pybind11.get_cmake_dir())') \\
-        -DPYTHON_EXECUTABLE=/work/peers/venv/bin/python
-    make -C build -j2 lifelong"""
+    python -m venv PEERS/venv && PEERS/venv/bin/pip install pybind11
+    cd PEERS/startkit && cmake -B build . -DCMAKE_BUILD_TYPE=Release \\
+        -Dpybind11_DIR=$(PEERS/venv/bin/python -c 'import pybind11; print(pybind11.get_cmake_dir())') \\
+        -DPYTHON_EXECUTABLE=PEERS/venv/bin/python
+    make -C build -j2 lifelong
+    export FLEET_STARTKIT=PEERS/startkit/build/lifelong"""
 
 _RUN26 = """
 import json, resource, sys, time
@@ -222,12 +230,13 @@ print(json.dumps({"tasks": o["numTaskFinished"], "errors": o["numPlannerErrors"]
 """
 
 
-def start_kit(problem: Path, ticks: int, out: Path, timeout: float) -> dict:
-    """The Start-Kit's default planner on the problem: ``lifelong -i P -o OUT -s TICKS -c 2``."""
+def start_kit(binary: Path, problem: Path, ticks: int, out: Path, timeout: float) -> dict:
+    """The Start-Kit's default planner (its ``lifelong`` ``binary``) on the
+    problem: ``lifelong -i P -o OUT -s TICKS -c 2``, from the kit's folder."""
     t0 = time.perf_counter()
     try:
-        done = subprocess.run([str(START_KIT), "-i", str(problem), "-o", str(out), "-s", str(ticks), "-c", "2"],
-                              cwd=START_KIT.parent.parent, capture_output=True, text=True, timeout=timeout)
+        done = subprocess.run([str(binary), "-i", str(problem), "-o", str(out), "-s", str(ticks), "-c", "2"],
+                              cwd=binary.parent.parent, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
         return {"error": f"stopped after {timeout:g} s"}
     wall = time.perf_counter() - t0
@@ -248,10 +257,11 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
         return 0
     scratch = Path(tempfile.mkdtemp(prefix="fleet-lorr-"))
     sk_out, fleet_out = scratch / "start-kit.json", scratch / "fleet.json"
-    if START_KIT.exists():
-        sk = start_kit(problem, ticks, sk_out, timeout)
+    kit = peer(START_KIT)
+    if kit is not None:
+        sk = start_kit(kit, problem, ticks, sk_out, timeout)
     else:
-        print(BUILD.format(path=START_KIT))
+        print(BUILD.format(missing=missing_peer(START_KIT, "the 2026 Start-Kit")))
         sk = {"error": "not built"}
     same = "error" not in sk
     done = subprocess.run([sys.executable, "-c", _RUN26, str(problem), str(ticks), str(fleet_out),
@@ -262,8 +272,9 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
     else:
         fl = json.loads(done.stdout.strip().splitlines()[-1])
     check = None
-    if "error" not in fl and DECODER.exists():  # the Start-Kit's rules, read from its source: events, delays
-        c = subprocess.run([sys.executable, str(DECODER), str(fleet_out)], capture_output=True, text=True)
+    decoder = peer(DECODER)
+    if "error" not in fl and decoder is not None:  # the Start-Kit's rules, read from its source: events, delays
+        c = subprocess.run([sys.executable, str(decoder), str(fleet_out)], capture_output=True, text=True)
         check = c.stdout.strip().splitlines()[-3:] if c.returncode == 0 else [c.stderr.strip()[-200:]]
     res = {"problem": name, "ticks": ticks, "start_kit": sk, "fleet": fl, "same_delays": same,
            "output": str(fleet_out), "output_check": check}
@@ -296,7 +307,7 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
         delays = "the Start-Kit run's own, replayed" if res["same_delays"] else "fleet's draw of the delayConfig"
         print(f"\n{res['problem']}, {res['ticks']} ticks; delays: {delays}; fleet's output: {res['output']}")
         if res["output_check"]:
-            print("fleet's output, checked by the Start-Kit's rules (" + str(DECODER) + "):")
+            print("fleet's output, checked by the Start-Kit's rules ($" + DECODER + "):")
             for line in res["output_check"]:
                 print("    " + line)
         print("the Start-Kit v3.1.0 cannot read an output back: its --evaluationMode was removed (not listed by "

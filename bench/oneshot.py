@@ -14,7 +14,7 @@ Protocol, per instance:
   10 s), ``orz900d``, ``Berlin_1_256`` and ``Paris_1_256`` (solved): starts
   and goals drawn without repeats from the largest connected part of the map
   (``np.random.default_rng(seed)``), written as ``.scen`` files to a temporary
-  folder; maps from ``$FLEET_PEER_MAPS`` (default ``/work/peers/maps``, the
+  folder; maps from ``$FLEET_PEER_MAPS`` (a folder of MovingAI maps, the
   MIT-licensed Kei18/lacam3 repository's ``scripts/map``);
 - each run in its own process under a timeout and 4 GB (address space,
   ``resource.RLIMIT_AS``, and resident memory, watched; the peak reported):
@@ -24,7 +24,7 @@ Protocol, per instance:
   where the target is a ratio, the first plan (``improve=0``) where it is
   "solved"; every plan is checked by ``fleet.planners.validate.validate_paths``
   and its sum of costs recomputed from the paths;
-- lacam3 (C++, ``$FLEET_LACAM3``, default ``/work/peers/lacam3/build/main``,
+- lacam3 (C++, ``$FLEET_LACAM3`` names its binary,
   if built; its first solution, as the issue quotes it) runs on the same
   ``.scen`` files in the same run, under the same timeout, killed above 4
   GB of resident memory (an address-space cap refuses its threads' stacks);
@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import resource
 import subprocess
@@ -57,12 +56,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    finish,
+    peer,
+    print_columns,
+    print_verdicts,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPS_DIR = ROOT.parent / "shared" / "maps"
-PEER_MAPS = Path(os.environ.get("FLEET_PEER_MAPS", "/work/peers/maps"))
-LACAM3 = Path(os.environ.get("FLEET_LACAM3", "/work/peers/lacam3/build/main"))
+PEER_MAPS = peer("FLEET_PEER_MAPS") or Path("FLEET_PEER_MAPS-is-not-set")  # MovingAI maps beyond ../shared/maps
+LACAM3 = peer("FLEET_LACAM3")  # lacam3 binary (built as bench/lacam.py says), None where unset
 MEMORY = 4 << 30  # bytes: a run is killed above this resident memory; fleet's address space is capped there too
 IMPROVE_SHARE = 0.6  # LNS until this share of the time left after learning
 SLACK = 30.0  # seconds over the target before a run is killed
@@ -218,7 +222,7 @@ def run_fleet(inst: Instance, scen: Path) -> dict[str, Any]:
 
 def run_lacam3(inst: Instance, scen: Path) -> dict[str, Any] | None:
     """lacam3's first solution on the same instance, or None without the binary."""
-    if not LACAM3.is_file():
+    if LACAM3 is None or not LACAM3.is_file():
         return None
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "result.txt"
@@ -266,18 +270,18 @@ def print_table(res: dict[str, Any]) -> None:
         r = res["instances"].get(inst.name)
         if r is None:
             continue
-        f, peer = r["fleet"], r["lacam3"]
+        f, lacam3 = r["fleet"], r["lacam3"]
         st = f.get("stats", {})
         ratio = f"{f['sum_of_costs'] / f['lower_bound']:.4f}" if f.get("solved") and f.get("lower_bound") else "-"
         first = (f"{st['first_sum_of_costs'] / f['lower_bound']:.4f} at "
                  f"{f['learning_seconds'] + st['first_seconds']:.1f} s" if "first_sum_of_costs" in st else "-")
-        if peer is None:
-            peer_text = "not built"
-        elif peer["solved"]:
-            mem = f", {peer['peak_gb']:.2f} GB" if peer.get("peak_gb") is not None else ""
-            peer_text = f"{peer['ratio']:.4f} in {peer['seconds']:.1f} s{mem}"
+        if lacam3 is None:
+            peer_text = "not run ($FLEET_LACAM3 unset)"
+        elif lacam3["solved"]:
+            mem = f", {lacam3['peak_gb']:.2f} GB" if lacam3.get("peak_gb") is not None else ""
+            peer_text = f"{lacam3['ratio']:.4f} in {lacam3['seconds']:.1f} s{mem}"
         else:
-            peer_text = f"not solved ({peer.get('reason', '')[:60]})"
+            peer_text = f"not solved ({lacam3.get('reason', '')[:60]})"
         rows.append((inst.name, "yes" if f.get("solved") else "NO", first, ratio,
                      f"{f.get('learning_seconds', 0):.1f}", f"{f.get('wall_seconds', 0):.1f}",
                      f"{f.get('peak_gb', 0):.2f}", str(st.get("method", "-")), peer_text, inst.issue_peer,
