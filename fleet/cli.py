@@ -986,6 +986,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: The commands whose first run compiles numba kernels, and the kernels whose cache says whether it will.
+_COMPILING = {"simulate": ("lifelong", "_plan_robots"), "sweep": ("lifelong", "_plan_robots"),
+              "regress": ("lifelong", "_plan_robots"), "plan": ("lacam", "_search"), "train": ("routes", "_sweep")}
+
+
+def _say_if_compiling(command: str) -> None:
+    """Tell the user, on stderr, that the kernels are compiling (the first
+    run after an install or an upgrade: 10 to 30 s of silence otherwise)."""
+    import importlib
+
+    from fleet.planners import _jit
+
+    module, name = _COMPILING[command]
+    kernel = getattr(importlib.import_module(f"fleet.planners.{module}"), name, None)
+    if kernel is not None and _jit.cold([kernel]):
+        print("fleet: compiling the planner's kernels with numba (the first run after installing or upgrading "
+              "only; 10 to 30 s) ...", file=sys.stderr, flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     own_process = argv is None  # the fleet command itself, not a caller in its own program
@@ -997,6 +1016,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.given = _given_dests(argv)
     try:
+        if args.command in _COMPILING:
+            _say_if_compiling(args.command)
         return args.func(args)
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)

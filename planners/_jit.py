@@ -15,7 +15,7 @@ import hashlib
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["refresh"]
+__all__ = ["cold", "refresh"]
 
 
 def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:
@@ -43,3 +43,18 @@ def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:
     except OSError:  # a read-only cache: flushed again at the next import, which is safe
         pass
     return True
+
+
+def cold(kernels: list) -> bool:
+    """Whether any of these numba dispatchers (``cache=True``) has nothing
+    usable in numba's on-disk cache: no index, or one its source has
+    outdated. Then the next call compiles, which takes seconds; the command
+    line says so before it starts. False where the cache cannot be read."""
+    for k in kernels:
+        cache = getattr(k, "_cache", None)
+        try:
+            if cache is not None and not cache._cache_file._load_index():  # numba's own staleness test
+                return True
+        except Exception:  # numba's internals moved: say nothing rather than fail
+            return False
+    return False
