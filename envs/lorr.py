@@ -74,6 +74,7 @@ import numpy as np
 
 from fleet.envs.errors import EnvError, FleetError
 from fleet.envs.faults import FaultModel
+from fleet.envs.files import read_text
 from fleet.envs.maps import Cell, Warehouse, read_map
 from fleet.envs.tasks import IDLE, TO_PICK
 
@@ -252,12 +253,7 @@ def read_problem(path: str | Path) -> Problem:
             bad map (its ``MapError``'s message), and a 2026-edition problem.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise EnvError(f"{path}: no such problem file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise EnvError(f"{path}: cannot read the problem ({exc})") from None
+    text = read_text(path, "problem", "JSON", EnvError)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -42,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.envs.errors import MapError
+from fleet.envs.files import read_text
 
 __all__ = [
     "ACTIONS",
@@ -483,13 +484,7 @@ def parse_map(text: str, source: str | None = None, name: str | None = None) -> 
 def read_map(path: str | Path) -> Warehouse:
     """Read a ``.map`` file (see ``parse_map``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MapError(f"{path}: no such map file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{path}: cannot read the map ({exc})") from None
-    return parse_map(text, source=str(path), name=path.stem)
+    return parse_map(read_text(path, "map", "map", MapError), source=str(path), name=path.stem)
 
 
 @functools.cache

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fleet.envs.errors import ScenarioError
+from fleet.envs.files import read_text
 from fleet.envs.maps import Cell, Warehouse
 
 __all__ = ["ScenarioAgent", "check_scen", "parse_scen", "read_scen"]
@@ -84,13 +85,7 @@ def parse_scen(text: str, source: str | None = None) -> list[ScenarioAgent]:
 def read_scen(path: str | Path) -> list[ScenarioAgent]:
     """Read a ``.scen`` file (see ``parse_scen``)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario ({exc})") from None
-    return parse_scen(text, source=str(path))
+    return parse_scen(read_text(path, "scenario", "scenario", ScenarioError), source=str(path))
 
 
 def check_scen(agents: list[ScenarioAgent], warehouse: Warehouse, source: str | None = None) -> None:

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from fleet.envs.errors import FleetError
 from fleet.envs.faults import DELAY_MODELS, DURATION_MODELS
+from fleet.envs.files import read_text
 from fleet.settings import check_settings
 from fleet.sim import FAULT_RESPONSES
 
@@ -75,22 +76,9 @@ class ConfigError(FleetError):
 
 
 def read_text_file(path: Path, what: str, kind: str, error: type[FleetError] = FleetError) -> str:
-    """The text of a ``what`` file (configuration, scenario, baseline) in UTF-8,
-    without a byte-order mark; ``error`` names the file, and the line of a
-    byte that is not UTF-8, where it cannot be read as ``kind`` text."""
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what} file") from None
-    except IsADirectoryError:
-        raise error(f"{path}: a folder, not a {what} file") from None
-    except OSError as exc:
-        raise error(f"{path}: cannot read the {what} file ({exc.strerror or exc})") from None
-    try:
-        return raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the text
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        raise error(f"{path}: line {line}: not a {kind} text file (byte {exc.start} is not UTF-8)") from None
+    """``fleet.envs.files.read_text``: the text of a ``what`` file (configuration,
+    scenario, baseline), or ``error`` naming the file and what is wrong."""
+    return read_text(path, what, kind, error)
 
 
 def line_of(text: str, key: str) -> int:

@@ -117,7 +117,7 @@ ERRORS = [
     ("bad json", _json_text('{\n  "mapFile": "maps/p.map",\n  "teamSize": ,\n}'),
      r"p\.json: line 3, column 15: bad JSON \(Expecting value\)"),
     ("not an object", _json_text("[1, 2]"), r"p\.json: expected a JSON object of problem keys, got a list"),
-    ("not utf-8", _json_bytes(b'{"mapFile": "\xff"}'), r"p\.json: cannot read the problem"),
+    ("not utf-8", _json_bytes(b'{"mapFile": "\xff"}'), r"p\.json: line 1: not a JSON text file \(byte 13 is not UTF-8\)"),
     ("missing mapFile", _with(mapFile=None), r"p\.json: missing key 'mapFile' \(expected a path\)"),
     ("missing teamSize", _with(teamSize=None), r"p\.json: missing key 'teamSize' \(expected an integer\)"),
     ("missing taskFile", _with(taskFile=None), r"missing key 'taskFile'"),

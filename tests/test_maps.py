@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from fleet.envs.dynamics import move
-from fleet.envs.errors import MapError
+from fleet.envs.errors import EnvError, MapError, ScenarioError
+from fleet.envs.lorr import read_problem
 from fleet.envs.maps import Kind, load_map, parse_cells, parse_map, read_map
+from fleet.envs.scenarios import read_scen
 from tests.oracle import grid_graph, passable_cells
 
 TINY = """
@@ -140,6 +142,25 @@ def test_bad_map_file_names_the_file(tmp_path):
         read_map(tmp_path / "nothere.map")
     with pytest.raises(MapError, match=r"no map 'warehouse': not a built-in map \(seed\) and no such file"):
         load_map("warehouse")
+
+
+@pytest.mark.parametrize("read, what, error", [(read_map, "map", MapError), (read_scen, "scenario", ScenarioError),
+                                               (read_problem, "problem", EnvError)])
+def test_every_kind_of_file_says_the_same_for_the_same_mistake(tmp_path, read, what, error):
+    """One reader (``fleet.envs.files.read_text``) for maps, scenarios and problems."""
+    (tmp_path / "folder").mkdir()
+    with pytest.raises(error, match=rf"folder: a folder, not a {what} file"):
+        read(tmp_path / "folder")
+    bad = tmp_path / "latin1"
+    bad.write_bytes(b"type octile\nheight 1\nwidth 2\nmap\n.\xe9\n")
+    with pytest.raises(error, match=r"latin1: line 5: not a .* text file \(byte 34 is not UTF-8\)"):
+        read(bad)
+
+
+def test_a_byte_order_mark_is_not_part_of_the_map(tmp_path):
+    path = tmp_path / "bom.map"
+    path.write_bytes(b"\xef\xbb\xbftype octile\nheight 1\nwidth 2\nmap\nP.\n")
+    assert read_map(path).n_cells == 2
 
 
 def test_no_station_where_one_is_needed():
