@@ -219,6 +219,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     warehouse = _load(args)
     out = _output(args.out, "--out", {"--map": warehouse.source})  # before the training, not after it
     goals = [_cell(g, "--goal") for g in args.goal] if args.goal else args.goals
+    _say_if_compiling("train")
     table = _train(args, warehouse, goals, args.until_optimal)
     _write_safely(out, "--out", "the table", table.save)
     if isinstance(table, RouteTable):
@@ -322,6 +323,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
         agents = agents[: args.agents]
     starts, goals = [a.start for a in agents], [a.goal for a in agents]
     t0 = time.perf_counter()
+    _say_if_compiling("plan")
     if args.table:
         table = load_table(args.table, warehouse, args.route_memory or DEFAULT_MEMORY)
     else:  # each goal's routes are learned as the scheduler first asks for them
@@ -367,6 +369,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
 def _cmd_regress(args: argparse.Namespace) -> int:
     from fleet.regress import format_table, run_dir
 
+    _say_if_compiling("regress")
     outcomes = run_dir(args.dir, update=args.update)
     print(format_table(outcomes))
     failed = [o for o in outcomes if not o.passed]
@@ -473,6 +476,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             starts = problem.start_cells
         ticks = args.ticks if args.ticks is not None else (args.steps * ticks_per_action if ticks_per_action > 1
                                                            else None)
+        _say_if_compiling("simulate")
         result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
                           table=table, record=record, step_seconds=args.step_seconds, progress=progress,
                           learn_congestion=args.learn_congestion, faults=faults,
@@ -674,6 +678,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                      fault_response=args.fault_response)
     progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs", getattr(args, "quiet", False))
     try:
+        _say_if_compiling("sweep")
         summary, notes = main_sweep(spec, robots, seeds, args.engine, args.address, out, progress, rates)
     finally:
         progress.close()
@@ -993,7 +998,9 @@ _COMPILING = {"simulate": ("lifelong", "_plan_robots"), "sweep": ("lifelong", "_
 
 def _say_if_compiling(command: str) -> None:
     """Tell the user, on stderr, that the kernels are compiling (the first
-    run after an install or an upgrade: 10 to 30 s of silence otherwise)."""
+    run after an install or an upgrade: 10 to 30 s of silence otherwise).
+    Each command says it once its input has been read and checked, so that
+    a mistake is still one error line."""
     import importlib
 
     from fleet.planners import _jit
@@ -1016,8 +1023,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     args.given = _given_dests(argv)
     try:
-        if args.command in _COMPILING:
-            _say_if_compiling(args.command)
         return args.func(args)
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)
