@@ -23,7 +23,7 @@ Figures per run:
   0 is the max); "without learning" subtracts the table's learning seconds
   (``RouteTable.stats["seconds"]``) from the mean;
 - throughput (tasks finished per step) and its share of the free-flow bound
-  (``fleet.sim._free_flow``: robots / the mean BFS distance between
+  (``fleet.sim.free_flow``: robots / the mean BFS distance between
   endpoints, from 512 sampled endpoints);
 - collisions (the env's) and stalls (a deadlock break: more than half the
   fleet without progress for 20 steps); ``simulate`` checks every step with
@@ -118,7 +118,7 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
 
         from fleet.envs.maps import read_map
         from fleet.planners.routes import RouteTable
-        from fleet.sim import _free_flow, simulate
+        from fleet.sim import free_flow, simulate
 
         path, robots, _, _ = RUNS[name]
         t0 = time.perf_counter()
@@ -135,7 +135,7 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
         wall = time.perf_counter() - t0
         peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
         learned = table.stats["seconds"]
-        free = _free_flow(w, robots)
+        free = free_flow(w, robots)
         res = {
             "name": name, "map": path.name, "robots": robots, "steps": r.steps, "seed": seed,
             "ms_per_step": r.ms_per_step, "ms_per_step_max": r.metrics["ms_per_step_max"],

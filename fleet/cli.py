@@ -1003,11 +1003,11 @@ def _say_if_compiling(command: str) -> None:
     a mistake is still one error line."""
     import importlib
 
-    from fleet.planners import _jit
+    from fleet.planners import kernel_cache
 
     module, name = _COMPILING[command]
     kernel = getattr(importlib.import_module(f"fleet.planners.{module}"), name, None)
-    if kernel is not None and _jit.cold([kernel]):
+    if kernel is not None and kernel_cache.cold([kernel]):
         print("fleet: compiling the planner's kernels with numba (the first run after installing or upgrading "
               "only; 10 to 30 s) ...", file=sys.stderr, flush=True)
 

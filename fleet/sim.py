@@ -947,7 +947,7 @@ def _events(step, names, old_infos, infos, finished=(), hit=(), scheduler=None):
     return out
 
 
-def _free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work_steps: int = 0,
+def free_flow(warehouse: Warehouse, robots: int, tasks: str = "endpoints", work_steps: int = 0,
                sources: int = 512, seed: int = 0) -> float:
     """Tasks per step if nobody ever waited: robots divided by the mean trip.
 

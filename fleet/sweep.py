@@ -495,14 +495,14 @@ def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
 
 def _mean_trip(spec: SweepSpec) -> float:
     from fleet.envs.maps import load_map, parse_cells
-    from fleet.sim import _free_flow, order_source
+    from fleet.sim import free_flow, order_source
 
     w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
     work = 0
     if spec.tasks == "pickpack":
         src = order_source(spec.pick_time, spec.drop_time)
         work = src.pick_steps + src.drop_steps
-    return 1.0 / _free_flow(w, 1, spec.tasks, work)
+    return 1.0 / free_flow(w, 1, spec.tasks, work)
 
 
 def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None,

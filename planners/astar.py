@@ -37,7 +37,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fleet.planners import _jit, flat_reservations
+from fleet.planners import flat_reservations, kernel_cache
 from fleet.planners.flat_reservations import cell_free, move_free
 
 __all__ = ["NO_ROUTE", "SearchSpace", "windowed_astar"]
@@ -241,4 +241,4 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
     return -1
 
 
-_jit.refresh(__name__, globals(), [flat_reservations])
+kernel_cache.refresh(__name__, globals(), [flat_reservations])

@@ -250,7 +250,7 @@ def _components(nb, deg):
 
 # -------------------------------------------------------------- utilities
 @numba.njit(cache=True)
-def _rand(state):
+def xorshift(state):
     """xorshift64 (Marsaglia 2003): explicit state, so one seed gives one plan."""
     x = state[0]
     x ^= x << np.uint64(13)
@@ -262,7 +262,7 @@ def _rand(state):
 
 @numba.njit(cache=True)
 def _uniform(state):
-    return float(_rand(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+    return float(xorshift(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
 
 
 @numba.njit(cache=True)
@@ -457,7 +457,7 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
         cand[i, k] = u
         key[k] = float(pool[r, u]) + _uniform(rng)
     if guide[0].size:  # the robot's spread route from here goes first (fleet.planners.suo)
-        w = _guided(guide[0], guide[1], np.int64(i) * nb.shape[0] + v)
+        w = guided(guide[0], guide[1], np.int64(i) * nb.shape[0] + v)
         for k in range(k_n):
             if cand[i, k] == w:
                 key[k] = -1.0
@@ -476,16 +476,16 @@ def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, 
 
 
 @numba.njit(cache=True)
-def _guide_slot(key, mask):
-    """Home slot of ``key`` in a guide table (``fleet.planners.suo`` writes it, ``_guided`` reads it)."""
+def guide_slot(key, mask):
+    """Home slot of ``key`` in a guide table (``fleet.planners.suo`` writes it, ``guided`` reads it)."""
     return (np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) >> np.uint64(17)) & np.uint64(mask)
 
 
 @numba.njit(cache=True)
-def _guided(keys, vals, key):
+def guided(keys, vals, key):
     """The spread route's next cell stored under ``key`` (``fleet.planners.suo``'s table); -1 if none."""
     mask = keys.shape[0] - 1
-    s = _guide_slot(key, mask)
+    s = guide_slot(key, mask)
     while keys[s] != -1:
         if keys[s] == key:
             return vals[s]
@@ -746,7 +746,7 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                 # LaCAM*: now and then resume from a random open node (lacam3's
                 # 1 %), and drop nodes that cannot lead to a cheaper plan
                 if _uniform(rng) < 0.01:
-                    top = open_[np.int64(_rand(rng) % np.uint64(n_open))]
+                    top = open_[np.int64(xorshift(rng) % np.uint64(n_open))]
                     picked = True
                 if cost[top] + h_cost[top] >= cost[goal]:
                     if not picked:
@@ -769,7 +769,7 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                 for k in range(k_n):
                     shuffled[k] = nb[v, k] if k < deg[v] else v
                 for k in range(k_n - 1, 0, -1):
-                    r = int(_rand(rng) % np.uint64(k + 1))
+                    r = int(xorshift(rng) % np.uint64(k + 1))
                     shuffled[k], shuffled[r] = shuffled[r], shuffled[k]
                 if n_low + k_n > l_parent.size:
                     l_parent = _grown(l_parent, n_low + k_n)

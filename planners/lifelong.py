@@ -45,7 +45,7 @@ import numpy as np
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Warehouse
-from fleet.planners import _jit, astar, flat_reservations
+from fleet.planners import astar, flat_reservations, kernel_cache
 from fleet.planners.astar import SearchSpace, windowed_astar
 from fleet.planners.errors import SchedulerError
 from fleet.planners.flat_reservations import (
@@ -59,7 +59,7 @@ from fleet.planners.flat_reservations import (
     step_holder,
     unhold,
 )
-from fleet.planners.pibt import _pibt
+from fleet.planners.pibt import pibt_kernel
 from fleet.planners.routes import DEFAULT_MEMORY, RouteTable
 
 __all__ = ["LifelongScheduler"]
@@ -679,7 +679,7 @@ class LifelongScheduler:
         the turn model PIBT's costs count the turns: a robot pushed aside
         goes ahead if it can."""
         heads = self._headings if self.motion == "turn" else np.zeros(0, dtype=np.int64)
-        return _pibt(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie, heads,
+        return pibt_kernel(cells, self._nbr, pool, rows, self._free_cost, big, order, preferred, working, tie, heads,
                      *turn_rows)
 
     def _reachable(self, cells, goals, busy, pool, rows, big, t) -> np.ndarray:
@@ -765,4 +765,4 @@ class LifelongScheduler:
         self.stats["expansions"] += self._space.expanded - expanded
 
 
-_jit.refresh(__name__, globals(), [astar, flat_reservations])
+kernel_cache.refresh(__name__, globals(), [astar, flat_reservations])

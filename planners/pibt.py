@@ -99,7 +99,7 @@ def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out, 
 
 
 @numba.njit(cache=True)
-def _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, heads, tpool, trows, tbig):
+def pibt_kernel(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, heads, tpool, trows, tbig):
     n_cells = nbr.shape[0]
     n = cells.shape[0]
     to = np.full(n, _NIL, dtype=np.int64)
@@ -211,4 +211,4 @@ def pibt_step(
         raise ValueError("cells must be distinct cell ids of the map")
     big = int(np.iinfo(pool.dtype).max) if np.issubdtype(pool.dtype, np.integer) else 1 << 62
     none = np.zeros(0, dtype=np.int64)
-    return _pibt(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, none, pool[:0], rows, big)
+    return pibt_kernel(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, none, pool[:0], rows, big)

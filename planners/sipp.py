@@ -39,7 +39,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fleet.planners import _jit, intervals
+from fleet.planners import intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
 __all__ = ["FOUND", "GROW", "NO_PATH", "SippSpace", "sipp"]
@@ -279,4 +279,4 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
 
 
 # The kernels above carry compiled copies of the accessors: rebuild them when those change (numba issue 6845).
-_jit.refresh(__name__, globals(), [intervals])
+kernel_cache.refresh(__name__, globals(), [intervals])

@@ -44,8 +44,8 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from fleet.planners import _jit, lacam
-from fleet.planners.lacam import _guide_slot, _guided, _rand
+from fleet.planners import kernel_cache, lacam
+from fleet.planners.lacam import guide_slot, guided, xorshift
 
 __all__ = ["scatter", "spread_route"]
 
@@ -117,7 +117,7 @@ def spread_route(
     """Robot ``robot``'s spread route from ``start`` to ``goal`` read back from ``scatter``'s table."""
     route = [int(start)]
     while route[-1] != goal:
-        nxt = _guided(keys, next_cells, np.int64(robot) * n_cells + route[-1])
+        nxt = guided(keys, next_cells, np.int64(robot) * n_cells + route[-1])
         if nxt < 0:
             break
         route.append(int(nxt))
@@ -238,7 +238,7 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
     timed_out = False
     while passes < max_passes:
         for k in range(n - 1, 0, -1):  # a new random order (Fisher-Yates)
-            j = np.int64(_rand(rng) % np.uint64(k + 1))
+            j = np.int64(xorshift(rng) % np.uint64(k + 1))
             order[k], order[j] = order[j], order[k]
         for k in range(n):
             if (k & 255) == 0 and deadline >= 0.0:
@@ -323,7 +323,7 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
     for i in range(n):
         for t in range(kept_len[i]):
             key = np.int64(i) * n_cells + kept[i, t]
-            sl = _guide_slot(key, mask)
+            sl = guide_slot(key, mask)
             while keys[sl] != -1 and keys[sl] != key:
                 sl = (sl + np.uint64(1)) & np.uint64(mask)
             keys[sl] = key  # a route never visits a cell twice (closed per cell)
@@ -332,4 +332,4 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
 
 
 # The kernels above carry compiled copies of lacam's helpers: rebuild them when it changes (numba issue 6845).
-_jit.refresh(__name__, globals(), [lacam])
+kernel_cache.refresh(__name__, globals(), [lacam])

@@ -131,10 +131,10 @@ PROBES = [
 
 @pytest.mark.parametrize(("argv", "expected"), PROBES, ids=[" ".join(a)[:60] for a, _ in PROBES])
 def test_a_mistake_is_one_error_line_and_status_2(files, capsys, tmp_path, monkeypatch, argv, expected):
-    from fleet.planners import _jit
+    from fleet.planners import kernel_cache
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(_jit, "cold", lambda kernels: True)  # as on a first run: no "compiling" line before the error
+    monkeypatch.setattr(kernel_cache, "cold", lambda kernels: True)  # a first run: no "compiling" line first
     argv = [re.sub(r"\{([^}]+)\}", lambda m: files[m.group(1)], a) for a in argv]
     before = {p: p.stat().st_size for p in tmp_path.iterdir() if p.is_file()}
     code = main(argv)

@@ -395,22 +395,22 @@ def test_sweep_with_a_wrong_ray_address_fails_at_once_naming_it(capsys, tmp_path
 
 
 def test_the_first_run_says_the_kernels_are_compiling_and_a_cached_one_does_not(tmp_path, monkeypatch, capsys):
-    """``_jit.cold`` reads numba's own cache index: a fresh kernel is cold
+    """``kernel_cache.cold`` reads numba's own cache index: a fresh kernel is cold
     until its first call has compiled and saved it."""
     import importlib.util
 
-    from fleet.planners import _jit
+    from fleet.planners import kernel_cache
 
     src = tmp_path / "tiny_kernel.py"
     src.write_text("import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n    return 2 * x\n")
     spec = importlib.util.spec_from_file_location("tiny_kernel", src)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert _jit.cold([mod.twice])
+    assert kernel_cache.cold([mod.twice])
     assert mod.twice(21) == 42
-    assert not _jit.cold([mod.twice])
+    assert not kernel_cache.cold([mod.twice])
     argv = ["simulate", "--robots", "2", "--steps", "2", "--record", "none"]
     for cold in (True, False):
-        monkeypatch.setattr(_jit, "cold", lambda kernels, cold=cold: cold)
+        monkeypatch.setattr(kernel_cache, "cold", lambda kernels, cold=cold: cold)
         code, _, err = run(capsys, *argv)
         assert code == 0 and ("compiling the planner's kernels" in err) == cold

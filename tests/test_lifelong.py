@@ -17,7 +17,6 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -470,14 +469,14 @@ def test_lifelong_errors_are_named():
 
 # ============================================================ numba cache
 def test_a_kernel_cache_follows_the_modules_it_calls(tmp_path):
-    """numba keys a cached kernel on its own file only; ``fleet.planners._jit.refresh``
+    """numba keys a cached kernel on its own file only; ``fleet.planners.kernel_cache.refresh``
     flushes it when a module whose kernels it calls changes (else the second
     run below would load the stale machine code and print 20 again)."""
     (tmp_path / "dep.py").write_text("import numba\n\n\n@numba.njit(cache=True)\ndef g(x):\n    return x + 1\n")
     (tmp_path / "user.py").write_text(
-        "import numba\nimport dep\nfrom planners import _jit\n\n\n@numba.njit(cache=True)\ndef f(x):\n"
-        "    return dep.g(x) * 10\n\n\n_jit.refresh(__name__, globals(), [dep])\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(Path(__file__).resolve().parents[1])])}
+        "import numba\nimport dep\nfrom fleet.planners import kernel_cache\n\n\n@numba.njit(cache=True)\n"
+        "def f(x):\n    return dep.g(x) * 10\n\n\nkernel_cache.refresh(__name__, globals(), [dep])\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}  # fleet itself from the installed package
 
     def run() -> str:
         return subprocess.run([sys.executable, "-c", "import user; print(user.f(1))"], cwd=tmp_path, env=env,

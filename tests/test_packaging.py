@@ -116,3 +116,19 @@ def test_the_wheel_lives_beside_pypis_envs_and_planners_and_outlives_their_remov
     assert "tasks completed" in run(*argv).stdout
     run(py, "-m", "pip", "uninstall", "-y", "-q", "envs", "planners")
     assert "tasks completed" in run(*argv).stdout
+
+
+def test_no_module_imports_another_modules_private_names():
+    """``from fleet.x import _name`` across modules couples one module to
+    another's internals: what two modules share is public, named without the
+    underscore (issue 21). Tests may reach inside; the package may not."""
+    bad = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("fleet"):
+                    private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+                    if private:
+                        bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: from {node.module} import "
+                                   + ", ".join(private))
+    assert not bad, "private names imported from other modules:\n" + "\n".join(bad)
