@@ -375,6 +375,12 @@ class WarehouseEnv(ParallelEnv):
         return np.array(ids, dtype=np.intp)
 
     # -------------------------------------------------------------- reset
+    @property
+    def faults(self) -> Faults | None:
+        """This episode's fault state (delays, breakdowns, robot-steps lost,
+        the delay log), or None without a fault model or before ``reset``."""
+        return self._faults
+
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)

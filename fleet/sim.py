@@ -355,7 +355,7 @@ def simulate(
         summary["pool"] = {"tasks_finished": source.finished, "errands": len(source.events), "ticks": env.ticks,
                            "ticks_per_action": agent_counter}
     if env.fault_model is not None:
-        f = env._faults
+        f = env.faults
         span = env.ticks if agent_counter > 1 else metrics.steps  # with ticks per action, faults count ticks
         summary["faults"] = {"delays": f.delays, "breakdowns": f.breakdowns, "robot_steps_lost": f.lost,
                              "robot_steps_lost_share": f.lost / max(1, span * robots),
@@ -664,7 +664,7 @@ def _write_lorr(out, source, env) -> None:
     p = source.problem
     cells = env.warehouse.cells
     tasks = [(k, t, [tuple(int(v) for v in cells[c]) for c in p.task_cells(line)]) for k, t, line in source.reveal_log]
-    f = env._faults
+    f = env.faults
     out.write(tasks_finished=source.finished, events=source.events, tasks=tasks,
               delays=f.delay_log if f is not None else [], schedule=source.schedule_log)
 

@@ -92,14 +92,14 @@ def _serve(steps_in: Any, conn: Any, others: Any, failed_flag: Any, args: tuple,
         try:
             kind, payload = pickle.loads(steps_in.recv_bytes())
         except (EOFError, OSError):  # the loop's process ended without closing: finish the file
-            rec._stopped(False, "because the run's process ended without closing the recording")
+            rec.stopped(False, "because the run's process ended without closing the recording")
             rec.close()
             return
         if kind == "close":
             error = None
             try:
                 if payload is not None and not failed:
-                    rec._stopped(*payload)
+                    rec.stopped(*payload)
                 rec.close()
             except RecordingError as exc:
                 error = str(exc)

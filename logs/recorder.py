@@ -403,11 +403,13 @@ class Recorder:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
         if exc_type is not None:
-            self._stopped(*stop_reason(exc_type, exc))
+            self.stopped(*stop_reason(exc_type, exc))
         self.close()
 
-    def _stopped(self, interrupt: bool, why: str) -> None:
-        """Log why the run ended (an ``interrupted`` event at the last recorded step)."""
+    def stopped(self, interrupt: bool, why: str) -> None:
+        """Log why the run ended (an ``interrupted`` event at the last recorded
+        step): ``interrupt`` for Ctrl-C (a warning), else an error; ``why`` ends
+        the event's text. Nothing before the first step or after ``close``."""
         if self._closed or self._last_step is None:
             return
         level = "warning" if interrupt else "error"
