@@ -355,7 +355,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     elif plan.solved:
         ratio = plan.sum_of_costs / plan.lower_bound if plan.lower_bound else 1.0
         # The bound is the sum of the table's trip lengths: a lower bound only where they are shortest.
-        certified = not hasattr(table, "is_optimal") or table.is_optimal()
+        certified = table.is_optimal()
         bound = "lower bound" if certified else "sum of the table's trips (not a lower bound: the table is not optimal)"
         print(f"solved {len(agents)} robots on {warehouse.name}: sum of costs {plan.sum_of_costs} "
               f"({ratio:.4f} x the {bound} {plan.lower_bound}), makespan {plan.makespan}")

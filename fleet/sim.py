@@ -240,8 +240,7 @@ def simulate(
     policy = SchedulerPolicy(w, scheduler, names, fault_response, motion, ticks=agent_counter)
     policy.faults(env.fault_events, env.state)
     first_goals = np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None])
-    if hasattr(table, "learn"):  # learned ahead: the routes to the goals the robots start with
-        table.learn(first_goals)
+    table.learn(first_goals)  # learned ahead: the routes to the goals the robots start with
     if scheduler.turn_table is not None:  # and the turn model's routes over headings
         scheduler.turn_table.learn(first_goals)
     scheduler.reset(len(names))  # set up before the first step, which then only plans

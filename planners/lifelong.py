@@ -61,6 +61,7 @@ from fleet.planners.flat_reservations import (
 )
 from fleet.planners.pibt import pibt_kernel
 from fleet.planners.routes import DEFAULT_MEMORY, RouteTable
+from fleet.planners.tables import RouteSource
 
 __all__ = ["LifelongScheduler"]
 
@@ -390,7 +391,7 @@ class LifelongScheduler:
     def __init__(
         self,
         warehouse: Warehouse,
-        table,
+        table: RouteSource,
         *,
         window: int = 32,
         replan: int = 16,
@@ -435,7 +436,7 @@ class LifelongScheduler:
                                   headings=4 if motion == "turn" else 1)
         self.reset(0)
 
-    def set_table(self, table) -> None:
+    def set_table(self, table: RouteSource) -> None:
         """Route by ``table`` (of this map) from now on; plans already made are
         kept until their next replan."""
         if table.warehouse.content_hash != self.w.content_hash:
@@ -710,7 +711,7 @@ class LifelongScheduler:
         if ids.size and (ids[0] < 0 or ids[-1] >= self.n_cells):
             bad = int(ids[0] if ids[0] < 0 else ids[-1])
             raise SchedulerError(f"closed cell id {bad} is not a cell of {self.w.name}")
-        if not hasattr(self.table, "set_closed"):
+        if not isinstance(self.table, RouteTable):
             raise SchedulerError("closing cells needs a route table learned on demand "
                                  "(fleet.planners.routes.RouteTable)")
         self.table.set_closed(ids)

@@ -42,6 +42,7 @@ from fleet.planners.intervals import FOREVER, IntervalTable, occupant
 from fleet.planners.lacam import NoSolution, lacam
 from fleet.planners.sipp import FOUND, GROW, SippSpace, sipp
 from fleet.planners.suo import scatter
+from fleet.planners.tables import RouteSource
 
 __all__ = ["Plan", "Scheduler", "UnsolvableError"]
 
@@ -113,7 +114,7 @@ class Scheduler:
     #: expansions on the plateaus of equally short grid routes.
     inflate = 1.05
 
-    def __init__(self, warehouse: Warehouse, table, seed: int = 0) -> None:
+    def __init__(self, warehouse: Warehouse, table: RouteSource, seed: int = 0) -> None:
         if table.warehouse.content_hash != warehouse.content_hash:
             raise SchedulerError("the Q-table was trained on another map")
         self.w = warehouse

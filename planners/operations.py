@@ -74,6 +74,7 @@ from fleet.envs.maps import Warehouse
 from fleet.planners.errors import SchedulerError
 from fleet.planners.guidance import DENSE, LANE_COST, crisscross
 from fleet.planners.lifelong import LifelongScheduler
+from fleet.planners.tables import RouteSource
 
 __all__ = ["OperationScheduler", "operation_table"]
 
@@ -714,10 +715,10 @@ class OperationScheduler(LifelongScheduler):
     #: ``step`` sets ``actions``, the world's actions, and counts its budget from ``started``
     plans_actions = True
 
-    def __init__(self, warehouse: Warehouse, table, *, window: int = 32, replan: int = 16, depth: int | None = None,
-                 step_budget: float | None = None, step_iterations: int | None = None, neighbourhood: int = 8,
-                 penalty: float = 10.0, threads: int = 2, lanes: float | None = None, stuck_window: int = 20,
-                 seed: int = 0, motion: str = "grid") -> None:
+    def __init__(self, warehouse: Warehouse, table: RouteSource, *, window: int = 32, replan: int = 16,
+                 depth: int | None = None, step_budget: float | None = None, step_iterations: int | None = None,
+                 neighbourhood: int = 8, penalty: float = 10.0, threads: int = 2, lanes: float | None = None,
+                 stuck_window: int = 20, seed: int = 0, motion: str = "grid") -> None:
         if step_budget is not None and (isinstance(step_budget, bool) or not isinstance(step_budget, (int, float))
                                         or not 0 < step_budget < 1e6):
             raise SchedulerError(f"step_budget must be a number of seconds above 0, got {step_budget!r}")

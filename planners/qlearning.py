@@ -296,6 +296,10 @@ class QTable:
         act = _argmax4([self.q[i, :, a] for a in range(4)])
         return self.warehouse.neighbors[np.arange(self.warehouse.n_cells), act]
 
+    def learn(self, goal_ids: Sequence[int] | np.ndarray | None = None) -> None:
+        """Nothing to do: a dense table learned every goal up front (``rows``
+        names any goal it does not hold)."""
+
     def is_optimal(self) -> bool:
         """True when every greedy route is shortest (BFS-free certificate)."""
         return _certify(self.steps, self.warehouse.neighbors, self.warehouse.shelf)

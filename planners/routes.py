@@ -503,6 +503,11 @@ class RouteTable:
         todo = [g for g in dict.fromkeys(ids.tolist()) if g not in self._lru]
         self._learn(todo, set(), progress, total=len(todo))
 
+    def is_optimal(self) -> bool:
+        """True: every slice is learned until it passes the BFS-free certificate
+        (``fleet.planners.qlearning``), so every greedy route is a shortest one."""
+        return True
+
     def next_cells(self, goal_id: int) -> np.ndarray:
         """``(n_states,)`` the state (a cell in the grid model) each greedy
         action leads to on the way to ``goal_id`` (``warehouse.shelf``, or in
