@@ -60,9 +60,8 @@ Without the maps it says so and exits 0; without the binary it runs ours only.
 Building lacam3 (commit 1a269b7 of github.com/Kei18/lacam3, with its
 submodule p-ranav/argparse at 69dabd8 in ``third_party/argparse``)::
 
-    git clone --recursive https://github.com/Kei18/lacam3.git ../peers/lacam3
-    cmake -S ../peers/lacam3 -B ../peers/lacam3/build -DCMAKE_BUILD_TYPE=Release
-    make -C ../peers/lacam3/build -j2 main
+    git clone --recursive https://github.com/Kei18/lacam3.git ../peers/lacam3   (or a snapshot, and argparse's)
+    bash bench/peers/build_lacam3.sh ../peers/lacam3 [ARGPARSE_SRC]
     mkdir -p ../peers/maps && cp ../peers/lacam3/scripts/map/{maze-128-128-1,den520d}.map ../peers/maps/
 
 Run from the repository root::

@@ -66,7 +66,7 @@ from _report import (  # bench/ is on sys.path when a script in it runs
 ROOT = Path(__file__).resolve().parents[1]
 MAPS_DIR = ROOT.parent / "shared" / "maps"
 PEER_MAPS = peer("FLEET_PEER_MAPS") or Path("FLEET_PEER_MAPS-is-not-set")  # MovingAI maps beyond ../shared/maps
-LACAM3 = peer("FLEET_LACAM3")  # lacam3 binary (built as bench/lacam.py says), None where unset
+LACAM3 = peer("FLEET_LACAM3")  # lacam3 binary (bench/peers/build_lacam3.sh), None where unset
 MEMORY = 4 << 30  # bytes: a run is killed above this resident memory; fleet's address space is capped there too
 IMPROVE_SHARE = 0.6  # LNS until this share of the time left after learning
 SLACK = 30.0  # seconds over the target before a run is killed
