@@ -29,7 +29,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_config", "read_text_file"]
+__all__ = ["ConfigError", "SIMULATE_CHOICES", "SIMULATE_KEYS", "line_of", "load_config"]
 
 #: ``fleet simulate``'s settings and their types.
 SIMULATE_KEYS: dict[str, type | tuple[type, ...]] = {
@@ -75,12 +75,6 @@ class ConfigError(FleetError):
     """A configuration file that cannot be used (names the file, line and key)."""
 
 
-def read_text_file(path: Path, what: str, kind: str, error: type[FleetError] = FleetError) -> str:
-    """``fleet.envs.files.read_text``: the text of a ``what`` file (configuration,
-    scenario, baseline), or ``error`` naming the file and what is wrong."""
-    return read_text(path, what, kind, error)
-
-
 def line_of(text: str, key: str) -> int:
     for n, line in enumerate(text.splitlines(), start=1):
         if re.match(rf"\s*{re.escape(key)}\s*=", line):
@@ -94,7 +88,7 @@ def load_config(
     """The settings in ``path``, checked against ``keys`` (name -> type) and
     ``choices`` (name -> the values allowed)."""
     path = Path(path)
-    text = read_text_file(path, "configuration", "TOML", ConfigError)
+    text = read_text(path, "configuration", "TOML", ConfigError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

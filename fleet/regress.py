@@ -41,8 +41,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fleet.config import read_text_file
 from fleet.envs.errors import FleetError
+from fleet.envs.files import read_text
 from fleet.envs.maps import Warehouse, load_map, parse_map
 
 if sys.version_info >= (3, 11):
@@ -113,7 +113,7 @@ def load_scenario(path: str | Path) -> Scenario:
     if path.name.endswith(".baseline.toml"):
         raise ScenarioFileError(f"{path}: a baseline is NAME.baseline.json (JSON, written by --update), and a "
                                 ".toml file here is read as a scenario: rename or remove it")
-    text = read_text_file(path, "scenario", "TOML", ScenarioFileError)
+    text = read_text(path, "scenario", "TOML", ScenarioFileError)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -216,7 +216,7 @@ _BASELINE_KEYS = ("sum_of_costs", "makespan", "throughput", "lower_bound")
 def load_baseline(path: Path) -> dict:
     """A baseline file: a JSON object of numbers, checked; a ``ScenarioFileError``
     names the file and what is wrong with it."""
-    text = read_text_file(path, "baseline", "JSON", ScenarioFileError)
+    text = read_text(path, "baseline", "JSON", ScenarioFileError)
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
