@@ -30,6 +30,17 @@ def _name(requirement: str) -> str:
     return requirement.strip().lower().replace("_", "-")
 
 
+def _imports():
+    """Every absolute import in the four folders: ``(path, node, module names)``."""
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(), str(path))):
+                if isinstance(node, ast.Import):
+                    yield path, node, [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    yield path, node, [node.module]
+
+
 def test_metadata_names_a_free_distribution_an_spdx_licence_and_its_file():
     p = _project()
     assert p["name"] == "fleet-planner"  # "fleet" on the package index is another project
@@ -47,21 +58,13 @@ def test_every_third_party_import_is_a_declared_dependency():
     dists = metadata.packages_distributions()
     stdlib = set(sys.stdlib_module_names)
     missing = []
-    for package in PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            for node in ast.walk(ast.parse(path.read_text(), str(path))):
-                if isinstance(node, ast.Import):
-                    names = [a.name for a in node.names]
-                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                    names = [node.module]
-                else:
-                    continue
-                for top in {n.split(".")[0] for n in names}:
-                    if top in stdlib or top in PACKAGES or top == "__future__":
-                        continue
-                    owners = {_name(d) for d in dists.get(top, [top])}
-                    if not owners & (declared | extras):
-                        missing.append(f"{path.relative_to(ROOT)}:{node.lineno}: {top} ({', '.join(owners)})")
+    for path, node, names in _imports():
+        for top in {n.split(".")[0] for n in names}:
+            if top in stdlib or top in PACKAGES or top == "__future__":
+                continue
+            owners = {_name(d) for d in dists.get(top, [top])}
+            if not owners & (declared | extras):
+                missing.append(f"{path.relative_to(ROOT)}:{node.lineno}: {top} ({', '.join(owners)})")
     assert not missing, "imported but not declared in pyproject.toml:\n" + "\n".join(missing)
 
 
@@ -76,12 +79,10 @@ def test_the_distribution_installs_one_import_package_fleet():
         "fleet", "fleet.envs", "fleet.planners", "fleet.logs"]
     for package, folder in ((fleet.envs, "envs"), (fleet.planners, "planners"), (fleet.logs, "logs")):
         assert Path(package.__file__).resolve() == ROOT / folder / "__init__.py"
-    for path in sorted(ROOT.glob("*/*.py")):
-        if path.parent.name in PACKAGES:
-            for node in ast.walk(ast.parse(path.read_text(), str(path))):
-                if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-                    assert node.module.split(".")[0] not in ("envs", "planners", "logs"), \
-                        f"{path.relative_to(ROOT)}:{node.lineno}: imports {node.module}, not fleet.{node.module}"
+    for path, node, names in _imports():
+        for name in names:
+            assert name.split(".")[0] not in ("envs", "planners", "logs"), \
+                f"{path.relative_to(ROOT)}:{node.lineno}: imports {name}, not fleet.{name}"
 
 
 def test_the_wheel_lives_beside_pypis_envs_and_planners_and_outlives_their_removal(tmp_path):
@@ -123,12 +124,9 @@ def test_no_module_imports_another_modules_private_names():
     another's internals: what two modules share is public, named without the
     underscore (issue 21). Tests may reach inside; the package may not."""
     bad = []
-    for package in PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            for node in ast.walk(ast.parse(path.read_text(), str(path))):
-                if isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").startswith("fleet"):
-                    private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
-                    if private:
-                        bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: from {node.module} import "
-                                   + ", ".join(private))
+    for path, node, _ in _imports():
+        if isinstance(node, ast.ImportFrom) and node.module.startswith("fleet"):
+            private = [a.name for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+            if private:
+                bad.append(f"{path.relative_to(ROOT)}:{node.lineno}: from {node.module} import " + ", ".join(private))
     assert not bad, "private names imported from other modules:\n" + "\n".join(bad)
