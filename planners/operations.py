@@ -51,9 +51,9 @@ window, exact for each robot: every operation is tried), and keep the change
 if the fleet's windowed cost went down. The LNS works in two bands of rows
 at once, a thread each (numba's ``prange``), the bands ``depth`` rows clear
 of the line between them, so no thread reads what the other writes and the
-plan does not depend on their timing: 1.69 to 1.89 times the neighbourhoods
+plan does not depend on their timing: 1.42 to 1.89 times the neighbourhoods
 a second of one thread (``python bench/anytime.py --lns-rate``, 400 and 600
-robots on random-32-32-20). Only each robot's first action is
+robots on random-32-32-20, six runs). Only each robot's first action is
 executed; the next step plans again, each robot's last plan first among its
 candidates where it still holds.
 
