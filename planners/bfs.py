@@ -15,6 +15,7 @@ import numba
 import numpy as np
 
 from fleet.envs.maps import Warehouse
+from fleet.planners import kernel_cache
 
 __all__ = ["distance_table", "lone_tasks", "optimal_fraction"]
 
@@ -138,3 +139,5 @@ def lone_tasks(warehouse: Warehouse, starts: Sequence[int], headings: Sequence[i
     _lone_tasks(nbr, starts, np.ascontiguousarray(headings, dtype=np.int64) % 4, tasks, np.arange(n, dtype=np.int64),
                 stride, wrap, int(steps), out)
     return out
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -55,6 +55,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from fleet.planners import kernel_cache
+
 __all__ = [
     "EMPTY",
     "FlatReservations",
@@ -305,3 +307,5 @@ class FlatReservations:
         cell, layer = np.divmod(slots, self.depth)
         t = self.now + (layer - self.now) % self.depth
         return sorted(zip(t.tolist(), cell.tolist(), self._ring[slots].tolist(), strict=True))
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -39,6 +39,8 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from fleet.planners import kernel_cache
+
 __all__ = [
     "FOREVER",
     "IntervalTable",
@@ -285,3 +287,5 @@ class IntervalTable:
         o, n = int(self._off[c]), int(self._cnt[c])
         return list(zip(self._lo[o:o + n].tolist(), self._hi[o:o + n].tolist(), self._who[o:o + n].tolist(),
                         strict=True))
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -3,10 +3,12 @@
 numba keys a cached kernel on its own source file and bytecode only. A kernel
 that calls the compiled functions of another module carries their machine
 code in its own cache entry, so after that other module changes it would load
-the stale copy (numba issue 6845). ``refresh`` flushes a module's kernel
-caches when the sources it depends on differ from those its cache was built
-from; the modules with such kernels call it once, at import, before any
-kernel runs.
+the stale copy (numba issue 6845). A cache entry also names the module its
+kernel was compiled in, so a kernel cached under one import name (the
+package's before a rename) fails to load under another. ``refresh`` flushes
+a module's kernel caches when its import name or the sources it depends on
+differ from those its cache was built with; every module with cached kernels
+calls it once, at import, before any kernel runs.
 """
 
 from __future__ import annotations
@@ -21,12 +23,13 @@ __all__ = ["cold", "refresh"]
 def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:
     """Flush the caches of ``module``'s kernels (the numba dispatchers in
     ``namespace`` defined there) if the sources of ``deps`` changed since
-    they were cached; True if it did."""
+    they were cached, or ``module`` is not the import name they were cached
+    under; True if it did."""
     kernels = [v for v in namespace.values()
                if getattr(v, "_cache", None) is not None and getattr(v, "__module__", None) == module]
     if not kernels:
         return False
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(module.encode())
     for dep in sorted(deps, key=lambda m: m.__name__):
         digest.update(dep.__name__.encode())
         digest.update(Path(dep.__file__).read_bytes())

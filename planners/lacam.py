@@ -63,6 +63,7 @@ import numba
 import numpy as np
 
 from fleet.envs.errors import FleetError
+from fleet.planners import kernel_cache
 
 __all__ = ["LaCAMError", "NoSolution", "lacam"]
 
@@ -1005,3 +1006,5 @@ def _backtrack(h, parent, conf, n):
         out[t] = conf[x * n : (x + 1) * n]
         x = parent[x]
     return out
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -71,6 +71,7 @@ import numpy as np
 
 from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT, WAIT
 from fleet.envs.maps import Warehouse
+from fleet.planners import kernel_cache
 from fleet.planners.errors import SchedulerError
 from fleet.planners.guidance import DENSE, LANE_COST, crisscross
 from fleet.planners.lifelong import LifelongScheduler
@@ -917,3 +918,5 @@ class OperationScheduler(LifelongScheduler):
         self.stats["lns_tried"] += int(stats[0])
         self.stats["lns_kept"] += int(stats[1])
         self.stats["lns_saved"] += float(stats[2])
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -27,6 +27,8 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from fleet.planners import kernel_cache
+
 __all__ = ["pibt_step"]
 
 _NIL = -1
@@ -212,3 +214,5 @@ def pibt_step(
     big = int(np.iinfo(pool.dtype).max) if np.issubdtype(pool.dtype, np.integer) else 1 << 62
     none = np.zeros(0, dtype=np.int64)
     return pibt_kernel(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, none, pool[:0], rows, big)
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -69,6 +69,7 @@ import numpy as np
 from fleet.envs.dynamics import HEADINGS, TURN_WAIT, turn_move
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Cell, Warehouse
+from fleet.planners import kernel_cache
 from fleet.planners.qlearning import QTable, QTableError, RouteError, read_table_file, transitions
 
 __all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory", "turn_transitions"]
@@ -640,3 +641,5 @@ def load_table(path: str | Path, warehouse: Warehouse, memory: int | str = DEFAU
         raise QTableError(f"{path}: the table was trained on another map ({data.get('map_name', '?')!s}), "
                           f"not on {warehouse.name}; retrain it with fleet train")
     return RouteTable._from_file(data, warehouse, path, memory)
+
+kernel_cache.refresh(__name__, globals(), [])

@@ -17,6 +17,7 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -486,3 +487,37 @@ def test_a_kernel_cache_follows_the_modules_it_calls(tmp_path):
     (tmp_path / "dep.py").write_text("import numba\n\n\n@numba.njit(cache=True)\ndef g(x):\n    return x + 2\n")
     assert run() == "30"
     assert run() == "30"  # and from the refreshed cache
+
+
+def test_a_kernel_cached_under_another_import_name_is_rebuilt(tmp_path):
+    """A cache entry names the module it was compiled in: after the package is
+    renamed (``planners`` became ``fleet.planners``) the same file's old entry
+    would fail to load with ModuleNotFoundError, unless ``refresh`` flushes it."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "k.py").write_text(
+        "import numba\nimport numpy as np\nfrom fleet.planners import kernel_cache\n\n\n@numba.njit(cache=True)\n"
+        "def f(x):\n    out = np.zeros(x + 1, np.int64)\n    out[x] = x + 1\n    return out[x]\n\n\n"
+        "kernel_cache.refresh(__name__, globals(), [])\n")
+
+    def run(path, module: str) -> str:
+        env = {**os.environ, "PYTHONPATH": str(path)}
+        return subprocess.run([sys.executable, "-c", f"import {module} as m; print(m.f(1))"], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, check=True).stdout.strip()
+
+    assert run(pkg, "k") == "2"  # cached as module k
+    assert run(tmp_path, "pkg.k") == "2"  # the same file as pkg.k
+
+
+def test_every_module_with_cached_kernels_refreshes_its_cache():
+    """The test above holds only for modules that call ``refresh``: a module
+    with ``cache=True`` kernels that does not would load entries cached under
+    its old import name and fail with ModuleNotFoundError (it did, after the
+    rename to one namespace)."""
+    import fleet.planners
+
+    root = Path(fleet.planners.__file__).parent
+    missing = [p.name for p in sorted(root.glob("*.py")) if p.name != "kernel_cache.py"
+               and "cache=True" in p.read_text() and "kernel_cache.refresh(__name__" not in p.read_text()]
+    assert not missing
