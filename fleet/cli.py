@@ -20,8 +20,8 @@ A user mistake (a bad map, a bad cell, a missing file) prints one line,
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import os
 import signal
 import sys
 from collections.abc import Sequence
@@ -30,12 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from fleet import __version__
-from fleet.config import SIMULATE_CHOICES
+from fleet.config import RunConfig, add_arguments, from_arguments
 from fleet.envs.errors import FleetError
-from fleet.envs.faults import DELAY_MODELS, DURATION_MODELS
 from fleet.envs.maps import Cell, Warehouse, load_map, parse_cells
+from fleet.outputs import output_path, same_file, write_safely
 from fleet.settings import check_settings
-from fleet.sim import DROP_TIME, FAULT_RESPONSES, PICK_TIME
 
 __all__ = ["main"]
 
@@ -45,8 +44,10 @@ __all__ = ["main"]
 #: station: 5.8 s in tutorial mode, 0.01 s by sweeps).
 AUTO_TUTORIAL_CELLS = 400
 AUTO_TUTORIAL_PAIRS = 20_000
-#: The picture formats ``--heatmap`` writes (matplotlib's, by the file's suffix).
-HEATMAP_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "tif", "tiff", "eps")
+#: ``fleet sweep``'s axes and output folder by default; every other setting of its runs is ``RunConfig``'s.
+SWEEP_ROBOTS = "2,4,6,8"
+SWEEP_SEEDS = "0-4"
+SWEEP_OUT = "runs/sweep"
 
 
 def _cell(text: str, what: str) -> Cell:
@@ -56,55 +57,6 @@ def _cell(text: str, what: str) -> Cell:
     if len(cells) != 1:
         raise FleetError(f"{what}: expected one R,C, got {text!r}")
     return cells[0]
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    try:
-        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
-    except OSError:
-        return False
-
-
-def _output(text: str, option: str, inputs: dict[str, Path] | None = None, folder: bool = False) -> Path:
-    """The path of an output file (or ``folder``), checked before the work
-    starts: not one of the run's ``inputs`` (option -> file), not a folder
-    where a file is meant (nor a file where a folder is), and its parent folder
-    made if it is missing. A ``FleetError`` names the option and the path."""
-    path = Path(text)
-    for given, source in (inputs or {}).items():
-        if source is not None and _same_file(path, Path(source)):
-            raise FleetError(f"{option} {text}: that is the {given} file of this run; write to another file")
-    if folder:
-        if path.exists() and not path.is_dir():
-            raise FleetError(f"{option} {text}: a file, not a folder")
-    elif path.is_dir():
-        raise FleetError(f"{option} {text}: a folder, not a file")
-    parent = path if folder else path.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise FleetError(f"{option} {text}: cannot make the folder {parent} ({exc.strerror or exc})") from None
-    if not os.access(parent, os.W_OK):
-        raise FleetError(f"{option} {text}: the folder {parent} is not writable")
-    if not folder and not path.exists():  # can a file be made here? (root passes os.access everywhere)
-        try:
-            path.open("ab").close()
-        except OSError as exc:
-            raise FleetError(f"{option} {text}: cannot write there ({exc.strerror or exc})") from None
-        path.unlink(missing_ok=True)
-    return path
-
-
-def _write_safely(path: Path, option: str, what: str, write):
-    """``write(path)`` and what it returns, with an ``OSError`` (a full disk) as a
-    ``FleetError`` and no half-written file left behind where there was none before."""
-    existed = path.exists()
-    try:
-        return write(path)
-    except OSError as exc:
-        if not existed and path.is_file():
-            path.unlink(missing_ok=True)
-        raise FleetError(f"{option} {path}: cannot write {what} ({exc.strerror or exc})") from None
 
 
 def _load(args: argparse.Namespace) -> Warehouse:
@@ -217,11 +169,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from fleet.planners.routes import RouteTable
 
     warehouse = _load(args)
-    out = _output(args.out, "--out", {"--map": warehouse.source})  # before the training, not after it
+    out = output_path(args.out, "--out", {"--map": warehouse.source})  # before the training, not after it
     goals = [_cell(g, "--goal") for g in args.goal] if args.goal else args.goals
     _say_if_compiling("train")
     table = _train(args, warehouse, goals, args.until_optimal)
-    _write_safely(out, "--out", "the table", table.save)
+    write_safely(out, "--out", "the table", table.save)
     if isinstance(table, RouteTable):
         # Every slice passed the BFS-free certificate as it was learned; BFS only on request.
         fraction = _bfs_fraction(table) if args.bfs_check else 1.0
@@ -377,188 +329,125 @@ def _cmd_regress(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
-def _apply_config(args: argparse.Namespace) -> None:
-    """Settings from ``--config`` for every option the command line does not give
-    (a value given on the command line wins, even when it equals the default)."""
-    from fleet.config import SIMULATE_CHOICES, SIMULATE_KEYS, load_config
-
-    for key, value in load_config(args.config, SIMULATE_KEYS, SIMULATE_CHOICES).items():
-        if key not in args.given:
-            setattr(args, key, value)
-
-
-def _given(args: argparse.Namespace, *options: str) -> list[str]:
-    """Which of these options the command line gives (in any spelling argparse takes)."""
-    return [o for o in options if o.lstrip("-").replace("-", "_") in args.given]
-
-
-def _suppress_defaults(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The same parser with no defaults: what it parses is what the command line gave."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for sub in action.choices.values():
-                _suppress_defaults(sub)
-        elif action.dest != "help":
-            action.default = argparse.SUPPRESS
-    parser._defaults.clear()
-    return parser
-
-
-def _given_dests(argv: list[str]) -> set[str]:
-    """The options (by their ``dest``) that ``argv`` gives."""
-    return set(vars(_suppress_defaults(build_parser()).parse_args(argv)))
+def _run_config(args: argparse.Namespace, **extra) -> RunConfig:
+    """The run's settings: the ``--config`` file's, then the options given (which win)."""
+    return from_arguments(args, getattr(args, "config", None), **extra)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from fleet.sim import goal_table, simulate
+    from fleet.setup import prepare
+    from fleet.sim import outputs, simulate
 
-    if args.config:
-        _apply_config(args)
-    problem = None
-    if args.problem:
-        from fleet.envs.lorr import LoRRTasks, read_problem
-
-        clash = _given(args, "--map", "--stations", "--robots", "--tasks", "--starts")
-        if clash:
-            raise FleetError(f"{', '.join(clash)}: the map, robots, starts and tasks come from --problem "
-                             f"{args.problem}; leave {'it' if len(clash) == 1 else 'them'} out")
-        problem = read_problem(args.problem)
-        warehouse, args.robots, args.tasks = problem.warehouse, problem.team_size, "problem"
-    else:
-        warehouse = _load(args)
-        for given in _given(args, "--ticks", "--lorr-output"):
-            raise FleetError(f"{given} is for League of Robot Runners problems: give one with --problem FILE.json")
-    if args.motion is None:  # a LoRR problem's robots turn; the others move in four directions
-        args.motion = "turn" if problem else "grid"
-    if args.lorr_output and args.motion != "turn":
-        raise FleetError("--lorr-output writes the Start-Kit's output, of turning robots: leave out --motion grid")
-    ticks_per_action = problem.agent_counter if problem is not None and args.motion == "turn" else 1
-    if args.ticks is not None and _given(args, "--steps"):
-        raise FleetError("--ticks and --steps both say how long to run: give one")
-    check_settings(vars(args))
-    _check_stations(warehouse, args.tasks)
-    _check_orders(args)
-    faults = _fault_model(args, warehouse)
-    if problem is not None and problem.delay is not None and problem.delay.p_delay > 0:
-        mine = _given(args, "--delay-p", "--delay-model", "--delay-steps", "--delay-durations")
-        if mine:
-            raise FleetError(f"{', '.join(mine)}: the delays come from the problem's delayConfig "
-                             f"({args.problem}); leave {'it' if len(mine) == 1 else 'them'} out")
-        more = {} if faults is None else {"breakdown_mtbf": faults.breakdown_mtbf, "breakdowns": faults.breakdowns,
-                                          "repair_steps": faults.repair_steps, "closures": faults.closures}
-        faults = problem.fault_model(**more)
-    if faults is not None and args.learn_congestion:
-        raise FleetError("--learn-congestion and faults (--delay-p, --breakdown-mtbf, --close) do not go together yet")
-    table = goal_table(warehouse, args.tasks, args.route_memory, dense=args.learn_congestion, motion=args.motion)
-    if args.record is None:  # the default: runs/<map or problem name>.mcap
-        args.record = f"runs/{problem.name if problem else warehouse.name}.mcap"
-    inputs = {"--map": warehouse.source, "--config": args.config}
-    if problem is not None:
-        inputs.update({"--problem": problem.source, "problem's map": warehouse.source})
-    if args.heatmap and Path(args.heatmap).suffix.lower().lstrip(".") not in HEATMAP_FORMATS:
-        raise FleetError(f"--heatmap {args.heatmap}: the picture's format comes from its suffix; use one of "
-                         f"{', '.join('.' + f for f in HEATMAP_FORMATS)}")
-    outputs: dict[str, Path] = {}
-    for opt, text in (("--record", args.record), ("--heatmap", args.heatmap), ("--lorr-output", args.lorr_output)):
-        if text and not (opt == "--record" and text == "none"):  # --record none: no recording
-            outputs[opt] = _output(text, opt, {**inputs, **outputs})
-    record = outputs.get("--record")
-    progress = _Progress(f"simulating {args.robots} robots", getattr(args, "quiet", False))
+    config = _run_config(args)
+    setup = prepare(config)
+    if config.record is None:  # the command line's default: runs/<map or problem name>.mcap
+        setup = dataclasses.replace(setup, config=config.replace(record=f"runs/{setup.name}.mcap"))
+    files = _check_outputs(setup, outputs, args.config)
+    progress = _Progress(f"simulating {setup.robots} robots", getattr(args, "quiet", False))
     try:
-        orders = {"pick_time": args.pick_time, "drop_time": args.drop_time, "order_rate": args.order_rate,
-                  "backlog": args.backlog} if args.tasks == "pickpack" else {}
-        if problem is None:
-            tasks, starts = args.tasks, args.starts
-        else:
-            from fleet.envs.lorr import LoRRPool
-
-            tasks = LoRRPool(problem) if problem.edition == 2026 else LoRRTasks(problem)
-            starts = problem.start_cells
-        ticks = args.ticks if args.ticks is not None else (args.steps * ticks_per_action if ticks_per_action > 1
-                                                           else None)
         _say_if_compiling("simulate")
-        result = simulate(warehouse, args.robots, args.steps, seed=args.seed, tasks=tasks, starts=starts,
-                          table=table, record=record, step_seconds=args.step_seconds, progress=progress,
-                          learn_congestion=args.learn_congestion, faults=faults,
-                          fault_response=args.fault_response, motion=args.motion, agent_counter=ticks_per_action,
-                          ticks=ticks, lorr_output=args.lorr_output, step_budget=args.step_budget,
-                          step_iterations=args.step_iterations, lanes=args.lanes, **orders)
+        result = simulate(setup=setup, progress=progress)
     finally:
         progress.close()
-    if args.heatmap:
-        from fleet.metrics import save_heatmap
-
-        note = _write_safely(Path(args.heatmap), "--heatmap", "the heatmap",
-                             lambda path: save_heatmap(warehouse, result.metrics["congestion"], path))
-        if note:
-            print(note, file=sys.stderr)
+    if "heatmap_note" in result.metrics:
+        print(result.metrics.pop("heatmap_note"), file=sys.stderr)
+    record = files.get("--record")
     if args.json:
         out = result.to_dict()
         out["record"] = str(record) if record else None
         print(json.dumps(out))
     else:
-        what = (f"{problem.name} (LoRR {problem.edition}, {problem.strategy} tasks)" if problem
-                else f"{warehouse.name}: {args.robots} robots, {args.tasks} tasks")
-        if args.motion == "turn":
-            what += ", turning robots"
-
-        if problem:
-            what = f"{what}: {args.robots} robots on {warehouse.name}"
-        print(f"{what}, {result.steps} steps, seed {args.seed}")
-        m = result.metrics
-        shares = m["robot_shares"]
-        if "pool" in m:
-            pool = m["pool"]
-            print(f"  tasks finished   {pool['tasks_finished']} in {pool['ticks']} ticks ({pool['ticks_per_action']} "
-                  f"per forward or turn), {pool['errands']} errands reached")
-        print(f"  {'errands reached' if 'pool' in m else 'tasks completed'}  {result.tasks_completed}  "
-              f"({result.throughput:.3f} per step, "
-              f"{m['throughput_per_hour']:.0f} per hour at {args.step_seconds:g} s per step)")
-        if m["task_time_median"] is not None:
-            print(f"  task time        median {m['task_time_median']:.0f} steps, 95th percentile "
-                  f"{m['task_time_p95']:.0f}")
-        if "orders_delivered" in m:
-            print(f"  orders           {m['orders_delivered']} delivered ({m['orders_per_hour']:.0f} per hour), "
-                  f"{m['orders_arrived']} arrived, {m['orders_waiting']} waiting at the end")
-            if m["order_cycle_time_median_s"] is not None:
-                print(f"  order cycle time median {m['order_cycle_time_median_s']:.0f} s, 95th percentile "
-                      f"{m['order_cycle_time_p95_s']:.0f} s (arrival to delivery)")
-            for st in m["stations"]:
-                print(f"  station {tuple(st['cell'])}  busy {st['busy']:.0%}, queue mean {st['queue_mean']:.2f}, "
-                      f"longest {st['queue_max']}")
-        print(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
-              f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
-        print(f"  collisions       {result.collisions}")
-        if "faults" in m:
-            f = m["faults"]
-            print(f"  faults           {f['delays']} delays, {f['breakdowns']} breakdowns: {f['robot_steps_lost']} "
-                  f"robot-{f.get('unit', 'step')}s lost ({f['robot_steps_lost_share']:.1%}); goals cut off by closed "
-                  "cells: "
-                  f"{f['unreachable_goals']} ({f['response']} response)")
-        print(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms, "
-              f"99th percentile {m['ms_per_step_p99']:.1f} ms)")
-        if "step_budget" in m:
-            b = m["step_budget"]
-            if b["seconds"] is not None:
-                print(f"  step budget      {b['seconds']:g} s: {b['steps_over']} steps over it, "
-                      f"{b['steps_over_10pct']} more than 10 % over; {b['lns_neighbourhoods_per_step']:.0f} LNS "
-                      "neighbourhoods per step")
-            else:
-                print(f"  step budget      {b['iterations']} LNS iterations per step "
-                      f"({b['lns_neighbourhoods_per_step']:.0f} made a neighbourhood)")
-            lanes = m["guidance"]["lanes"]
-            print(f"  lanes            {f'crisscross, {lanes:g} steps against a lane' if lanes else 'none'}")
-        if args.learn_congestion:
-            k = result.stats.get("relearned", 0)
-            print(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
-                  "(--learn-congestion)")
-        if record:
-            fit = "" if warehouse.name == "seed" else f" --map {args.problem and warehouse.source or args.map}"
-            kind = "pickpack" if args.tasks == "pickpack" else "endpoints"
-            print(f"  recording        {record}  (its Foxglove layout: fleet layout{fit} --tasks {kind})")
-        if args.lorr_output:
-            print(f"  LoRR output      {args.lorr_output}  (the Start-Kit's output format)")
+        print("\n".join(_summary(setup, result, record)))
     return 0
+
+
+def _check_outputs(setup, outputs, config_file: str | None) -> dict:
+    """The run's output files, checked against its inputs, ``--config`` among them."""
+    if config_file:
+        for opt in ("record", "heatmap", "lorr_output"):
+            value = getattr(setup.config, opt)
+            if value is not None and str(value) != "none" and same_file(Path(value), Path(config_file)):
+                raise FleetError(f"--{opt.replace('_', '-')} {value}: that is the --config file of this run; write "
+                                 "to another file")
+    return outputs(setup)
+
+
+def _summary(setup, result, record: Path | None) -> list[str]:
+    """``fleet simulate``'s report of a run, line by line."""
+    c, w, problem, m = setup.config, setup.warehouse, setup.problem, result.metrics
+    what = (f"{problem.name} (LoRR {problem.edition}, {problem.strategy} tasks)" if problem
+            else f"{w.name}: {setup.robots} robots, {setup.tasks} tasks")
+    if setup.motion == "turn":
+        what += ", turning robots"
+    if problem:
+        what = f"{what}: {setup.robots} robots on {w.name}"
+    out = [f"{what}, {result.steps} steps, seed {c.seed}"]
+    if "pool" in m:
+        pool = m["pool"]
+        out.append(f"  tasks finished   {pool['tasks_finished']} in {pool['ticks']} ticks ({pool['ticks_per_action']} "
+                   f"per forward or turn), {pool['errands']} errands reached")
+    out.append(f"  {'errands reached' if 'pool' in m else 'tasks completed'}  {result.tasks_completed}  "
+               f"({result.throughput:.3f} per step, "
+               f"{m['throughput_per_hour']:.0f} per hour at {c.step_seconds:g} s per step)")
+    if m["task_time_median"] is not None:
+        out.append(f"  task time        median {m['task_time_median']:.0f} steps, 95th percentile "
+                   f"{m['task_time_p95']:.0f}")
+    out += _order_lines(m)
+    shares = m["robot_shares"]
+    out.append(f"  robots           {shares['moving']:.0%} moving, {shares['waiting']:.0%} waiting, "
+               f"{shares['working']:.0%} working, {shares['idle']:.0%} idle")
+    out.append(f"  collisions       {result.collisions}")
+    out += _planner_lines(setup, result)
+    if record:
+        fit = "" if w.name == "seed" else f" --map {w.source or c.map}"
+        kind = "pickpack" if setup.tasks == "pickpack" else "endpoints"
+        out.append(f"  recording        {record}  (its Foxglove layout: fleet layout{fit} --tasks {kind})")
+    if c.lorr_output:
+        out.append(f"  LoRR output      {c.lorr_output}  (the Start-Kit's output format)")
+    return out
+
+
+def _order_lines(m: dict) -> list[str]:
+    """The orders and stations of a pickpack run."""
+    if "orders_delivered" not in m:
+        return []
+    out = [f"  orders           {m['orders_delivered']} delivered ({m['orders_per_hour']:.0f} per hour), "
+           f"{m['orders_arrived']} arrived, {m['orders_waiting']} waiting at the end"]
+    if m["order_cycle_time_median_s"] is not None:
+        out.append(f"  order cycle time median {m['order_cycle_time_median_s']:.0f} s, 95th percentile "
+                   f"{m['order_cycle_time_p95_s']:.0f} s (arrival to delivery)")
+    for st in m["stations"]:
+        out.append(f"  station {tuple(st['cell'])}  busy {st['busy']:.0%}, queue mean {st['queue_mean']:.2f}, "
+                   f"longest {st['queue_max']}")
+    return out
+
+
+def _planner_lines(setup, result) -> list[str]:
+    """Faults, the planner's time, its budget and guidance, relearning."""
+    m, out = result.metrics, []
+    if "faults" in m:
+        f = m["faults"]
+        out.append(f"  faults           {f['delays']} delays, {f['breakdowns']} breakdowns: {f['robot_steps_lost']} "
+                   f"robot-{f.get('unit', 'step')}s lost ({f['robot_steps_lost_share']:.1%}); goals cut off by "
+                   f"closed cells: {f['unreachable_goals']} ({f['response']} response)")
+    out.append(f"  planner          {result.ms_per_step:.2f} ms per step (longest step {m['ms_per_step_max']:.0f} ms, "
+               f"99th percentile {m['ms_per_step_p99']:.1f} ms)")
+    if "step_budget" in m:
+        b = m["step_budget"]
+        if b["seconds"] is not None:
+            out.append(f"  step budget      {b['seconds']:g} s: {b['steps_over']} steps over it, "
+                       f"{b['steps_over_10pct']} more than 10 % over; {b['lns_neighbourhoods_per_step']:.0f} LNS "
+                       "neighbourhoods per step")
+        else:
+            out.append(f"  step budget      {b['iterations']} LNS iterations per step "
+                       f"({b['lns_neighbourhoods_per_step']:.0f} made a neighbourhood)")
+        lanes = m["guidance"]["lanes"]
+        out.append(f"  lanes            {f'crisscross, {lanes:g} steps against a lane' if lanes else 'none'}")
+    if setup.config.learn_congestion:
+        k = result.stats.get("relearned", 0)
+        out.append(f"  routes           learned again {k} time{'' if k == 1 else 's'} from where robots waited "
+                   "(--learn-congestion)")
+    return out
 
 
 def _numbers(text, what: str, kind=float, lo: float = 0.0, hi: float = float("inf")) -> list:
@@ -575,107 +464,40 @@ def _numbers(text, what: str, kind=float, lo: float = 0.0, hi: float = float("in
     return out
 
 
-def _fault_model(args: argparse.Namespace, warehouse: Warehouse, sweep: bool = False):
-    """The ``FaultModel`` the options describe (``None``: no faults), and for a
-    sweep the fault axis: ``(model, axis name or None, values)``."""
-    from fleet.envs.faults import FaultModel, parse_closure, parse_steps
-
-    delay = _numbers(args.delay_p, "--delay-p", float, 0.0, 1.0) if args.delay_p not in (None, "") else [0.0]
-    mtbf = (_numbers(args.breakdown_mtbf, "--breakdown-mtbf", float, 0.0) if args.breakdown_mtbf not in (None, "")
-            else [0.0])
-    if not sweep and (len(delay) > 1 or len(mtbf) > 1):
-        raise FleetError("--delay-p and --breakdown-mtbf take one value here (lists are for fleet sweep)")
+def _fault_axis(args: argparse.Namespace) -> tuple[str | None, list, dict]:
+    """A sweep's fault axis from ``--delay-p`` and ``--breakdown-mtbf`` lists:
+    ``(axis or None, its values, the one-value settings)``."""
+    delay = _numbers(args.delay_p_list, "--delay-p", float, 0.0, 1.0) if args.delay_p_list else []
+    mtbf = _numbers(args.breakdown_mtbf_list, "--breakdown-mtbf", float, 0.0) if args.breakdown_mtbf_list else []
     if len(delay) > 1 and len(mtbf) > 1:
         raise FleetError("sweep one fault rate at a time: --delay-p or --breakdown-mtbf, not both as lists")
     if any(0 < m < 1 for m in mtbf):
-        raise FleetError(f"--breakdown-mtbf {args.breakdown_mtbf}: a mean time between failures is at least 1 step "
-                         "(0: no breakdowns)")
-    repair = str(args.repair_steps).strip()
-    if repair == "never":
-        repair_steps = None
-    elif repair.isdigit() and int(repair) >= 1:
-        repair_steps = int(repair)
-    else:
-        raise FleetError(f"--repair-steps {args.repair_steps!r}: expected a whole number of steps >= 1 or 'never'")
-    closures = []
-    for text in args.close or []:
-        rc, start, end = parse_closure(text)
-        closures.append((warehouse.cell_id(rc, what=f"--close {text}: the cell"), start, end))
-    scripted = []
-    for text in args.breakdown or []:
-        robot, _, step = str(text).partition("@")
-        if not (robot.strip().isdigit() and step.strip().isdigit() and int(step) >= 1):
-            raise FleetError(f"--breakdown {text!r}: expected ROBOT@STEP, e.g. 3@100 (robot 3 at step 100)")
-        scripted.append((int(robot), int(step)))
-    model = FaultModel(delay_p=delay[0], delay_model=args.delay_model,
-                       delay_steps=parse_steps(args.delay_steps), delay_durations=args.delay_durations,
-                       breakdown_mtbf=mtbf[0] or None, breakdowns=tuple(scripted), repair_steps=repair_steps,
-                       closures=tuple(closures))
-    axis, values = None, [None]
+        raise FleetError(f"--breakdown-mtbf {args.breakdown_mtbf_list}: a mean time between failures is at least 1 "
+                         "step (0: no breakdowns)")
+    single = {}
+    if len(delay) == 1:
+        single["delay_p"] = delay[0]
+    if len(mtbf) == 1:
+        single["breakdown_mtbf"] = mtbf[0] or None
     if len(delay) > 1:
-        axis, values = "delay_p", delay
-    elif len(mtbf) > 1:
-        axis, values = "breakdown_mtbf", mtbf
-    if not sweep:
-        return model if model.active else None
-    return model, axis, values
-
-
-def _check_orders(args: argparse.Namespace) -> None:
-    """Order options are for pickpack runs, and must make sense."""
-    if args.tasks != "pickpack":
-        given = [f"--{k.replace('_', '-')}" for k in ("order_rate", "backlog") if getattr(args, k, None) is not None]
-        if given:
-            verb = "need" if len(given) > 1 else "needs"
-            raise FleetError(f"{' and '.join(given)} {verb} --tasks pickpack (the orders model), not {args.tasks}")
-    check_settings({k: getattr(args, k, None) for k in ("pick_time", "drop_time", "order_rate", "backlog",
-                                                         "step_seconds")})
-
-
-def _check_stations(warehouse: Warehouse, tasks: str) -> None:
-    """Pickpack tasks need packaging stations on the map."""
-    if tasks == "pickpack" and warehouse.station_ids.size == 0:
-        raise FleetError(f"{warehouse.source or warehouse.name}: pickpack tasks need packaging stations and the map "
-                         "has none: add some with --stations R,C;R,C, or use --tasks endpoints")
-
-
-def _check_world(warehouse: Warehouse, robots: int, tasks: str, starts: str, route_memory=None) -> None:
-    """The map, tasks and starts of a run, checked once, before any worker
-    starts: the route table is set up as ``fleet simulate`` sets it up, and an
-    environment of the largest fleet is set up and reset (their ``FleetError``
-    is the one line the user sees, the same as ``fleet simulate``'s)."""
-    from fleet.envs.warehouse_v0 import parallel_env
-    from fleet.sim import goal_table
-
-    _check_stations(warehouse, tasks)
-    goal_table(warehouse, tasks, route_memory)  # learns nothing yet: each goal is learned when first asked for
-    hint = " (use --starts random)" if starts == "homes" and len(warehouse.home_ids) == 0 else ""
-    try:
-        parallel_env(map=warehouse, n_robots=robots, tasks=tasks, starts=starts, max_cycles=1).reset(seed=0)
-    except FleetError as exc:
-        raise FleetError(f"{exc}{hint}") from None
+        return "delay_p", delay, single
+    if len(mtbf) > 1:
+        return "breakdown_mtbf", mtbf, single
+    return None, [None], single
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from fleet.planners.routes import parse_memory
-    from fleet.sweep import SweepSpec, main_sweep, parse_counts
+    from fleet.sweep import SweepSpec, check_runs, main_sweep, parse_counts
 
-    warehouse = _load(args)  # a bad map or station fails here, before any worker starts
-    faults, axis, rates = _fault_model(args, warehouse, sweep=True)
-    robots = parse_counts(args.robots, "--robots")
+    axis, rates, single = _fault_axis(args)
+    config = _run_config(args, **single)
+    robots = parse_counts(args.robot_counts, "--robots")
     seeds = parse_counts(args.seeds, "--seeds")
     if min(robots) < 1:
-        raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robots!r}")
-    check_settings({"steps": args.steps})  # the seeds and sizes: parse_counts takes whole numbers >= 0 only
-    _check_orders(args)
-    _check_world(warehouse, max(robots), args.tasks, args.starts, args.route_memory)
-    out = _output(args.out, "--out", {"--map": warehouse.source}, folder=True)
-    spec = SweepSpec(map=str(args.map), steps=args.steps, tasks=args.tasks, starts=args.starts, stations=args.stations,
-                     pick_time=args.pick_time, drop_time=args.drop_time, order_rate=args.order_rate,
-                     learn_congestion=args.learn_congestion,
-                     route_memory=None if args.route_memory is None else parse_memory(args.route_memory),
-                     faults=faults if faults.active or axis else None, fault_axis=axis,
-                     fault_response=args.fault_response)
+        raise FleetError(f"--robots: fleet sizes must be at least 1, got {args.robot_counts!r}")
+    spec = SweepSpec(config, axis)
+    check_runs(spec, max(robots))  # a bad map or station fails here, before any worker starts
+    out = output_path(args.out, "--out", {"--map": getattr(config.map, "source", config.map)}, folder=True)
     progress = _Progress(f"{len(robots) * len(seeds) * len(rates)} runs", getattr(args, "quiet", False))
     try:
         _say_if_compiling("sweep")
@@ -685,31 +507,38 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summary))
     else:
-        written = [f for f in ("results.csv", "summary.json", "throughput.png") if (Path(args.out) / f).exists()]
-        print(f"{len(robots) * len(seeds) * len(rates)} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
-              f"results in {args.out}/{', '.join(written)}")
-        orders = any("orders_per_hour_median" in p for p in summary["sizes"])
-        head = ("robots" + (f"  {axis:>14}" if axis else "") + "  throughput (median, min..max)  free-flow  waiting"
-                + ("  robot-steps lost" if spec.faults else ""))
-        print(head + ("  orders/h  p95 cycle s" if orders else ""))
-        for p in summary["sizes"]:
-            rate = f"  {p['fault_rate']:>14g}" if axis else ""
-            if p["throughput_median"] is None:
-                print(f"{p['robots']:>6}{rate}  all {p['failed']} runs failed")
-                continue
-            spread = f"{p['throughput_median']:.3f} ({p['throughput_min']:.3f}..{p['throughput_max']:.3f})"
-            line = f"{p['robots']:>6}{rate}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:>7.0%}"
-            if spec.faults:
-                line += f"  {p['robot_steps_lost_share']:>16.1%}"
-            if "orders_per_hour_median" in p:
-                p95 = p["order_cycle_time_p95_s_median"]
-                line += f"  {p['orders_per_hour_median']:>8.0f}  {'-' if p95 is None else f'{p95:.0f}':>8}"
-            print(line)
-        if summary["knee"] is not None:
-            print(f"knee: {summary['knee']} robots ({summary['knee_rule']})")
+        print("\n".join(_sweep_lines(args, summary, axis, config, len(robots) * len(seeds) * len(rates))))
     for note in notes:
         print(note, file=sys.stderr)
     return 1 if summary["failed"] else 0
+
+
+def _sweep_lines(args: argparse.Namespace, summary: dict, axis: str | None, config: RunConfig, runs: int) -> list[str]:
+    """``fleet sweep``'s report, line by line."""
+    written = [f for f in ("results.csv", "summary.json", "throughput.png") if (Path(args.out) / f).exists()]
+    out = [f"{runs} runs in {summary['seconds']:.1f} s ({args.engine} engine); "
+           f"results in {args.out}/{', '.join(written)}"]
+    faults = any(getattr(config, k) for k in ("delay_p", "breakdown_mtbf", "close", "breakdown")) or axis
+    orders = any("orders_per_hour_median" in p for p in summary["sizes"])
+    head = ("robots" + (f"  {axis:>14}" if axis else "") + "  throughput (median, min..max)  free-flow  waiting"
+            + ("  robot-steps lost" if faults else ""))
+    out.append(head + ("  orders/h  p95 cycle s" if orders else ""))
+    for p in summary["sizes"]:
+        rate = f"  {p['fault_rate']:>14g}" if axis else ""
+        if p["throughput_median"] is None:
+            out.append(f"{p['robots']:>6}{rate}  all {p['failed']} runs failed")
+            continue
+        spread = f"{p['throughput_median']:.3f} ({p['throughput_min']:.3f}..{p['throughput_max']:.3f})"
+        line = f"{p['robots']:>6}{rate}  {spread:<30} {p['free_flow']:>9.2f}  {p['waiting_share']:>7.0%}"
+        if faults:
+            line += f"  {p['robot_steps_lost_share']:>16.1%}"
+        if "orders_per_hour_median" in p:
+            p95 = p["order_cycle_time_p95_s_median"]
+            line += f"  {p['orders_per_hour_median']:>8.0f}  {'-' if p95 is None else f'{p95:.0f}':>8}"
+        out.append(line)
+    if summary["knee"] is not None:
+        out.append(f"knee: {summary['knee']} robots ({summary['knee_rule']})")
+    return out
 
 
 def _cmd_layout(args: argparse.Namespace) -> int:
@@ -740,7 +569,7 @@ def _cmd_inspect(args: argparse.Namespace) -> int:
     from fleet.planners.validate import validate_paths
 
     if args.recover:
-        _output(args.recover, "--recover", {"RUN.mcap": args.file})
+        output_path(args.recover, "--recover", {"RUN.mcap": args.file})
         stats: dict = {}
         kept = recover(args.file, args.recover, stats)
         lost = stats.get("damaged_chunks", 0)
@@ -799,39 +628,6 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--map", default="seed", help="a built-in map (seed) or a .map file (default seed)")
         p.add_argument("--stations", metavar="R,C;R,C", help="add packaging stations at these cells")
 
-    def fault_args(p: argparse.ArgumentParser, sweep: bool = False) -> None:
-        g = p.add_argument_group("faults (fleet.envs.faults)")
-        many = " (a list, e.g. 0,0.001,0.003: one sweep axis)" if sweep else ""
-        g.add_argument("--delay-p", default=None, metavar="P",
-                       help=f"chance per robot and step that a robot is delayed (default 0){many}")
-        g.add_argument("--delay-model", choices=DELAY_MODELS, default="bernoulli",
-                       help="bernoulli: each robot by itself; poisson: a stream of n*P delays a step for the fleet")
-        g.add_argument("--delay-steps", default="2-8", metavar="MIN-MAX", help="how long a delay lasts (default 2-8)")
-        g.add_argument("--delay-durations", choices=DURATION_MODELS, default="uniform",
-                       help="delay lengths uniform in MIN..MAX or Gaussian about the middle (default uniform)")
-        g.add_argument("--breakdown-mtbf", default=None, metavar="STEPS",
-                       help=f"mean steps between breakdowns of one robot (default: none){many}")
-        g.add_argument("--breakdown", action="append", default=None, metavar="ROBOT@STEP",
-                       help="robot number ROBOT breaks down at step STEP (repeatable)")
-        g.add_argument("--repair-steps", default="20", metavar="N|never",
-                       help="steps a broken robot stays stopped, or never repaired (default 20)")
-        g.add_argument("--close", action="append", default=None, metavar="R,C@FROM-TO",
-                       help="close an aisle cell from step FROM to TO (repeatable; R,C@FROM- closes it for good)")
-        g.add_argument("--fault-response", choices=FAULT_RESPONSES, default="robust",
-                       help="robust (default); the baselines: replan (everybody at every fault), "
-                            "wait (the whole fleet waits while a robot is delayed or stopped)")
-
-    def order_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--order-rate", type=float, metavar="R",
-                       help="pickpack: orders arrive as a Poisson stream of R per hour (default: an endless backlog)")
-        p.add_argument("--pick-time", type=float, default=PICK_TIME, metavar="S",
-                       help=f"pickpack: seconds a robot spends picking at the endpoint (default {PICK_TIME:g})")
-        p.add_argument("--drop-time", type=float, default=DROP_TIME, metavar="S",
-                       help=f"pickpack: seconds a robot spends at the packaging station (default {DROP_TIME:g})")
-        p.add_argument("--learn-congestion", action="store_true",
-                       help="keep learning the shared Q-table from where robots wait, so routes avoid hot spots "
-                            "(+3.6%% tasks per step at 200 robots on kiva-33x46, nothing at 60 or 100)")
-
     p = _subcommand(sub, "train", "learn a shared Q-table and save it (.npz)",
                     ["fleet train --map seed --until-optimal --out q.npz"])
     map_args(p)
@@ -885,73 +681,34 @@ def build_parser() -> argparse.ArgumentParser:
     p = _subcommand(sub, "simulate", "run the lifelong fleet simulation (and record it for Foxglove)",
                     ["fleet simulate --robots 8 --steps 1000 --record runs/seed.mcap",
                      "fleet simulate --problem ../shared/lorr/2026/fulfill-example_2500.json --lorr-output out.json"])
-    map_args(p)
-    p.add_argument("--robots", type=int, default=4, help="fleet size (default 4)")
-    p.add_argument("--steps", type=int, default=500, help="steps to simulate (default 500)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--tasks", choices=SIMULATE_CHOICES["tasks"], default="pickpack",
-                   help="task model (default pickpack)")
-    p.add_argument("--starts", choices=SIMULATE_CHOICES["starts"], default="random",
-                   help="where robots start (default random)")
-    p.add_argument("--step-seconds", type=float, default=1.0, help="simulated seconds per step (default 1)")
-    p.add_argument("--motion", choices=("grid", "turn"), default=None,
-                   help="grid: moves in four directions (the default, but with --problem); turn: robots with "
-                        "headings drive forward and turn in place (the League of Robot Runners' model, the "
-                        "default with --problem)")
-    order_args(p)
-    p.add_argument("--problem", metavar="FILE.json",
-                   help="a League of Robot Runners problem (2023 or 2026 edition): its map, robots, starts, tasks, "
-                        "ticks per action and delays")
-    p.add_argument("--ticks", type=int, metavar="N",
-                   help="with a 2026 problem: execution ticks to simulate, as the Start-Kit's --simulationTime "
-                        "(default: --steps times its agentCounter)")
-    p.add_argument("--lorr-output", metavar="FILE.json",
-                   help="with --problem: also write the run in the Start-Kit's output format")
-    p.add_argument("--step-budget", type=float, metavar="SECONDS",
-                   help="plan with the anytime planner (EPIBT over short operations, guided by the windowed plans, "
-                        "then windowed LNS), giving each step this much wall time in all; the JSON result holds "
-                        "every step's planning time and the steps over the budget")
-    p.add_argument("--step-iterations", type=int, metavar="N",
-                   help="the anytime planner with N LNS neighbourhoods a step instead of a time budget: the same "
-                        "seed gives the same run, bit for bit (0: EPIBT alone)")
-    p.add_argument("--lanes", type=float, metavar="STEPS",
-                   help="with the anytime planner: crisscross lanes (every row and column one way, alternately), a "
-                        "move against its lane costing STEPS more; 0 for none (default: lanes of 1 where the robots "
-                        "fill 55 %% of the free cells, none below)")
-    p.add_argument("--backlog", type=int, metavar="N",
-                   help="pickpack: orders waiting at the start (default: endless without --order-rate, 0 with it)")
-    p.add_argument("--record", metavar="RUN.mcap",
-                   help="MCAP file to record to (default runs/MAP.mcap, runs/seed.mcap for the built-in map; "
-                        "'none' for no recording)")
-    p.add_argument("--heatmap", metavar="FILE.png", help="draw where robots waited over the layout")
-    route_memory_arg(p)
-    fault_args(p)
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_arguments(p)
     p.set_defaults(func=_cmd_simulate)
 
     p = _subcommand(sub, "sweep", "simulate many fleet sizes and seeds in parallel (local or Ray)",
-                    ["fleet sweep --map seed --robots 2,4,6 --seeds 0-4 --starts random --out sweep/"])
-    map_args(p)
-    p.add_argument("--robots", default="20,40,...,200", help="fleet sizes, e.g. 20,40,...,200 (default)")
-    p.add_argument("--seeds", default="0-9", help="seeds, e.g. 0-9 (default)")
-    p.add_argument("--steps", type=int, default=1000, help="steps per run (default 1000)")
-    p.add_argument("--tasks", choices=("pickpack", "endpoints"), default="endpoints",
-                   help="task model (default endpoints: a sweep's defaults are the RHCR throughput protocol, where "
-                        "fleet simulate's are the tutorial's pickpack run)")
-    p.add_argument("--starts", choices=("homes", "random"), default="homes",
-                   help="where robots start (default homes, the RHCR protocol's; maps without 'r' cells, such as "
-                        "the seed map, need --starts random)")
-    order_args(p)
-    route_memory_arg(p)
+                    ["fleet sweep --robots 2,4,6 --seeds 0-4 --out sweep/",
+                     "fleet sweep --map kiva.map --tasks endpoints --starts homes --robots 20,40,...,200 --out s/"])
+    p.add_argument("--config", metavar="FILE.toml", help="settings of every run from a TOML file (the command line "
+                   "wins; its robots and seed are the sweep's axes)")
+    p.add_argument("--robots", dest="robot_counts", default=SWEEP_ROBOTS,
+                   help=f"fleet sizes, e.g. 20,40,...,200 (default {SWEEP_ROBOTS})")
+    p.add_argument("--seeds", default=SWEEP_SEEDS, help=f"seeds, e.g. 0-9 (default {SWEEP_SEEDS})")
+    p.add_argument("--delay-p", dest="delay_p_list", metavar="P[,P...]",
+                   help="chance per robot and step that a robot is delayed (default 0); a list, e.g. 0,0.001,0.003, "
+                        "is one sweep axis")
+    p.add_argument("--breakdown-mtbf", dest="breakdown_mtbf_list", metavar="STEPS[,STEPS...]",
+                   help="mean steps between breakdowns of one robot (default: none); a list is one sweep axis")
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for results.csv, summary.json, throughput.png")
+    p.add_argument("--out", default=SWEEP_OUT, metavar="DIR",
+                   help=f"folder for results.csv, summary.json, throughput.png (default {SWEEP_OUT})")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    fault_args(p, sweep=True)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_arguments(p, exclude=("robots", "seed", "delay_p", "breakdown_mtbf", "problem", "ticks", "record", "heatmap",
+                              "lorr_output"))
     p.set_defaults(func=_cmd_sweep)
 
     p = _subcommand(sub, "inspect", "summarise and check a recording (or recover a truncated one)",
@@ -1021,7 +778,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     args = parser.parse_args(argv)
-    args.given = _given_dests(argv)
     try:
         return args.func(args)
     except FleetError as exc:

@@ -27,7 +27,7 @@ import numpy as np
 
 from fleet.envs.maps import Cell, Warehouse
 
-__all__ = ["FleetMetrics", "is_waiting", "save_heatmap"]
+__all__ = ["HEATMAP_FORMATS", "FleetMetrics", "is_waiting", "save_heatmap"]
 
 
 def is_waiting(before: Cell, after: Cell, info: Mapping) -> bool:
@@ -168,6 +168,10 @@ class FleetMetrics:
             if self.planner_step_seconds else 0.0,
             "congestion": self.waits.tolist(),
         }
+
+
+#: The picture formats ``save_heatmap`` writes (matplotlib's, by the file's suffix).
+HEATMAP_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "tif", "tiff", "eps")
 
 
 def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | None:

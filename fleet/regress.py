@@ -182,10 +182,15 @@ def run_scenario(sc: Scenario) -> dict:
             validate_paths(sc.warehouse, plan.paths)
         return {"solved": plan.solved, "sum_of_costs": plan.sum_of_costs, "makespan": plan.makespan,
                 "lower_bound": plan.lower_bound, "collisions": 0, "reason": plan.reason}
+    from fleet.config import RunConfig
+    from fleet.setup import prepare
     from fleet.sim import simulate
 
-    result = simulate(sc.warehouse, sc.robots, sc.steps, seed=sc.seed, tasks=sc.tasks, starts=sc.starts,
-                      window=sc.window, replan=sc.replan)
+    given = isinstance(sc.starts, list)  # start cells, or "homes" / "random"
+    config = RunConfig(map=sc.warehouse, robots=sc.robots, steps=sc.steps, seed=sc.seed, tasks=sc.tasks,
+                       starts=None if given else sc.starts, window=sc.window, replan=sc.replan)
+    setup = prepare(config)
+    result = simulate(setup=setup.replace(starts=sc.starts) if given else setup)
     return {"solved": True, "throughput": round(result.throughput, 6), "tasks_completed": result.tasks_completed,
             "collisions": result.collisions, "deadlocks_broken": result.deadlocks_broken}
 

@@ -75,6 +75,10 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "step_budget": (_positive_seconds, "a number of seconds > 0"),
     "step_iterations": (_at_least(0), "a whole number >= 0"),
     "lanes": (_seconds_from_zero, "a cost in steps >= 0"),
+    "delay_p": (lambda v: _number(v) and 0 <= v <= 1, "a chance between 0 and 1"),
+    "breakdown_mtbf": (lambda v: _number(v) and (v == 0 or 1 <= v < math.inf), "a number of steps >= 1 (0: none)"),
+    "window": (_at_least(1), "a whole number >= 1"),
+    "replan": (_at_least(1), "a whole number >= 1"),
 }
 
 

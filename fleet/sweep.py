@@ -29,14 +29,13 @@ import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from fleet.config import RunConfig
 from fleet.envs.errors import FleetError
-from fleet.envs.faults import FaultModel
-from fleet.sim import DROP_TIME, PICK_TIME
 
-__all__ = ["SweepSpec", "parse_counts", "run_sweep", "summarise", "write_outputs"]
+__all__ = ["SweepSpec", "check_runs", "parse_counts", "run_sweep", "summarise", "write_outputs"]
 
 #: The knee: the first fleet size beyond which one more robot adds less than
 #: this share of what a robot adds in free flow.
@@ -82,41 +81,33 @@ def parse_counts(text: str, what: str = "--robots") -> list[int]:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """What every run of a sweep shares."""
+    """What every run of a sweep shares: one ``RunConfig`` (its ``robots``
+    and ``seed`` are the sweep's axes), and the fault rate swept, if any."""
 
-    map: str
-    steps: int = 1000
-    tasks: str = "endpoints"
-    starts: str = "homes"
-    stations: str | None = None
-    pick_time: float = PICK_TIME  # pickpack runs only: seconds
-    drop_time: float = DROP_TIME
-    order_rate: float | None = None
-    learn_congestion: bool = False
-    route_memory: int | None = None  # bytes: the cap of each worker's route table (None: the default)
-    faults: FaultModel | None = None  # the faults of every run (fleet.envs.faults)
+    config: RunConfig = field(default_factory=RunConfig)
     fault_axis: str | None = None  # "delay_p" or "breakdown_mtbf": the fault rate swept (rates in run_sweep)
-    fault_response: str = "robust"
 
-    def model(self, rate: float | None) -> FaultModel | None:
-        """The fault model of a run at ``rate`` on the fault axis."""
-        if self.fault_axis is None or rate is None:
-            return self.faults
-        value = (rate or None) if self.fault_axis == "breakdown_mtbf" else rate  # MTBF 0: no breakdowns
-        return replace(self.faults or FaultModel(), **{self.fault_axis: value})
+    def __post_init__(self) -> None:
+        if self.fault_axis not in (None, "delay_p", "breakdown_mtbf"):
+            raise FleetError(f"the fault axis must be delay_p or breakdown_mtbf, got {self.fault_axis!r}")
+
+    def run_config(self, robots: int, seed: int, rate: float | None = None) -> RunConfig:
+        """The configuration of one run."""
+        more = {}
+        if self.fault_axis is not None and rate is not None:
+            more[self.fault_axis] = (rate or None) if self.fault_axis == "breakdown_mtbf" else rate  # MTBF 0: none
+        return self.config.replace(robots=robots, seed=seed, **more)
 
 
 _worker: dict = {}
 
 
 def _prepare(spec: SweepSpec) -> None:
-    """Per worker: the map and the shared Q-table, built once."""
-    from fleet.envs.maps import load_map, parse_cells
-    from fleet.sim import goal_table
+    """Per worker: the map and the shared route table, built once."""
+    from fleet.setup import prepare
 
-    w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
-    _worker.update(spec=spec, warehouse=w,
-                   table=goal_table(w, spec.tasks, spec.route_memory, dense=spec.learn_congestion))
+    setup = prepare(spec.config)
+    _worker.update(spec=spec, warehouse=setup.warehouse, table=setup.table)
 
 
 def _start_worker(spec: SweepSpec) -> None:
@@ -140,28 +131,48 @@ def _run_one(spec: SweepSpec, robots: int, seed: int, rate: float | None = None)
     try:
         if _worker.get("spec") != spec:
             _prepare(spec)
-        orders = {"pick_time": spec.pick_time, "drop_time": spec.drop_time,
-                  "order_rate": spec.order_rate} if spec.tasks == "pickpack" else {}
-        r = simulate(_worker["warehouse"], robots, spec.steps, seed=seed, tasks=spec.tasks, starts=spec.starts,
-                     table=_worker["table"], learn_congestion=spec.learn_congestion, faults=spec.model(rate),
-                     fault_response=spec.fault_response, **orders)
-        m = r.metrics
-        f = m.get("faults", {})
-        row.update(delays=f.get("delays", 0), breakdowns=f.get("breakdowns", 0),
-                   robot_steps_lost=f.get("robot_steps_lost", 0),
-                   robot_steps_lost_share=f.get("robot_steps_lost_share", 0.0))
-        shares = m["robot_shares"]
-        row.update(tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
-                   collisions=r.collisions, moving=shares["moving"], waiting=shares["waiting"],
-                   working=shares["working"], idle=shares["idle"], deadlocks_broken=r.deadlocks_broken,
-                   orders_delivered=m.get("orders_delivered", ""), orders_per_hour=m.get("orders_per_hour", ""),
-                   order_cycle_time_median_s=m.get("order_cycle_time_median_s", ""),
-                   order_cycle_time_p95_s=m.get("order_cycle_time_p95_s", ""),
-                   station_queue_mean=m["station_queue_mean"], seconds=r.seconds, error="")
+        config = spec.run_config(robots, seed, rate).replace(map=_worker["warehouse"], stations=None)
+        r = simulate(config, table=_worker["table"])
+        row.update(_figures(r))
     except Exception as exc:  # noqa: BLE001 - a failed run is reported, the sweep goes on
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback"] = traceback.format_exc(limit=3)
     return row
+
+
+def check_runs(spec: SweepSpec, robots: int) -> None:
+    """The map, tasks, starts and faults of a sweep's runs, checked once,
+    before any worker starts: the run is set up as ``fleet simulate`` sets it
+    up and an environment of the largest fleet is reset (their
+    ``FleetError`` is the one line the user sees, the same as ``fleet
+    simulate``'s)."""
+    from fleet.envs.warehouse_v0 import parallel_env
+    from fleet.setup import prepare
+
+    setup = prepare(spec.run_config(robots, 0))  # the route table learns nothing yet: each goal when first asked
+    hint = " (use --starts random)" if setup.starts == "homes" and len(setup.warehouse.home_ids) == 0 else ""
+    try:
+        parallel_env(map=setup.warehouse, n_robots=robots, tasks=setup.tasks, starts=setup.starts,
+                     max_cycles=1).reset(seed=0)
+    except FleetError as exc:
+        raise FleetError(f"{exc}{hint}") from None
+
+
+def _figures(r) -> dict:
+    """A run's row of figures."""
+    m = r.metrics
+    f = m.get("faults", {})
+    shares = m["robot_shares"]
+    return dict(delays=f.get("delays", 0), breakdowns=f.get("breakdowns", 0),
+                robot_steps_lost=f.get("robot_steps_lost", 0),
+                robot_steps_lost_share=f.get("robot_steps_lost_share", 0.0),
+                tasks_completed=r.tasks_completed, throughput=r.throughput, ms_per_step=r.ms_per_step,
+                collisions=r.collisions, moving=shares["moving"], waiting=shares["waiting"],
+                working=shares["working"], idle=shares["idle"], deadlocks_broken=r.deadlocks_broken,
+                orders_delivered=m.get("orders_delivered", ""), orders_per_hour=m.get("orders_per_hour", ""),
+                order_cycle_time_median_s=m.get("order_cycle_time_median_s", ""),
+                order_cycle_time_p95_s=m.get("order_cycle_time_p95_s", ""),
+                station_queue_mean=m["station_queue_mean"], seconds=r.seconds, error="")
 
 
 def run_sweep(
@@ -494,25 +505,29 @@ def _plot_faults(plt, out: Path, sizes: list[dict], meta: dict) -> None:
 
 
 def _mean_trip(spec: SweepSpec) -> float:
-    from fleet.envs.maps import load_map, parse_cells
-    from fleet.sim import free_flow, order_source
+    from fleet.bounds import free_flow
+    from fleet.setup import order_source, prepare
 
-    w = load_map(spec.map, stations=parse_cells(spec.stations) if spec.stations else None)
-    work = 0
-    if spec.tasks == "pickpack":
-        src = order_source(spec.pick_time, spec.drop_time)
+    setup = prepare(spec.config.replace(robots=1), table=False)
+    c, work = spec.config, 0
+    if setup.tasks == "pickpack":
+        src = order_source(c.pick_time, c.drop_time)
         work = src.pick_steps + src.drop_steps
-    return 1.0 / free_flow(w, 1, spec.tasks, work)
+    return 1.0 / free_flow(setup.warehouse, 1, setup.tasks, work)
 
 
 def main_sweep(spec: SweepSpec, robots, seeds, engine, address, out: Path, progress=None,
                rates: Sequence[float | None] = (None,)) -> tuple[dict, list[str]]:
     """What ``fleet sweep`` does: run, summarise, write; returns the summary and notes."""
+    from fleet.setup import prepare
+
     t0 = time.perf_counter()
     rows: list[dict] = []
-    meta = {"map": Path(spec.map).stem, "steps": spec.steps, "tasks": spec.tasks, "starts": spec.starts,
+    setup = prepare(spec.config.replace(robots=1), table=False)
+    c = spec.config
+    meta = {"map": setup.warehouse.name, "steps": setup.steps, "tasks": setup.tasks, "starts": setup.starts,
             "engine": engine, "seeds": list(seeds), "fault_axis": spec.fault_axis,
-            "fault_response": spec.fault_response, "order_rate": spec.order_rate,
+            "fault_response": c.fault_response, "order_rate": c.order_rate,
             "runs": len(robots) * len(seeds) * len(rates)}
     out.mkdir(parents=True, exist_ok=True)
     with _RowLog(out / "results.csv") as log:  # each row as its run finishes: a crash loses only the runs in flight

@@ -17,10 +17,12 @@ import time
 import numpy as np
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.faults import FaultModel
 from fleet.envs.maps import parse_map
 from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, recover
 from fleet.logs.background import BackgroundRecorder
+from fleet.setup import prepare
 from fleet.sim import simulate
 
 MAP = parse_map(
@@ -51,7 +53,7 @@ def shuttle(steps):
 RUNS = {
     "endpoints": {"tasks": "endpoints"},
     "pickpack": {"tasks": "pickpack", "order_rate": 900.0},
-    "faults": {"tasks": "pickpack", "faults": FaultModel(delay_p=0.05, breakdown_mtbf=40.0, repair_steps=6)},
+    "faults": {"tasks": "pickpack", "delay_p": 0.05, "breakdown_mtbf": 40.0, "repair_steps": 6},
     "turn": {"tasks": "endpoints", "motion": "turn"},
     "ticks": {"tasks": "endpoints", "motion": "turn", "agent_counter": 3},
 }
@@ -62,8 +64,10 @@ def test_the_second_process_writes_the_bytes_the_loop_thread_writes(tmp_path, ru
     # In the loop's thread the recorder is handed RobotStates and events; the
     # second process builds them itself from the env's arrays: the same bytes.
     inline, background = tmp_path / "inline.mcap", tmp_path / "background.mcap"
-    runs = [simulate("seed", robots=6, steps=90, starts="random", seed=3, record=path,
-                     record_process=(path == background), **RUNS[run]) for path in (inline, background)]
+    settings = {k: v for k, v in RUNS[run].items() if k != "agent_counter"}
+    setups = [prepare(RunConfig(robots=6, steps=90, seed=3, record=path, **settings)) for path in (inline, background)]
+    runs = [simulate(setup=s.replace(agent_counter=RUNS[run].get("agent_counter", 1)), record_process=(s is setups[1]))
+            for s in setups]
     assert runs[0].tasks_completed == runs[1].tasks_completed
     assert inline.read_bytes() == background.read_bytes()
     assert inspect(background).ok
@@ -168,15 +172,17 @@ def test_a_killed_loop_still_leaves_a_whole_file(tmp_path):
     path = tmp_path / "run.mcap"
     script = textwrap.dedent(f"""
         import os, signal
+        import fleet.recording as rec
         import fleet.sim as sim
-        real = sim._RawRecordingObserver.step
+        from fleet.config import RunConfig
+        real = rec.RecordingObserver.step
         def step(self, o):
             real(self, o)
             if o.step == 40:
                 self.recorder._flush()  # what a batch boundary would have sent
                 os.kill(os.getpid(), signal.SIGKILL)
-        sim._RawRecordingObserver.step = step
-        sim.simulate("seed", robots=4, steps=200, tasks="endpoints", starts="random", record={str(path)!r})
+        rec.RecordingObserver.step = step
+        sim.simulate(RunConfig(robots=4, steps=200, tasks="endpoints", record={str(path)!r}))
     """)
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == -signal.SIGKILL, proc.stderr

@@ -272,9 +272,9 @@ def test_simulate_a_lorr_problem(capsys, tmp_path):
 
 
 def test_learn_congestion_refuses_a_map_too_large_for_its_dense_table(capsys, monkeypatch):
-    import fleet.sim
+    import fleet.setup
 
-    monkeypatch.setattr(fleet.sim, "DENSE_PAIRS", 1000)  # the seed map: 56 endpoints and 1 station x 57 cells
+    monkeypatch.setattr(fleet.setup, "DENSE_PAIRS", 1000)  # the seed map: 56 endpoints and 1 station x 57 cells
     code, _, err = run(capsys, "simulate", "--learn-congestion", "--record", "none", "--steps", "5")
     assert code == 2 and "57 goals x 57 cells of seed is more than it takes (1,000" in err
 
@@ -293,7 +293,7 @@ def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_ex
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    ([], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
+    (["--starts", "homes"], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
     (["--starts", "random", "--tasks", "pickpack", "--map", "MAP"], "pickpack tasks need packaging stations"),
     (["--starts", "random", "--steps", "0"], "--steps must be a whole number >= 1, got 0"),
     (["--starts", "random", "--robots", "200"], "n_robots=200 is more than the"),

@@ -14,6 +14,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import load_map, parse_map, read_map
 from fleet.planners.congestion import CongestionLearner, learn_routes
@@ -209,8 +210,8 @@ def test_the_learner_relearns_every_period_and_forgets(plain):
 
 def test_simulate_with_the_learner_is_collision_free(plain):
     learner = CongestionLearner(plain["seed"], alpha=8.0, period=20)
-    result = simulate("seed", robots=4, steps=60, tasks="endpoints", starts="random", seed=1, table=plain["seed"],
-                      retable=learner)
+    result = simulate(RunConfig(map="seed", robots=4, steps=60, tasks="endpoints", starts="random",
+                                seed=1), table=plain["seed"], retable=learner)
     assert result.collisions == 0 and result.steps == 60
     assert len(learner.history) == 3 and all(h.accepted for h in learner.history)
 

@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 from fleet.cli import main
+from fleet.config import RunConfig
 from fleet.envs import warehouse_v0
 from fleet.envs.errors import EnvError
 from fleet.envs.faults import FaultModel, Faults, parse_closure, parse_steps
@@ -32,6 +33,7 @@ from fleet.envs.maps import Kind, parse_map
 from fleet.envs.warehouse_v0 import parallel_env
 from fleet.planners.lifelong import LifelongScheduler
 from fleet.planners.validate import validate_paths
+from fleet.setup import prepare
 from fleet.sim import SchedulerPolicy, goal_table, simulate
 from tests.oracle import grid_graph
 from tests.test_env import _quiet
@@ -216,7 +218,8 @@ def test_property_every_trip_ends_once_the_faults_end(case):
 
 def test_one_seed_gives_one_simulated_run(shared_map):
     path = str(shared_map("kiva-33x46.map"))
-    a, b = (simulate(path, 40, 150, seed=2, tasks="endpoints", faults=FAULTY) for _ in range(2))
+    a, b = (simulate(setup=prepare(RunConfig(map=path, robots=40, steps=150, seed=2, tasks="endpoints",
+                                             starts="homes")).replace(faults=FAULTY)) for _ in range(2))
     assert a.tasks_completed == b.tasks_completed and a.metrics["faults"] == b.metrics["faults"]
     assert a.metrics["robots"] == b.metrics["robots"]
 
@@ -266,7 +269,7 @@ def test_a_breakdown_on_a_station_cell():
     # robot 0 starts on the station and breaks down there at once, for 60 steps
     model = FaultModel(breakdowns=((0, 1),), repair_steps=60)
     starts = [w.cell(station)] + [w.cell(int(c)) for c in w.home_ids[:11]]
-    r = simulate(w, 12, 300, seed=1, tasks="pickpack", starts=starts, faults=model)
+    r = simulate(setup=prepare(RunConfig(map=w, robots=12, steps=300, seed=1)).replace(starts=starts, faults=model))
     assert r.collisions == 0 and not r.stalled
     assert r.metrics["faults"]["breakdowns"] == 1 and r.metrics["faults"]["robot_steps_lost"] == 60
     assert r.tasks_completed > 20
@@ -304,8 +307,7 @@ def test_fleet_simulate_with_faults_prints_them(capsys, shared_map):
 def test_bad_fault_options_name_the_value(capsys, shared_map):
     path = str(shared_map("kiva-33x46.map"))
     for args, message in [
-        (["--delay-p", "2"], "--delay-p '2': 2 is outside 0..1"),
-        (["--delay-p", "0.1,0.2"], "lists are for fleet sweep"),
+        (["--delay-p", "2"], "--delay-p must be a chance between 0 and 1, got 2.0"),
         (["--repair-steps", "soon", "--breakdown-mtbf", "9"], "--repair-steps 'soon'"),
         (["--close", "6,7@30-"], "line 11, column 8: --close 6,7@30-: the cell (6, 7) is on a shelf"),
         (["--breakdown", "3:10"], "--breakdown '3:10': expected ROBOT@STEP"),
@@ -314,12 +316,15 @@ def test_bad_fault_options_name_the_value(capsys, shared_map):
         assert main(["simulate", "--map", path, "--robots", "3", "--steps", "5", "--tasks", "endpoints", "--record",
                      "none", *args]) == 2
         assert message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as done:  # argparse's own error: one line, exit 2
+        main(["simulate", "--delay-p", "0.1,0.2"])
+    assert done.value.code == 2 and "one value here: lists are for fleet sweep" in capsys.readouterr().err
 
 
 def test_fleet_sweep_over_delay_rates(tmp_path, shared_map):
     path = str(shared_map("kiva-33x46.map"))
-    assert main(["sweep", "--map", path, "--robots", "30", "--seeds", "0-1", "--steps", "60", "--delay-p",
-                 "0,0.03", "--out", str(tmp_path), "--json"]) == 0
+    assert main(["sweep", "--map", path, "--tasks", "endpoints", "--starts", "homes", "--robots", "30", "--seeds",
+                 "0-1", "--steps", "60", "--delay-p", "0,0.03", "--out", str(tmp_path), "--json"]) == 0
     rows = (tmp_path / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 4 and rows[0].startswith("robots,fault_rate,seed")
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -349,7 +354,8 @@ def test_the_recording_shows_the_faults(tmp_path, shared_map):
     path = tmp_path / "run.mcap"
     model = FaultModel(delay_p=0.02, breakdown_mtbf=100, repair_steps=10,
                        closures=((w.cell_id((5, 7)), 0, 30), (w.cell_id((5, 9)), 10, None)))
-    simulate(w, 30, 60, seed=1, tasks="endpoints", faults=model, record=path)
+    simulate(setup=prepare(RunConfig(map=w, robots=30, steps=60, seed=1, tasks="endpoints", starts="homes",
+                                     record=path)).replace(faults=model))
     with open(path, "rb") as f:
         reader = make_reader(f)
         maps = [m.log_time for _, _, m in reader.iter_messages(topics=["/map"])]

@@ -12,6 +12,7 @@ import json
 import numpy as np
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.maps import parse_map
 from fleet.planners.errors import SchedulerError
 from fleet.planners.guidance import DENSE, LANE_COST, crisscross
@@ -85,7 +86,8 @@ def test_a_dense_turning_fleet_on_lanes_moves_without_collision_and_the_same_way
     same seed gives the same run."""
     w = parse_map(OPEN.replace(".", "e"))  # every cell a pick endpoint
     n = int(np.ceil(DENSE * w.n_cells))
-    runs = [simulate(w, n, 60, motion="turn", step_iterations=20, seed=3, record=None, starts="random")
+    runs = [simulate(RunConfig(map=w, robots=n, steps=60, tasks="endpoints", motion="turn", step_iterations=20, seed=3,
+                               starts="random"))
             for _ in range(2)]
     assert runs[0].collisions == 0 and runs[0].tasks_completed > 0
     assert runs[0].tasks_completed == runs[1].tasks_completed

@@ -23,6 +23,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.generate import kiva_layout
 from fleet.envs.maps import load_map, parse_map
 from fleet.envs.tasks import EndpointTasks
@@ -391,8 +392,8 @@ def test_lifelong_run_at_full_density_never_collides():
 def test_lifelong_pickpack_with_work_times_and_idle_robots():
     # Busy robots (pick and drop times) are held where they stand; idle ones
     # (a slow order stream) get out of the way; simulate() validates the run.
-    run = simulate("seed", robots=8, steps=300, tasks="pickpack", starts="random", order_rate=900.0, seed=2,
-                   pick_time=3.0, drop_time=2.0)
+    run = simulate(RunConfig(map="seed", robots=8, steps=300, tasks="pickpack", starts="random", order_rate=900.0,
+                             seed=2, pick_time=3.0, drop_time=2.0))
     assert run.collisions == 0 and run.metrics["orders_delivered"] > 5
 
 

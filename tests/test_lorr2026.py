@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
+from fleet.config import RunConfig
 from fleet.envs.dynamics import CLOCKWISE, FORWARD, TURN_WAIT, resolve_ticks
 from fleet.envs.errors import EnvError
 from fleet.envs.faults import FaultModel
@@ -283,10 +284,8 @@ def check_output(out: dict, map_text: str, task_errands: dict[int, list[int]]) -
 
 def test_a_run_writes_an_output_the_start_kit_rules_accept(tmp_path):
     path = _write_tiny(tmp_path, p_delay=0.05)
-    p = read_problem(path)
     out_file = tmp_path / "out.json"
-    r = simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=None, motion="turn",
-                 agent_counter=p.agent_counter, ticks=301, faults=p.fault_model(), lorr_output=out_file)
+    r = simulate(RunConfig(problem=path, ticks=301, lorr_output=out_file))
     out = json.loads(out_file.read_text())
     assert list(out)[:11] == ["actionModel", "version", "teamSize", "numTaskFinished", "sumOfCost", "makespan",
                               "numPlannerErrors", "numScheduleErrors", "numEntryTimeouts", "agentMaxCounter",
@@ -320,8 +319,8 @@ def test_a_crowded_run_with_delays_has_no_collision_and_replays(tmp_path):
         "numTasksReveal": 1.5, "agentCounter": 3, "delayConfig": {"seed": 1, "minDelay": 2, "maxDelay": 6,
                                                                  "eventModel": "bernoulli", "pDelay": 0.01}}))
     p = read_problem(tmp_path / "p.json")
-    r = simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=None, motion="turn",
-                 agent_counter=3, ticks=240, faults=p.fault_model(), lorr_output=tmp_path / "out.json")
+    assert p.agent_counter == 3
+    r = simulate(RunConfig(problem=tmp_path / "p.json", ticks=240, lorr_output=tmp_path / "out.json"))
     out = json.loads((tmp_path / "out.json").read_text())
     assert r.collisions == 0 and out["errors"] == [] and not r.stalled
     assert out["numTaskFinished"] > 20
@@ -367,8 +366,8 @@ def test_the_recording_shows_headings_and_errands(tmp_path):
 
     path = _write_tiny(tmp_path, p_delay=0.0)
     p = read_problem(path)
-    simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=tmp_path / "r.mcap",
-             motion="turn", agent_counter=3, ticks=150, lorr_output=tmp_path / "o.json")
+    assert p.agent_counter == 3
+    simulate(RunConfig(problem=path, record=tmp_path / "r.mcap", ticks=150, lorr_output=tmp_path / "o.json"))
     out = json.loads((tmp_path / "o.json").read_text())
     sizes = {t[0]: len(t[2]) // 2 for t in out["tasks"]}
     seen = {}

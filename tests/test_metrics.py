@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.maps import load_map
 from fleet.metrics import FleetMetrics
 from fleet.sim import simulate
@@ -31,7 +32,7 @@ def test_hand_computed_steps():
 
 @pytest.mark.parametrize("tasks", ["pickpack", "endpoints"])
 def test_metrics_agree_with_the_run(tasks):
-    r = simulate("seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3)
+    r = simulate(RunConfig(map="seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3))
     m = r.metrics
     assert m["tasks_completed"] == r.tasks_completed == sum(x["tasks"] for x in m["robots"])
     assert m["steps"] == r.steps == 200 and m["collisions"] == r.collisions == 0
@@ -40,7 +41,7 @@ def test_metrics_agree_with_the_run(tasks):
     waits = sum(x["waiting"] for x in m["robots"]) * 200
     assert np.array(m["congestion"]).sum() == pytest.approx(waits)
     assert m["task_time_median"] >= 1 and m["task_time_p95"] >= m["task_time_median"]
-    again = simulate("seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3).metrics
+    again = simulate(RunConfig(map="seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3)).metrics
     timing = ("ms_per_step", "ms_per_step_max", "ms_per_step_p99")
     assert {k: v for k, v in again.items() if k not in timing} == {k: v for k, v in m.items() if k not in timing}
 

@@ -16,11 +16,13 @@ import numpy as np
 import pytest
 
 from fleet.cli import main
+from fleet.config import RunConfig
 from fleet.envs.dynamics import turn_move
 from fleet.envs.maps import parse_map
 from fleet.planners.errors import SchedulerError
 from fleet.planners.operations import OperationScheduler, operation_table
 from fleet.planners.routes import RouteTable
+from fleet.setup import prepare
 from fleet.sim import simulate
 from tests.test_turn import SMALL, assert_lone_trips_are_shortest
 
@@ -117,8 +119,8 @@ def _dense(robots: int, steps: int, **kw):
     from dataclasses import replace
 
     p = replace(p, starts=starts, team_size=robots)
-    return simulate(p.warehouse, robots, steps, tasks=LoRRTasks(p), starts=p.start_cells, record=None,
-                    motion="turn", **kw)
+    setup = prepare(RunConfig(problem=TR23_RANDOM, steps=steps, **kw))
+    return simulate(setup=setup.replace(problem=p, robots=robots, starts=p.start_cells, source=LoRRTasks(p)))
 
 
 def test_a_dense_turning_fleet_never_collides_and_the_same_seed_gives_the_same_run():

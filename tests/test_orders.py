@@ -14,6 +14,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import api_test, parallel_api_test
 
+from fleet.config import RunConfig
 from fleet.envs import warehouse_v0
 from fleet.envs.dynamics import WAIT
 from fleet.envs.errors import EnvError
@@ -172,8 +173,8 @@ def test_bad_order_settings_name_the_value():
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("orders") / "run.mcap"
-    result = simulate("seed", robots=6, steps=400, tasks="pickpack", starts="random", seed=2, order_rate=900.0,
-                      pick_time=3, drop_time=4, record=path)
+    result = simulate(RunConfig(map="seed", robots=6, steps=400, tasks="pickpack", starts="random", seed=2,
+                                order_rate=900.0, pick_time=3, drop_time=4, record=path))
     return result, list(iter_steps(path))
 
 
@@ -240,7 +241,7 @@ def test_station_queues_agree_with_the_recording(recorded):
 
 
 def test_crowded_single_station_never_collides_or_starves():
-    r = simulate("seed", robots=10, steps=600, tasks="pickpack", starts="random", seed=5, drop_time=8)
+    r = simulate(RunConfig(map="seed", robots=10, steps=600, tasks="pickpack", starts="random", seed=5, drop_time=8))
     m = r.metrics
     assert r.collisions == 0 and m["orders_delivered"] > 30
     assert all(x["tasks"] >= 2 for x in m["robots"])  # every robot delivered (pick + drop) at least once
@@ -248,9 +249,12 @@ def test_crowded_single_station_never_collides_or_starves():
 
 
 def test_same_seed_same_order_run():
-    a = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9, order_rate=600.0).metrics
-    b = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9, order_rate=600.0).metrics
-    c = simulate("seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=10, order_rate=600.0).metrics
+    a = simulate(RunConfig(map="seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9,
+                           order_rate=600.0)).metrics
+    b = simulate(RunConfig(map="seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=9,
+                           order_rate=600.0)).metrics
+    c = simulate(RunConfig(map="seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=10,
+                           order_rate=600.0)).metrics
     for key in ("ms_per_step", "ms_per_step_max", "ms_per_step_p99"):
         a.pop(key), b.pop(key), c.pop(key)
     assert a == b and a != c
@@ -258,7 +262,7 @@ def test_same_seed_same_order_run():
 
 def test_orders_on_kiva_with_homes(shared_map):
     w = load_map(str(shared_map("kiva-33x46.map")), stations=[(0, 10), (0, 20), (0, 30)])
-    r = simulate(w, robots=30, steps=300, tasks="pickpack", starts="homes", seed=1, order_rate=1200.0)
+    r = simulate(RunConfig(map=w, robots=30, steps=300, tasks="pickpack", starts="homes", seed=1, order_rate=1200.0))
     m = r.metrics
     assert r.collisions == 0 and m["orders_delivered"] > 0 and len(m["stations"]) == 3
 
@@ -288,8 +292,8 @@ def test_random_layouts_with_orders_run_clean(instance, pick, drop, rate, seed):
     w = w.with_stations(stations)
     assume(w.endpoint_ids.size > 0)
     robots = max(1, len(starts) - len(stations))
-    r = simulate(w, robots, 120, tasks="pickpack", starts="random", seed=seed, pick_time=pick, drop_time=drop,
-                 order_rate=rate)
+    r = simulate(RunConfig(map=w, robots=robots, steps=120, tasks="pickpack", starts="random", seed=seed,
+                           pick_time=pick, drop_time=drop, order_rate=rate))
     m = r.metrics
     assert r.collisions == 0 and m["orders_delivered"] <= m["orders_arrived"]
     assert m["robot_shares"]["working"] <= 1.0 and all(s["queue_max"] <= robots for s in m["stations"])

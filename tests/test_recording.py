@@ -24,6 +24,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
+from fleet.config import RunConfig
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Kind, load_map, parse_map
 from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
@@ -678,7 +679,7 @@ def test_congestion_map_is_written_at_the_last_step(tmp_path):
     from fleet.sim import simulate
 
     path = tmp_path / "run.mcap"
-    r = simulate("seed", robots=6, steps=60, tasks="endpoints", starts="random", seed=2, record=path)
+    r = simulate(RunConfig(map="seed", robots=6, steps=60, tasks="endpoints", starts="random", seed=2, record=path))
     with open(path, "rb") as fp:
         msgs = [(m.log_time, m.data) for _, ch, m in make_reader(fp).iter_messages(topics=["/fleet/congestion"])]
     assert len(msgs) == 1 and msgs[0][0] == 60 * 1_000_000_000
@@ -699,7 +700,7 @@ def test_recorded_waiting_count_agrees_with_the_robots_drawn_waiting(tmp_path):
     from fleet.sim import simulate
 
     path = tmp_path / "run.mcap"
-    r = simulate("seed", robots=6, steps=150, tasks="pickpack", starts="random", seed=4, record=path)
+    r = simulate(RunConfig(map="seed", robots=6, steps=150, tasks="pickpack", starts="random", seed=4, record=path))
     steps = list(iter_steps(path))
     drawn = [sum(rb.phase == "waiting" for rb in s.robots) for s in steps]
     counted = [s.metrics["waiting"] for s in steps]
@@ -720,7 +721,7 @@ def test_every_grid_in_the_layout_names_a_field_the_recording_has(tmp_path):
     from fleet.sim import simulate
 
     path = tmp_path / "run.mcap"
-    simulate("seed", robots=4, steps=20, tasks="endpoints", starts="random", record=path)
+    simulate(RunConfig(map="seed", robots=4, steps=20, tasks="endpoints", starts="random", record=path))
     fields = {}
     with open(path, "rb") as fp:
         for _, ch, m in make_reader(fp).iter_messages(topics=["/map", "/fleet/congestion"]):

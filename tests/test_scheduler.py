@@ -13,6 +13,7 @@ from importlib import resources
 
 import pytest
 
+from fleet.config import RunConfig
 from fleet.envs.generate import kiva_layout, kiva_text
 from fleet.envs.maps import Warehouse, load_map
 from fleet.envs.warehouse_v0 import parallel_env
@@ -93,7 +94,7 @@ def test_lifelong_runs_without_collisions(run):
     assert collided == 0
     check_trajectory(TEXTS[w.name], trajectory)
     # simulate() runs the same loop and validates it with fleet.planners.validate
-    result = simulate(spec, robots=robots, steps=STEPS, tasks="endpoints", starts=starts, seed=seed)
+    result = simulate(RunConfig(map=spec, robots=robots, steps=STEPS, tasks="endpoints", starts=starts, seed=seed))
     assert result.collisions == 0 and result.steps == STEPS
     assert result.tasks_completed == sum(len(f) for f in finished.values())
     # every robot finishes tasks
@@ -142,8 +143,8 @@ def test_lifelong_is_deterministic():
         w = load_map(spec)
         first = run_lifelong(w, robots, 120, seed, starts)
         assert run_lifelong(w, robots, 120, seed, starts) == first
-        a = simulate(spec, robots=robots, steps=120, tasks="endpoints", starts=starts, seed=seed)
-        b = simulate(spec, robots=robots, steps=120, tasks="endpoints", starts=starts, seed=seed)
+        a = simulate(RunConfig(map=spec, robots=robots, steps=120, tasks="endpoints", starts=starts, seed=seed))
+        b = simulate(RunConfig(map=spec, robots=robots, steps=120, tasks="endpoints", starts=starts, seed=seed))
         assert (a.tasks_completed, a.stats) == (b.tasks_completed, b.stats)
     # and another seed gives another rollout
     w = load_map("seed")

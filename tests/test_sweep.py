@@ -8,6 +8,7 @@ import json
 import pytest
 
 from fleet.cli import main
+from fleet.config import RunConfig
 from fleet.envs.errors import FleetError
 from fleet.sweep import SweepSpec, main_sweep, parse_counts, run_sweep
 
@@ -30,7 +31,8 @@ def test_local_sweep_writes_results_and_reports_a_failed_run(tmp_path, capsys):
     text, err = capsys.readouterr()
     assert code == 2 and "n_robots=60 is more than the 56 free cells of seed" in err and not out.exists()
     # ... and a run that fails in its worker all the same is reported, and the others are kept
-    summary, notes = main_sweep(SweepSpec(map="seed", steps=60, starts="random"), [2, 4, 60], [0, 1], "local", None,
+    spec = SweepSpec(RunConfig(map="seed", steps=60, tasks="endpoints", starts="random"))
+    summary, notes = main_sweep(spec, [2, 4, 60], [0, 1], "local", None,
                                 out)
     err = "\n".join(notes)
     assert "run robots=60 seed=0 failed: EnvError: n_robots=60 is more than the 56 free cells of seed" in err
@@ -49,15 +51,15 @@ def test_local_sweep_writes_results_and_reports_a_failed_run(tmp_path, capsys):
 def test_a_sweep_run_equals_the_same_simulation():
     from fleet.sim import simulate
 
-    spec = SweepSpec(map="seed", steps=80, tasks="endpoints", starts="random")
+    spec = SweepSpec(RunConfig(map="seed", steps=80, tasks="endpoints", starts="random"))
     rows = run_sweep(spec, [3], [5], engine="local", workers=1)
-    r = simulate("seed", 3, 80, seed=5, tasks="endpoints", starts="random")
+    r = simulate(RunConfig(map="seed", robots=3, steps=80, seed=5, tasks="endpoints", starts="random"))
     assert rows[0]["tasks_completed"] == r.tasks_completed and rows[0]["throughput"] == r.throughput
 
 
 def test_local_and_ray_engines_agree():
     pytest.importorskip("ray", reason="needs Ray: pip install -e '.[test,ray]' (the README's test command)")
-    spec = SweepSpec(map="seed", steps=60, tasks="endpoints", starts="random")
+    spec = SweepSpec(RunConfig(map="seed", steps=60, tasks="endpoints", starts="random"))
     keys = ("robots", "seed", "tasks_completed", "throughput", "collisions", "moving", "waiting", "idle")
     local = run_sweep(spec, [2, 5], [0, 1], engine="local", workers=2)
     ray_rows = run_sweep(spec, [2, 5], [0, 1], engine="ray", workers=2)
@@ -79,8 +81,8 @@ def test_pickpack_sweep_reports_orders_and_its_free_flow_bound(tmp_path, capsys)
     text, _ = capsys.readouterr()
     assert code == 0 and "orders/h" in text
     rows = list(csv.DictReader(open(out / "results.csv")))
-    r = simulate("seed", 4, 150, seed=1, tasks="pickpack", starts="random", order_rate=500.0, pick_time=2,
-                 drop_time=3).metrics
+    r = simulate(RunConfig(map="seed", robots=4, steps=150, seed=1, tasks="pickpack", starts="random", order_rate=500.0,
+                           pick_time=2, drop_time=3)).metrics
     row = next(x for x in rows if x["robots"] == "4" and x["seed"] == "1")
     assert int(row["orders_delivered"]) == r["orders_delivered"]
     assert float(row["orders_per_hour"]) == pytest.approx(r["orders_per_hour"])

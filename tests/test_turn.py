@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, render_test
 
+from fleet.config import RunConfig
 from fleet.envs import warehouse_v0
 from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, TURN_WAIT
 from fleet.envs.errors import EnvError
@@ -208,8 +209,8 @@ def test_simulate_with_turning_robots_never_collides_and_records_headings(tmp_pa
     from fleet.sim import simulate
 
     path = tmp_path / "turn.mcap"
-    r = simulate(str(shared_map("kiva-33x46.map")), 40, 150, seed=2, tasks="endpoints", starts="homes",
-                 motion="turn", faults=FaultModel(delay_p=0.01), record=path)
+    r = simulate(RunConfig(map=shared_map("kiva-33x46.map"), robots=40, steps=150, seed=2, tasks="endpoints",
+                           starts="homes", motion="turn", delay_p=0.01, record=path))
     assert r.collisions == 0 and not r.stalled and r.tasks_completed > 20  # the loop's validator ran too
     steps = list(iter_steps(path))
     headings = [tuple(rb.heading for rb in s.robots) for s in steps]
@@ -292,12 +293,14 @@ def test_a_lone_turning_robot_takes_the_shortest_trip_with_turns():
 
 def test_turning_robots_route_round_closed_cells():
     from fleet.envs.maps import parse_map
+    from fleet.setup import prepare
     from fleet.sim import simulate
 
     w = parse_map(SMALL)
     door = w.cell_id((2, 4))
-    r = simulate(w, 6, 150, seed=1, tasks="endpoints", starts="random", motion="turn",
-                 faults=FaultModel(closures=((door, 0, None),)))  # the loop checks nobody enters it
+    config = RunConfig(map=w, robots=6, steps=150, seed=1, tasks="endpoints", starts="random", motion="turn")
+    closed = FaultModel(closures=((door, 0, None),))
+    r = simulate(setup=prepare(config).replace(faults=closed))  # the loop checks nobody enters it
     assert r.collisions == 0 and r.tasks_completed > 5
 
 

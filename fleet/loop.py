@@ -1,0 +1,299 @@
+"""The lifelong simulation loop: the environment, a policy and the observers.
+
+``run(setup, policy, observers)`` steps the environment of a prepared run
+(``fleet.setup.Setup``) to its end: each step it asks the policy for the
+robots' actions, steps the environment and hands the outcome to every
+observer: the metrics, the independent validator, the recorder and any
+the caller adds. Whoever planned, the run is validated, measured and
+recorded the same way. ``fleet.simulate`` is the front door.
+"""
+
+from __future__ import annotations
+
+import gc
+import signal
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fleet.envs.errors import EnvError, FleetError
+from fleet.envs.warehouse_v0 import parallel_env
+from fleet.metrics import FleetMetrics
+from fleet.observers import (
+    FaultCheckObserver,
+    LoRRObserver,
+    MetricsObserver,
+    RelearningObserver,
+    StepOutcome,
+    ValidationObserver,
+    write_lorr,
+)
+from fleet.planners.scheduler import LifelongScheduler
+from fleet.policy import ExternalPolicy, Policy, SchedulerPolicy, WorldView
+from fleet.recording import RecordingObserver, StepBuilder, order_meta
+from fleet.setup import Setup, order_source
+
+__all__ = ["SimResult", "run"]
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """What one run did."""
+
+    robots: int
+    steps: int
+    seed: int
+    tasks_completed: int
+    throughput: float  # tasks per step
+    ms_per_step: float  # the policy's time
+    collisions: int
+    stalled: bool
+    deadlocks_broken: int
+    seconds: float
+    stats: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)  # fleet.metrics.FleetMetrics.summary()
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class _Run:
+    """One run's moving parts, as ``run`` assembles them."""
+
+    setup: Setup
+    env: Any
+    source: Any
+    scheduler: Any  # a LifelongScheduler or OperationScheduler, or None for an outside policy
+    policy: Any  # SchedulerPolicy or ExternalPolicy
+    metrics: FleetMetrics
+    names: list[str]
+    recorder: Any = None
+    lorr: Any = None
+    retable: Any = None  # the route relearner, if any
+
+
+def _scheduler(setup: Setup):
+    """fleet's own scheduler for the run: the anytime planner with a step budget, else the lifelong one."""
+    c = setup.config
+    if c.step_budget is not None or c.step_iterations is not None:
+        from fleet.planners.operations import OperationScheduler
+
+        return OperationScheduler(setup.warehouse, setup.table, step_budget=c.step_budget,
+                                  step_iterations=c.step_iterations, seed=c.seed, motion=setup.motion, lanes=c.lanes)
+    if c.lanes is not None:
+        raise FleetError("lanes guide the anytime planner: give a step_budget or step_iterations too")
+    return LifelongScheduler(setup.warehouse, setup.table, window=c.window, replan=c.replan, seed=c.seed,
+                             motion=setup.motion)
+
+
+def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict, dict]:
+    """The environment reset, the policy ready, the first goals' routes learned."""
+    c, w = setup.config, setup.warehouse
+    source = setup.source
+    if source == "pickpack":
+        source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds)
+    elif c.order_rate is not None or c.backlog is not None:
+        raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {setup.tasks!r}")
+    env = parallel_env(map=w, n_robots=setup.robots, tasks=source, starts=setup.starts, max_cycles=setup.steps,
+                       shelves="block", faults=setup.faults, motion=setup.motion, agent_counter=setup.agent_counter,
+                       max_ticks=setup.ticks)
+    obs, infos = env.reset(seed=c.seed)
+    names = list(env.possible_agents)
+    if policy is None:
+        scheduler = _scheduler(setup)
+        adapter: Any = SchedulerPolicy(w, scheduler, names, c.fault_response, setup.motion, ticks=setup.agent_counter)
+        adapter.faults(env.fault_events, env.state)
+        first = np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None])
+        setup.table.learn(first)  # learned ahead: the routes to the goals the robots start with
+        if scheduler.turn_table is not None:  # and the turn model's routes over headings
+            scheduler.turn_table.learn(first)
+        scheduler.reset(len(names))  # set up before the first step, which then only plans
+    else:
+        scheduler = None
+        world = WorldView(w, len(names), setup.motion, c.seed, c.step_seconds)
+        adapter = ExternalPolicy(policy, world, names, c.step_budget)
+        adapter.faults(env.fault_events, env.state)
+    metrics = FleetMetrics(w, names, c.step_seconds)
+    return _Run(setup, env, source, scheduler, adapter, metrics, names), obs, infos
+
+
+def _observers(r: _Run, obs: dict, record: Path | None, record_process: bool, validate: bool,
+               retable: Any) -> list:
+    """fleet's own observers of the run: metrics, checks, recording, LoRR output, relearning."""
+    setup, w, names = r.setup, r.setup.warehouse, r.names
+    out: list = [MetricsObserver(r.metrics)]
+    if validate:
+        out.append(ValidationObserver(w, names))
+        if r.env.fault_model is not None:
+            out.append(FaultCheckObserver(w, names, setup.agent_counter))
+    if record is not None:
+        r.recorder = _recorder(r, record, record_process)
+        orders = r.source if setup.tasks == "pickpack" else None
+        out.append(RecordingObserver(r.recorder, r.env, w, names, orders, r.metrics,
+                                     getattr(r.source, "errands_now", None)))
+    if setup.config.lorr_output is not None:
+        r.lorr = _lorr_output(r, obs)
+        out.append(LoRRObserver(r.lorr, r.env, names))
+    if retable is None and setup.config.learn_congestion and r.scheduler is not None:
+        from fleet.planners.congestion import CongestionLearner
+
+        retable = CongestionLearner(setup.table)
+    if retable is not None:
+        r.retable = retable
+        out.append(RelearningObserver(retable, r.metrics, r.scheduler))
+    return out
+
+
+def _recorder(r: _Run, record: Path, record_process: bool):
+    """The MCAP recorder of the run: in a second process, or in the loop's thread."""
+    setup, c, w = r.setup, r.setup.config, r.setup.warehouse
+    sched = r.scheduler
+    meta = {"robots": setup.robots, "seed": c.seed, "steps": setup.steps, "tasks": _task_name(setup.source),
+            "starts": setup.starts if isinstance(setup.starts, str) else "given",
+            **({"orders": order_meta(r.source)} if setup.tasks == "pickpack" else {}),
+            "scheduler": ({"window": c.window, "replan": c.replan, "contraflow": sched.contraflow,
+                           "stuck_window": sched.stuck_window} if sched is not None else "outside"),
+            "learn_congestion": bool(c.learn_congestion)}
+    if record_process:  # the same file, written by a second process
+        from fleet.logs.background import BackgroundRecorder
+
+        return BackgroundRecorder(record, w, step_seconds=c.step_seconds, metadata=meta,
+                                  builder=StepBuilder(w, r.names))
+    from fleet.logs import Recorder
+
+    return Recorder(record, w, step_seconds=c.step_seconds, metadata=meta)
+
+
+def _lorr_output(r: _Run, obs: dict):
+    """The Start-Kit's output file of the run (``fleet.logs.lorr``)."""
+    setup, c = r.setup, r.setup.config
+    if setup.motion != "turn":
+        raise EnvError("the LoRR output is of turning robots (its MAPF_T model): run with motion='turn' "
+                       "(--motion turn)")
+    if not hasattr(r.source, "reveal_log"):
+        raise EnvError("the LoRR output needs the tasks of a LoRR problem (--problem FILE.json)")
+    from fleet.logs.lorr import LoRROutput
+
+    anytime = c.step_budget is not None or c.step_iterations is not None
+    edition = "2026 LoRR" if getattr(r.source.problem, "edition", 2023) == 2026 else "2023 LoRR"
+    return LoRROutput(c.lorr_output, [obs[a]["cell"] for a in r.names], [obs[a]["heading"] for a in r.names],
+                      setup.agent_counter, 1.0, edition,
+                      budget={"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None)
+
+
+def _task_name(tasks) -> str:
+    return tasks if isinstance(tasks, str) else type(tasks).__name__
+
+
+def run(setup: Setup, policy: Policy | None = None, observers: Sequence[Any] = (), *, record: Path | None = None,
+        progress: Any = None, record_process: bool = True, validate: bool = True, retable: Any = None) -> SimResult:
+    """Run ``setup`` to its end and measure it (see the module docstring).
+
+    ``policy``: a ``fleet.policy.Policy`` (default: fleet's scheduler).
+    ``observers``: more watchers of every step (``fleet.observers``), after
+    fleet's own. ``record``: the MCAP file to write (in a second process
+    unless ``record_process`` is False: the same bytes). ``progress(step,
+    steps)`` is called after every step. ``retable(step, waits)`` may return
+    a new route table for the scheduler (the learned-congestion hook).
+    """
+    r, obs, infos = _start(setup, policy)
+    watchers = _observers(r, obs, record, record_process, validate, retable) + list(observers)
+    first = StepOutcome(0, r.names, [], r.policy.cells_of(obs), {}, infos, {}, 0.0, r.scheduler, r.env.fault_events,
+                        frozenset(), r.policy.closed)
+    t0 = time.perf_counter()
+    # Everything set up so far (the map, the tables, the env) lives to the end:
+    # out of the collector's sight, a full collection no longer walks it.
+    gc.freeze()
+    stop = None
+    try:
+        _steps(r, watchers, first, obs, infos, progress)
+    except BaseException as exc:
+        stop = exc
+        raise
+    finally:
+        _close(r, stop)
+    return _result(r, time.perf_counter() - t0)
+
+
+def _steps(r: _Run, watchers: list, first: StepOutcome, obs: dict, infos: dict, progress: Any) -> None:
+    """The loop proper: policy, environment, observers, step after step."""
+    env, policy, names, steps = r.env, r.policy, r.names, r.setup.steps
+    for o in watchers:
+        o.start(first)
+    before, step = first.after, 0
+    while env.agents:
+        s = time.perf_counter()
+        actions = policy(obs, infos)
+        planned = time.perf_counter() - s
+        old_infos, closed = infos, policy.closed
+        obs, rewards, _, _, infos = env.step(actions)
+        step += 1
+        policy.faults(env.fault_events, env.state)
+        outcome = StepOutcome(step, names, before, policy.cells_of(obs), old_infos, infos, rewards, planned,
+                              r.scheduler, env.fault_events, closed, policy.closed)
+        for o in watchers:
+            o.step(outcome)
+        before = outcome.after
+        if progress is not None:
+            progress(step, steps)
+    for o in watchers:
+        o.end()
+
+
+def _close(r: _Run, stop: BaseException | None) -> None:
+    """The orders counted and the files closed, whatever stopped the loop."""
+    # After a Ctrl-C a second one must not cut the files' closing short: it is
+    # ignored until they are closed (and the caller's handler then restored).
+    hold = isinstance(stop, KeyboardInterrupt) and threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if hold else None
+    try:
+        gc.unfreeze()
+        if r.setup.tasks == "pickpack":
+            r.metrics.add_orders(r.source.orders, r.source.waiting)
+        if r.recorder is not None:  # closes the file, with an ``interrupted`` event if the loop failed
+            r.recorder.__exit__(type(stop) if stop is not None else None, stop, None)
+        if r.lorr is not None:
+            write_lorr(r.lorr, r.source, r.env)
+    finally:
+        if hold:
+            signal.signal(signal.SIGINT, previous)
+
+
+def _result(r: _Run, seconds: float) -> SimResult:
+    """The run's figures."""
+    setup, c, metrics, sched, retable = r.setup, r.setup.config, r.metrics, r.scheduler, r.retable
+    sched_stats = dict(sched.stats) if sched is not None else {}
+    if retable is not None and hasattr(retable, "history"):
+        sched_stats["relearned"] = len(retable.history)
+    summary = metrics.summary()
+    if sched is not None and (c.step_budget is not None or c.step_iterations is not None):
+        took = np.array(metrics.planner_step_seconds)
+        budget = c.step_budget
+        summary["step_budget"] = {
+            "seconds": budget, "iterations": c.step_iterations,
+            "steps_over": int(np.count_nonzero(took > budget)) if budget else 0,
+            "steps_over_10pct": int(np.count_nonzero(took > 1.1 * budget)) if budget else 0,
+            "lns_neighbourhoods_per_step": sched.stats["lns_tried"] / max(1, metrics.steps)}
+        summary["planner_ms"] = [round(1000.0 * v, 3) for v in metrics.planner_step_seconds]
+        summary["guidance"] = {"lanes": sched.lane_cost}  # what a move against its lane cost (0: none)
+    if getattr(getattr(r.source, "problem", None), "edition", None) == 2026:  # the task pool: tasks of several errands
+        summary["pool"] = {"tasks_finished": r.source.finished, "errands": len(r.source.events),
+                           "ticks": r.env.ticks, "ticks_per_action": setup.agent_counter}
+    if r.env.fault_model is not None:
+        f, ticked = r.env.faults, setup.agent_counter > 1
+        span = r.env.ticks if ticked else metrics.steps  # with ticks per action, faults count ticks
+        summary["faults"] = {"delays": f.delays, "breakdowns": f.breakdowns, "robot_steps_lost": f.lost,
+                             "robot_steps_lost_share": f.lost / max(1, span * setup.robots),
+                             "unit": "tick" if ticked else "step",
+                             "unreachable_goals": sched_stats.get("unreachable", 0), "response": c.fault_response}
+    deadlocks = sched_stats.get("deadlocks", 0)
+    return SimResult(robots=setup.robots, steps=metrics.steps, seed=c.seed, tasks_completed=summary["tasks_completed"],
+                     throughput=summary["throughput_per_step"], ms_per_step=summary["ms_per_step"],
+                     collisions=metrics.collisions, stalled=deadlocks > 0, deadlocks_broken=deadlocks,
+                     seconds=seconds, stats=sched_stats, metrics=summary)
