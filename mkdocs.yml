@@ -21,6 +21,7 @@ hooks:
 
 markdown_extensions:
   - admonition
+  - def_list
   - attr_list
   - tables
   - toc:
