@@ -150,3 +150,15 @@ def test_the_site_builds_strictly_with_the_cli_reference_of_every_subcommand(tmp
     api = (site / "reference" / "api" / "envs" / "index.html").read_text()
     assert 'id="fleet.envs.maps.load_map"' in api
     assert '<span class="gp">&gt;&gt;&gt; </span>' in api, "the doctests are not highlighted as Python sessions"
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/python.md"])
+def test_the_python_examples_of_the_readme_and_the_api_guide_run(tmp_path, page):
+    """Every ``python`` block of the page, in order, in one fresh interpreter
+    (from a folder of its own: the installed fleet, not the source tree)."""
+    blocks = [body for lang, body in code_blocks((ROOT / page).read_text(encoding="utf-8")) if lang == "python"]
+    assert blocks, page
+    script = tmp_path / "page.py"
+    script.write_text("\n".join(blocks), encoding="utf-8")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
