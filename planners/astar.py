@@ -26,7 +26,7 @@ through a cost-to-go row (the shared route table's steps to the goal).
   path comes back as cells (a turn stays in its cell), and the cost-to-go of
   the grid moves is an admissible heuristic for it.
 
-The frontier is a binary heap over an append-only list of entries (each
+The frontier is a binary heap (``fleet.planners.heap``) over an append-only list of entries (each
 entry's sort key in one row), and the visited states live in dense
 ``n_cells x (window + 1)`` arrays stamped with a search number, so nothing is
 cleared between searches (``SearchSpace``).
@@ -37,7 +37,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fleet.planners import flat_reservations, kernel_cache
+from fleet.planners import flat_reservations, heap, kernel_cache
 from fleet.planners.flat_reservations import cell_free, move_free
 
 __all__ = ["NO_ROUTE", "SearchSpace", "windowed_astar"]
@@ -64,7 +64,7 @@ class SearchSpace:
         self.work = (
             np.zeros((states, 2), dtype=np.int32),  # per state: the search that saw it last, its parent state
             np.zeros(states, dtype=np.float64),  # per state: best g
-            np.zeros((entries, 4), dtype=np.float64),  # per entry: f, -t, tie, g (the order of the heap)
+            np.zeros((entries, 5), dtype=np.float64),  # per entry: f, -t, tie, g, state (its key in the heap)
             np.zeros(entries, dtype=np.int32),  # per entry: cell
             np.zeros(entries, dtype=np.int32),  # heap of entries
             np.zeros(3, dtype=np.int64),  # the last search number, states expanded, of them in failed searches
@@ -79,50 +79,6 @@ class SearchSpace:
     def expanded_in_failures(self) -> int:
         """Of them, by searches that found no path."""
         return int(self.work[-1][2])
-
-
-@numba.njit(cache=True)
-def _before(a, b, entry, ecell):
-    """Entry ``a`` pops before ``b``: least f, then latest t, then tie, g, cell
-    (the order of the tuples ``(f, -t, tie, g, cell)``)."""
-    for c in range(4):
-        x, y = entry[a, c], entry[b, c]
-        if x != y:
-            return x < y
-    return ecell[a] < ecell[b]
-
-
-@numba.njit(cache=True)
-def _heap_push(heap, size, e, entry, ecell):
-    i = size
-    heap[i] = e
-    while i > 0:
-        p = (i - 1) >> 1
-        if not _before(heap[i], heap[p], entry, ecell):
-            break
-        heap[i], heap[p] = heap[p], heap[i]
-        i = p
-    return size + 1
-
-
-@numba.njit(cache=True)
-def _heap_pop(heap, size, entry, ecell):
-    """Remove the first entry; returns it (the heap then has ``size - 1``)."""
-    top = heap[0]
-    size -= 1
-    heap[0] = heap[size]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= size:
-            break
-        if c + 1 < size and _before(heap[c + 1], heap[c], entry, ecell):
-            c += 1
-        if not _before(heap[c], heap[i], entry, ecell):
-            break
-        heap[i], heap[c] = heap[c], heap[i]
-        i = c
-    return top
 
 
 @numba.njit(cache=True)
@@ -151,7 +107,7 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             None (the default) for none. It is never negative, so the route
             table's cost-to-go stays a lower bound.
     """
-    seen, best, entry, ecell, heap, counter = work
+    seen, best, entry, ecell, frontier, counter = work
     n = nbr.shape[0]
     counter[0] += 1
     if counter[0] >= 1 << 30:  # stamps about to wrap: start afresh
@@ -175,11 +131,12 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
     best[k0] = 0.0
     entry[0, 0], entry[0, 1], entry[0, 2], entry[0, 3] = float(h0 if h0 < big else NO_ROUTE), -t0, tie[start], 0.0
     ecell[0] = start * H + (heading if turn else 0)
-    size = _heap_push(heap, 0, 0, entry, ecell)
+    entry[0, 4] = ecell[0]
+    size = heap.push(frontier, 0, 0, entry)
     used = 1
     expansions = 0
     while size > 0:
-        e = _heap_pop(heap, size, entry, ecell)
+        e = heap.pop(frontier, size, entry)
         size -= 1
         t, state, g_here = -np.int64(entry[e, 1]), ecell[e], entry[e, 3]
         cell, h = state // H, state % H
@@ -234,11 +191,12 @@ def windowed_astar(view, nbr, cost, big, start, goal, t0, window, robot, flow, w
             entry[used, 2] = tie[v]
             entry[used, 3] = g
             ecell[used] = v * H + nh
-            size = _heap_push(heap, size, used, entry, ecell)
+            entry[used, 4] = ecell[used]
+            size = heap.push(frontier, size, used, entry)
             used += 1
     counter[1] += expansions
     counter[2] += expansions
     return -1
 
 
-kernel_cache.refresh(__name__, globals(), [flat_reservations])
+kernel_cache.refresh(__name__, globals(), [flat_reservations, heap])

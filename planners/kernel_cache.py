@@ -25,8 +25,9 @@ def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:
     ``namespace`` defined there) if the sources of ``deps`` changed since
     they were cached, or ``module`` is not the import name they were cached
     under; True if it did."""
-    kernels = [v for v in namespace.values()
-               if getattr(v, "_cache", None) is not None and getattr(v, "__module__", None) == module]
+    kernels = [v for v in namespace.values()  # (a kernel without cache=True has a cache with no path)
+               if getattr(getattr(v, "_cache", None), "cache_path", None) is not None
+               and getattr(v, "__module__", None) == module]
     if not kernels:
         return False
     digest = hashlib.sha256(module.encode())

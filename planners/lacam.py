@@ -63,7 +63,11 @@ import numba
 import numpy as np
 
 from fleet.envs.errors import FleetError
-from fleet.planners import kernel_cache
+from fleet.planners import kernel_cache, lacam_graph, lacam_pibt, pibt, route_spreading, xorshift
+from fleet.planners.lacam_graph import backtrack, config_hash, edge_cost, find, grown, insert, rewrite
+from fleet.planners.lacam_pibt import SwapRule, successor
+from fleet.planners.pibt import PibtSpace
+from fleet.planners.xorshift import draw, seeded, uniform
 
 __all__ = ["LaCAMError", "NoSolution", "lacam"]
 
@@ -118,7 +122,7 @@ def lacam(
             early when the plan is proven optimal in LaCAM*'s cost (the sum
             over steps of the robots not resting at their goals) and at the
             deadline. 0 returns the first solution, as lacam3 --no-star does.
-        guide: spread routes from ``fleet.planners.suo.scatter``: from a cell of
+        guide: spread routes from ``fleet.planners.route_spreading.scatter``: from a cell of
             its spread route a robot tries that route's next cell first
             (lacam3's space-utilisation optimisation). ``None``: none.
 
@@ -249,69 +253,7 @@ def _components(nb, deg):
     return label
 
 
-# -------------------------------------------------------------- utilities
-@numba.njit(cache=True)
-def xorshift(state):
-    """xorshift64 (Marsaglia 2003): explicit state, so one seed gives one plan."""
-    x = state[0]
-    x ^= x << np.uint64(13)
-    x ^= x >> np.uint64(7)
-    x ^= x << np.uint64(17)
-    state[0] = x
-    return x
-
-
-@numba.njit(cache=True)
-def _uniform(state):
-    return float(xorshift(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
-
-
-@numba.njit(cache=True)
-def _hash(q):
-    """64-bit hash of a configuration (FNV-1a over the ids, then splitmix64's
-    finaliser so that the low bits, which index the table, are mixed too)."""
-    h = np.uint64(14695981039346656037)
-    for v in q:
-        h = (h ^ np.uint64(v)) * np.uint64(1099511628211)
-    h ^= h >> np.uint64(30)
-    h *= np.uint64(0xBF58476D1CE4E5B9)
-    h ^= h >> np.uint64(27)
-    h *= np.uint64(0x94D049BB133111EB)
-    h ^= h >> np.uint64(31)
-    return h
-
-
-@numba.njit(cache=True)
-def _insert(table, hashes, x):
-    """Put node ``x`` into the open-addressing ``table`` (linear probing)."""
-    mask = table.size - 1
-    slot = np.int64(hashes[x] & np.uint64(mask))
-    while table[slot] >= 0:
-        slot = (slot + 1) & mask
-    table[slot] = x
-
-
-@numba.njit(cache=True)
-def _find(table, hashes, conf, q):
-    """The node holding configuration ``q``, or -1."""
-    n = q.size
-    hq = _hash(q)
-    mask = table.size - 1
-    slot = np.int64(hq & np.uint64(mask))
-    while table[slot] >= 0:
-        x = table[slot]
-        if hashes[x] == hq:
-            same = True
-            for i in range(n):
-                if conf[x * n + i] != q[i]:
-                    same = False
-                    break
-            if same:
-                return x
-        slot = (slot + 1) & mask
-    return -1
-
-
+# ------------------------------------------------------------- priorities
 @numba.njit(cache=True)
 def _order_by(prio, out, tmp):
     """Robots by decreasing priority, ties by index: a bottom-up merge sort
@@ -345,250 +287,14 @@ def _order_by(prio, out, tmp):
         width *= 2
 
 
-@numba.njit(cache=True)
-def _grown(a, need):
-    """``a`` or a copy at least ``need`` long (doubling, so appends stay amortised O(1))."""
-    if need <= a.size:
-        return a
-    size = a.size
-    while size < need:
-        size *= 2
-    out = np.empty(size, a.dtype)
-    out[: a.size] = a
-    return out
-
-
-# ------------------------------------------------------------------- PIBT
-@numba.njit(cache=True)
-def _free_ways(v, prev, nb, deg, occ_now, goals):
-    """Neighbours of ``v`` a robot arriving from ``prev`` could step to: not
-    ``prev``, and not a dead end where a robot rests at its goal. Returns the
-    count and one of them (the way on, when the count is 1)."""
-    n = 0
-    way = -1
-    for k in range(deg[v]):
-        u = nb[v, k]
-        m = occ_now[u]
-        if u == prev or (deg[u] == 1 and m >= 0 and goals[m] == u):
-            continue
-        n += 1
-        way = u
-    return n, way
-
-
-@numba.njit(cache=True)
-def _swap_required(pusher, puller, v_pusher, v_puller, nb, deg, occ_now, goals, pool, rows):
-    """Must ``pusher`` (at ``v_pusher``, heading for ``v_puller``) and
-    ``puller`` exchange places? Walk the corridor ahead while it brings the
-    pusher closer to its goal: a branching cell means the puller can step
-    aside there (no swap needed); a dead end or the corridor's end means
-    they must swap if each wants the other's side."""
-    rp, rq = rows[pusher], rows[puller]
-    while pool[rp, v_puller] < pool[rp, v_pusher]:
-        n, way = _free_ways(v_puller, v_pusher, nb, deg, occ_now, goals)
-        if n >= 2:
-            return False
-        if n <= 0:
-            break
-        v_pusher, v_puller = v_puller, way
-    return pool[rq, v_pusher] < pool[rq, v_puller] and (
-        pool[rp, v_pusher] == 0 or pool[rp, v_puller] < pool[rp, v_pusher]
-    )
-
-
-@numba.njit(cache=True)
-def _swap_possible(v_pusher, v_puller, nb, deg, occ_now, goals):
-    """Is there a branching cell down the corridor from ``v_puller`` (away from
-    ``v_pusher``) where the two robots could swap? Stops at a dead end, and
-    after one lap of a ring corridor."""
-    origin = v_pusher
-    for _ in range(nb.shape[0] + 1):
-        if v_puller == origin:
-            return False
-        n, way = _free_ways(v_puller, v_pusher, nb, deg, occ_now, goals)
-        if n >= 2:
-            return True
-        if n <= 0:
-            return False
-        v_pusher, v_puller = v_puller, way
-    return False
-
-
-@numba.njit(cache=True)
-def _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows):
-    """The robot ``i`` should swap with (-1: none), after lacam3's PIBT: the
-    robot in the cell ``i`` wants, or a neighbour that ``i``, once moved,
-    would have to let through ("clear" in push-and-swap's sense)."""
-    # ids as int64 throughout, so that numba compiles one version of each helper
-    i = np.int64(i)
-    v = np.int64(q_from[i])
-    best = np.int64(cand[i, 0])
-    j = np.int64(occ_now[best])
-    if (
-        j >= 0
-        and j != i
-        and q_to[j] < 0
-        and _swap_required(i, j, v, np.int64(q_from[j]), nb, deg, occ_now, goals, pool, rows)
-        and _swap_possible(np.int64(q_from[j]), v, nb, deg, occ_now, goals)
-    ):
-        return j
-    if best != v:
-        for k in range(deg[v]):
-            m = np.int64(occ_now[nb[v, k]])
-            if (
-                m >= 0
-                and best != q_from[m]
-                and _swap_required(m, i, v, best, nb, deg, occ_now, goals, pool, rows)
-                and _swap_possible(best, v, nb, deg, occ_now, goals)
-            ):
-                return m
-    return -1
-
-
-@numba.njit(cache=True)
-def _candidates(i, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide):
-    """Robot ``i``'s cells to try, best first: its neighbours and its own cell
-    by cost-to-go, ties broken at random; reversed when it must make way for a
-    swap (it backs off first, then pulls its partner along)."""
-    v = q_from[i]
-    r = rows[i]
-    k_n = deg[v] + 1
-    for k in range(k_n):
-        u = nb[v, k] if k < deg[v] else v
-        cand[i, k] = u
-        key[k] = float(pool[r, u]) + _uniform(rng)
-    if guide[0].size:  # the robot's spread route from here goes first (fleet.planners.suo)
-        w = guided(guide[0], guide[1], np.int64(i) * nb.shape[0] + v)
-        for k in range(k_n):
-            if cand[i, k] == w:
-                key[k] = -1.0
-    for a in range(1, k_n):  # insertion sort of at most five
-        u, x = cand[i, a], key[a]
-        b = a - 1
-        while b >= 0 and key[b] > x:
-            cand[i, b + 1], key[b + 1] = cand[i, b], key[b]
-            b -= 1
-        cand[i, b + 1], key[b + 1] = u, x
-    ncand[i] = k_n
-    partner[i] = _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows)
-    if partner[i] >= 0:
-        for a in range(k_n // 2):
-            cand[i, a], cand[i, k_n - 1 - a] = cand[i, k_n - 1 - a], cand[i, a]
-
-
-@numba.njit(cache=True)
-def guide_slot(key, mask):
-    """Home slot of ``key`` in a guide table (``fleet.planners.suo`` writes it, ``guided`` reads it)."""
-    return (np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) >> np.uint64(17)) & np.uint64(mask)
-
-
-@numba.njit(cache=True)
-def guided(keys, vals, key):
-    """The spread route's next cell stored under ``key`` (``fleet.planners.suo``'s table); -1 if none."""
-    mask = keys.shape[0] - 1
-    s = guide_slot(key, mask)
-    while keys[s] != -1:
-        if keys[s] == key:
-            return vals[s]
-        s = (s + np.uint64(1)) & np.uint64(mask)
-    return -1
-
-
-@numba.njit(cache=True)
-def _pibt(
-    i0, q_from, q_to, occ_now, occ_next, cand, ncand, kpos, partner, stack, nb, deg, goals, pool, rows, rng, key, guide
-):
-    """PIBT for robot ``i0`` (Okumura et al., AIJ 2022): take the best free
-    cell; a robot in it inherits the priority and must move first, or the
-    next cell is tried. The recursion is an explicit stack of robots, each
-    resuming at its ``kpos``. True if ``i0`` got a cell other than by being
-    forced to stay."""
-    sp = 0
-    stack[0] = i0
-    _candidates(i0, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide)
-    kpos[i0] = 0
-    result = False
-    resuming = False
-    while True:
-        i = stack[sp]
-        if resuming:
-            resuming = False
-            if result:
-                _settle(i, q_from, q_to, occ_next, kpos, partner)
-                if sp == 0:
-                    return True
-                sp -= 1
-                resuming = True
-                continue
-            kpos[i] += 1  # the robot in the way could not move: try the next cell
-        called = False
-        done = False
-        while kpos[i] < ncand[i]:
-            u = cand[i, kpos[i]]
-            if occ_next[u] >= 0:
-                kpos[i] += 1
-                continue
-            j = occ_now[u]
-            if j >= 0 and q_to[j] == q_from[i]:  # would swap with j
-                kpos[i] += 1
-                continue
-            occ_next[u] = i
-            q_to[i] = u
-            if j >= 0 and j != i and q_to[j] < 0:  # priority inheritance
-                sp += 1
-                stack[sp] = j
-                _candidates(j, q_from, q_to, cand, ncand, partner, nb, deg, occ_now, goals, pool, rows, rng, key, guide)
-                kpos[j] = 0
-                called = True
-                break
-            done = True
-            break
-        if called:
-            continue
-        if done:
-            _settle(i, q_from, q_to, occ_next, kpos, partner)
-            result = True
-        else:
-            occ_next[q_from[i]] = i  # nowhere to go: stay (the caller tries elsewhere)
-            q_to[i] = q_from[i]
-            result = False
-        if sp == 0:
-            return result
-        sp -= 1
-        resuming = True
-
-
-@numba.njit(cache=True)
-def _settle(i, q_from, q_to, occ_next, kpos, partner):
-    """``i`` got its first choice: if it was making way for a swap, pull the
-    partner into the cell it leaves."""
-    s = partner[i]
-    if kpos[i] == 0 and s >= 0 and q_to[s] < 0 and occ_next[q_from[i]] < 0:
-        occ_next[q_from[i]] = s
-        q_to[s] = q_from[i]
-
-
 # ------------------------------------------------------------ the search
-@numba.njit(cache=True)
-def _edge_cost(q1, q2, goals):
-    """Robots not resting at their goals over one step (LaCAM*'s edge cost)."""
-    c = 0
-    for i in range(goals.size):
-        if q1[i] != goals[i] or q2[i] != goals[i]:
-            c += 1
-    return c
-
-
 @numba.njit(cache=True)
 def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
     """LaCAM's high-level depth-first search (then LaCAM* for ``refine``
     robot-steps): ``(status, configurations, nodes explored)``."""
     n = starts.size
     n_cells = nb.shape[0]
-    rng = np.empty(1, np.uint64)
-    rng[0] = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(0x2545F4914F6CDD1D)
-    if rng[0] == 0:
-        rng[0] = np.uint64(1)
+    rng = seeded(seed)
 
     # High-level nodes: configuration, priorities and agent order are rows of
     # flat arrays; parent, cost so far and the low-level queue per node.
@@ -625,16 +331,12 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
     n_open = 0
     queue = np.empty(1024, np.int32)
 
-    # PIBT's work space.
-    occ_now = np.full(n_cells, -1, np.int32)
-    occ_next = np.full(n_cells, -1, np.int32)
-    q_to = np.full(n, -1, np.int32)
-    cand = np.empty((n, 5), np.int32)
-    ncand = np.zeros(n, np.int32)
-    kpos = np.zeros(n, np.int32)
-    partner = np.full(n, -1, np.int32)
-    stack = np.empty(n + 1, np.int32)
-    key = np.empty(5, np.float64)
+    # PIBT's work space, and what its candidates come from (fleet.planners.lacam_pibt).
+    space = PibtSpace(np.full(n, -1, np.int32), np.full(n_cells, -1, np.int32), np.full(n_cells, -1, np.int32),
+                      np.empty((n, 5), np.int32), np.zeros(n, np.int32), np.zeros(n, np.int32),
+                      np.empty(n + 1, np.int32))
+    rule = SwapRule(np.full(n, -1, np.int32), nb, deg, goals, pool, rows, rng, np.empty(5, np.float64), guide)
+    q_to = space.q_to
     merge = np.empty(n, np.int32)
     shuffled = np.empty(5, np.int32)
 
@@ -645,21 +347,21 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
         # ---- a new node from q (the start first), unless q is known
         if n_nodes == cap:
             cap *= 2
-            conf = _grown(conf, cap * n)
-            prio = _grown(prio, cap * n)
-            order = _grown(order, cap * n)
-            parent = _grown(parent, cap)
-            cost = _grown(cost, cap)
-            hashes = _grown(hashes, cap)
-            h_cost = _grown(h_cost, cap)
-            l_head = _grown(l_head, cap)
-            l_tail = _grown(l_tail, cap)
-            e_head = _grown(e_head, cap)
+            conf = grown(conf, cap * n)
+            prio = grown(prio, cap * n)
+            order = grown(order, cap * n)
+            parent = grown(parent, cap)
+            cost = grown(cost, cap)
+            hashes = grown(hashes, cap)
+            h_cost = grown(h_cost, cap)
+            l_head = grown(l_head, cap)
+            l_tail = grown(l_tail, cap)
+            e_head = grown(e_head, cap)
         h = n_nodes
         n_nodes += 1
         conf[h * n : (h + 1) * n] = q
         parent[h] = parent_id
-        hashes[h] = _hash(q)
+        hashes[h] = config_hash(q)
         e_head[h] = -1
         at_goal = True
         h_sum = 0
@@ -679,14 +381,14 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
         if parent_id < 0:
             cost[h] = 0
         else:
-            c = _edge_cost(conf[parent_id * n : (parent_id + 1) * n], q, goals)
+            c = edge_cost(conf[parent_id * n : (parent_id + 1) * n], q, goals)
             cost[h] = cost[parent_id] + c
             # the explored graph is undirected here, as in lacam3
             need = n_edges + 2
             if need > e_to.size:
-                e_to = _grown(e_to, need)
-                e_cost = _grown(e_cost, need)
-                e_next = _grown(e_next, need)
+                e_to = grown(e_to, need)
+                e_cost = grown(e_cost, need)
+                e_next = grown(e_next, need)
             e_to[n_edges], e_cost[n_edges], e_next[n_edges] = h, c, e_head[parent_id]
             e_head[parent_id] = n_edges
             e_to[n_edges + 1], e_cost[n_edges + 1], e_next[n_edges + 1] = parent_id, c, e_head[h]
@@ -694,11 +396,11 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
             n_edges += 2
         # the root of its low-level tree: no constraint
         if n_low == l_parent.size:
-            l_parent = _grown(l_parent, n_low + 1)
-            l_who = _grown(l_who, n_low + 1)
-            l_where = _grown(l_where, n_low + 1)
-            l_depth = _grown(l_depth, n_low + 1)
-            l_next = _grown(l_next, n_low + 1)
+            l_parent = grown(l_parent, n_low + 1)
+            l_who = grown(l_who, n_low + 1)
+            l_where = grown(l_where, n_low + 1)
+            l_depth = grown(l_depth, n_low + 1)
+            l_next = grown(l_next, n_low + 1)
         l_parent[n_low], l_who[n_low], l_where[n_low], l_depth[n_low], l_next[n_low] = -1, -1, -1, 0, -1
         l_head[h] = n_low
         l_tail[h] = n_low
@@ -707,18 +409,18 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
         if 2 * n_nodes > table.size:
             table = np.full(table.size * 2, -1, np.int32)
             for x in range(n_nodes):
-                _insert(table, hashes, x)
+                insert(table, hashes, x)
         else:
-            _insert(table, hashes, h)
+            insert(table, hashes, h)
         h_cost[h] = h_sum
         if at_goal:
             if refine <= 0:
-                return _SOLVED, _backtrack(h, parent, conf, n), n_nodes
+                return _SOLVED, backtrack(h, parent, conf, n), n_nodes
             goal = h  # LaCAM* from here on; the goal node is never expanded
             budget = refine
         else:
             if n_open == open_.size:
-                open_ = _grown(open_, n_open + 1)
+                open_ = grown(open_, n_open + 1)
             open_[n_open] = h
             n_open += 1
 
@@ -726,28 +428,28 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
         while True:
             if n_open == 0:
                 if goal >= 0:  # refined to the optimum (in LaCAM*'s cost)
-                    return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+                    return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
                 return _EXHAUSTED, np.empty((0, n), np.int32), n_nodes
             work += n + 16
             if goal >= 0:
                 budget -= n + 16
                 if budget <= 0:
-                    return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+                    return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
             if work >= _CHECK_WORK and deadline >= 0.0:
                 work = 0
                 with numba.objmode(now="float64"):
                     now = time.perf_counter()
                 if now > deadline:
                     if goal >= 0:
-                        return _SOLVED, _backtrack(goal, parent, conf, n), n_nodes
+                        return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
                     return _TIMEOUT, np.empty((0, n), np.int32), n_nodes
             top = open_[n_open - 1]
             picked = False
             if goal >= 0:
                 # LaCAM*: now and then resume from a random open node (lacam3's
                 # 1 %), and drop nodes that cannot lead to a cheaper plan
-                if _uniform(rng) < 0.01:
-                    top = open_[np.int64(xorshift(rng) % np.uint64(n_open))]
+                if uniform(rng) < 0.01:
+                    top = open_[np.int64(draw(rng) % np.uint64(n_open))]
                     picked = True
                 if cost[top] + h_cost[top] >= cost[goal]:
                     if not picked:
@@ -770,14 +472,14 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                 for k in range(k_n):
                     shuffled[k] = nb[v, k] if k < deg[v] else v
                 for k in range(k_n - 1, 0, -1):
-                    r = int(xorshift(rng) % np.uint64(k + 1))
+                    r = int(draw(rng) % np.uint64(k + 1))
                     shuffled[k], shuffled[r] = shuffled[r], shuffled[k]
                 if n_low + k_n > l_parent.size:
-                    l_parent = _grown(l_parent, n_low + k_n)
-                    l_who = _grown(l_who, n_low + k_n)
-                    l_where = _grown(l_where, n_low + k_n)
-                    l_depth = _grown(l_depth, n_low + k_n)
-                    l_next = _grown(l_next, n_low + k_n)
+                    l_parent = grown(l_parent, n_low + k_n)
+                    l_who = grown(l_who, n_low + k_n)
+                    l_where = grown(l_where, n_low + k_n)
+                    l_depth = grown(l_depth, n_low + k_n)
+                    l_next = grown(l_next, n_low + k_n)
                 for k in range(k_n):
                     x = n_low
                     n_low += 1
@@ -787,224 +489,27 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                     else:
                         l_next[l_tail[top]] = x
                     l_tail[top] = x
-            ok = _successor(
-                top,
-                low,
-                conf,
-                order,
-                n,
-                q_to,
-                occ_now,
-                occ_next,
-                cand,
-                ncand,
-                kpos,
-                partner,
-                stack,
-                nb,
-                deg,
-                goals,
-                pool,
-                rows,
-                rng,
-                key,
-                guide,
-                l_parent,
-                l_who,
-                l_where,
-            )
+            ok = successor(conf[base : base + n], order[base : base + n], (l_parent, l_who, l_where), low, space,
+                           rule)
             if not ok:
                 continue
             # known configuration?
-            known = _find(table, hashes, conf, q_to)
+            known = find(table, hashes, conf, q_to)
             if known < 0:
                 q = q_to.copy()
                 parent_id = top
                 break
             # known: link it and rewrite parents along cheaper routes (LaCAM*), then
             # continue from it
-            e_to, e_cost, e_next, n_edges, queue, open_, n_open = _rewrite(
-                top,
-                known,
-                conf,
-                n,
-                goals,
-                parent,
-                cost,
-                e_head,
-                e_to,
-                e_cost,
-                e_next,
-                n_edges,
-                queue,
-                open_,
-                n_open,
-                goal,
-                h_cost,
+            e_to, e_cost, e_next, n_edges, queue, open_, n_open = rewrite(
+                top, known, conf, n, goals, parent, cost, e_head, e_to, e_cost, e_next, n_edges, queue, open_, n_open,
+                goal, h_cost,
             )
             if n_open == open_.size:
-                open_ = _grown(open_, n_open + 1)
+                open_ = grown(open_, n_open + 1)
             open_[n_open] = known
             n_open += 1
 
 
-@numba.njit(cache=True)
-def _successor(
-    top,
-    low,
-    conf,
-    order,
-    n,
-    q_to,
-    occ_now,
-    occ_next,
-    cand,
-    ncand,
-    kpos,
-    partner,
-    stack,
-    nb,
-    deg,
-    goals,
-    pool,
-    rows,
-    rng,
-    key,
-    guide,
-    l_parent,
-    l_who,
-    l_where,
-):
-    """PIBT's successor of node ``top`` under low-level node ``low``'s
-    constraints, into ``q_to``; False if they clash or PIBT fails."""
-    base = top * n
-    for i in range(n):
-        occ_now[conf[base + i]] = i
-        q_to[i] = -1
-    ok = True
-    x = low
-    while x >= 0 and l_who[x] >= 0:
-        i, v = l_who[x], l_where[x]
-        if occ_next[v] >= 0:
-            ok = False
-            break
-        j = occ_now[v]
-        if j >= 0 and j != i and q_to[j] == conf[base + i]:
-            ok = False
-            break
-        occ_next[v] = i
-        q_to[i] = v
-        x = l_parent[x]
-    q_from = conf[base : base + n]
-    if ok:
-        for k in range(n):
-            i = order[base + k]
-            if q_to[i] < 0 and not _pibt(
-                i,
-                q_from,
-                q_to,
-                occ_now,
-                occ_next,
-                cand,
-                ncand,
-                kpos,
-                partner,
-                stack,
-                nb,
-                deg,
-                goals,
-                pool,
-                rows,
-                rng,
-                key,
-                guide,
-            ):
-                ok = False
-                break
-    if ok:
-        # PIBT cannot produce a conflict; checked anyway, for O(n), so that a
-        # configuration with one is never returned. Every cell taken has one
-        # owner in occ_next, so two robots with one cell show as a mismatch.
-        for i in range(n):
-            v = q_to[i]
-            if v < 0 or occ_next[v] != i:
-                ok = False
-                break
-            j = occ_now[v]
-            if j >= 0 and j != i and q_to[j] == q_from[i]:
-                ok = False
-                break
-    for i in range(n):
-        occ_now[q_from[i]] = -1
-        if q_to[i] >= 0:
-            occ_next[q_to[i]] = -1
-    return ok
-
-
-@numba.njit(cache=True)
-def _rewrite(
-    a, b, conf, n, goals, parent, cost, e_head, e_to, e_cost, e_next, n_edges, queue, open_, n_open, goal, h_cost
-):
-    """Add the edge ``a -> b`` to the explored graph and relax costs from ``a``
-    (a first-in first-out label-correcting pass, as lacam3 does): every node
-    whose cost drops gets the cheaper parent. Once a plan is known (``goal``),
-    a node that has become promising again goes back on the open stack."""
-    x = e_head[a]
-    while x >= 0 and e_to[x] != b:
-        x = e_next[x]
-    if x < 0:
-        if n_edges == e_to.size:
-            e_to = _grown(e_to, n_edges + 1)
-            e_cost = _grown(e_cost, n_edges + 1)
-            e_next = _grown(e_next, n_edges + 1)
-        e_to[n_edges] = b
-        e_cost[n_edges] = _edge_cost(conf[a * n : (a + 1) * n], conf[b * n : (b + 1) * n], goals)
-        e_next[n_edges] = e_head[a]
-        e_head[a] = n_edges
-        n_edges += 1
-    head, tail = 0, 1
-    queue[0] = a
-    while head < tail:
-        u = queue[head]
-        head += 1
-        x = e_head[u]
-        while x >= 0:
-            v = e_to[x]
-            c = cost[u] + e_cost[x]
-            if c < cost[v]:
-                cost[v] = c
-                parent[v] = u
-                if tail == queue.size:
-                    if head > 0:  # reuse the consumed front
-                        queue[: tail - head] = queue[head:tail]
-                        tail -= head
-                        head = 0
-                    if tail == queue.size:
-                        queue = _grown(queue, tail + 1)
-                queue[tail] = v
-                tail += 1
-                if goal >= 0 and c + h_cost[v] < cost[goal]:
-                    if n_open == open_.size:
-                        open_ = _grown(open_, n_open + 1)
-                    open_[n_open] = v
-                    n_open += 1
-            x = e_next[x]
-    return e_to, e_cost, e_next, n_edges, queue, open_, n_open
-
-
-@numba.njit(cache=True)
-def _backtrack(h, parent, conf, n):
-    """The configurations from the root to node ``h``."""
-    length = 0
-    x = h
-    while x >= 0:
-        length += 1
-        x = parent[x]
-    out = np.empty((length, n), np.int32)
-    x = h
-    for t in range(length - 1, -1, -1):
-        out[t] = conf[x * n : (x + 1) * n]
-        x = parent[x]
-    return out
-
-kernel_cache.refresh(__name__, globals(), [])
+# The search carries compiled copies of the kernels it calls: rebuild it when they change (numba issue 6845).
+kernel_cache.refresh(__name__, globals(), [lacam_graph, lacam_pibt, pibt, route_spreading, xorshift])

@@ -45,7 +45,7 @@ import numpy as np
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Warehouse
-from fleet.planners import astar, flat_reservations, kernel_cache
+from fleet.planners import astar, flat_reservations, heap, kernel_cache
 from fleet.planners.astar import SearchSpace, windowed_astar
 from fleet.planners.errors import SchedulerError
 from fleet.planners.flat_reservations import (
@@ -137,49 +137,17 @@ def _stand(i, cell, t, kind_now, view, path, t0, length, kind):
 
 
 @numba.njit(cache=True)
-def _push_rank(heap, size, r):
-    """Push ``r`` on a min-heap of ranks; returns the new size."""
-    i = size
-    heap[i] = r
-    while i > 0 and heap[(i - 1) >> 1] > heap[i]:
-        p = (i - 1) >> 1
-        heap[i], heap[p] = heap[p], heap[i]
-        i = p
-    return size + 1
-
-
-@numba.njit(cache=True)
-def _pop_rank(heap, size):
-    """The least rank of the heap (which then has ``size - 1`` entries)."""
-    top = heap[0]
-    size -= 1
-    heap[0] = heap[size]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= size:
-            break
-        if c + 1 < size and heap[c + 1] < heap[c]:
-            c += 1
-        if heap[c] >= heap[i]:
-            break
-        heap[i], heap[c] = heap[c], heap[i]
-        i = c
-    return top
-
-
-@numba.njit(cache=True)
-def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
+def _bump(j, i, view, pending, to_plan, size, t, nbr, flow, plans, counts):
     """Robot ``j``'s reservation is in the way of robot ``i``'s new path: if
     ``j`` comes after ``i``, drop ``j``'s plan and queue it to be planned
-    again; returns the heap's size."""
+    again (``to_plan``: the heap of ranks to plan and its keys); returns the heap's size."""
     if j == EMPTY or j == i or priority(view, j) <= priority(view, i):
         return size
     path, t0, length, kind, hold_steps, _ = plans
     _release(j, t, view, nbr, flow, path, t0, length, kind, hold_steps, True)
     if not pending[j]:
         pending[j] = True
-        size = _push_rank(heap, size, priority(view, j))
+        size = heap.push(to_plan[0], size, priority(view, j), to_plan[1])
         counts[2] += 1
     return size
 
@@ -214,19 +182,21 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
     n = cells.shape[0]
     out = np.empty(window + 1, dtype=np.int32)
     pending = np.zeros(n, dtype=np.bool_)
-    heap = np.empty(n, dtype=np.int64)
+    # the robots to plan, as a heap of their ranks (the least plans next); a rank's key is itself
+    ranks, rank_key = np.empty(n, dtype=np.int64), np.arange(n, dtype=np.float64).reshape(n, 1)
+    to_plan = (ranks, rank_key)
     size = 0
     for i in todo:
         if not pending[i]:
             pending[i] = True
-            size = _push_rank(heap, size, priority(view, i))
+            size = heap.push(ranks, size, priority(view, i), rank_key)
     queue = todo.copy()  # without ranks: ``todo`` is taken as it is
     head = 0
     m = 0
     searches = 0
     while (size > 0) if soft else (head < queue.shape[0]):
         if soft:
-            i = order[_pop_rank(heap, size)]
+            i = order[heap.pop(ranks, size, rank_key)]
             size -= 1
         else:
             i = queue[head]
@@ -244,7 +214,7 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
             # in that time are planned again now, round it.
             if soft and bump_held:
                 for k in range(min(busy[i] + hold_for, window) + 1):
-                    size = _bump(step_holder(view, cell, t + k), i, view, pending, heap, size, t, nbr, flow, plans,
+                    size = _bump(step_holder(view, cell, t + k), i, view, pending, to_plan, size, t, nbr, flow, plans,
                                  counts)
             hold(view, cell, t, t + busy[i] + hold_for, i)
             path[i, 0] = cell
@@ -282,14 +252,14 @@ def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool
         last = out[n_out - 1]
         if soft:  # robots after this one whose reservations are in the way: planned again
             for k in range(n_out):
-                size = _bump(step_holder(view, out[k], t + k), i, view, pending, heap, size, t, nbr, flow, plans,
+                size = _bump(step_holder(view, out[k], t + k), i, view, pending, to_plan, size, t, nbr, flow, plans,
                              counts)
                 if k + 1 < n_out and out[k + 1] != out[k]:
                     j = step_holder(view, out[k + 1], t + k)  # coming the other way
                     if j != EMPTY and step_holder(view, out[k], t + k + 1) == j:
-                        size = _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts)
+                        size = _bump(j, i, view, pending, to_plan, size, t, nbr, flow, plans, counts)
             for e in range(1, hold_for + 1):
-                size = _bump(step_holder(view, last, t + n_out - 1 + e), i, view, pending, heap, size, t, nbr, flow,
+                size = _bump(step_holder(view, last, t + n_out - 1 + e), i, view, pending, to_plan, size, t, nbr, flow,
                              plans, counts)
         for k in range(n_out):
             path[i, k] = out[k]
@@ -766,4 +736,4 @@ class LifelongScheduler:
         self.stats["expansions"] += self._space.expanded - expanded
 
 
-kernel_cache.refresh(__name__, globals(), [astar, flat_reservations])
+kernel_cache.refresh(__name__, globals(), [astar, flat_reservations, heap])

@@ -40,8 +40,8 @@ from fleet.envs.maps import Cell, Warehouse
 from fleet.planners.errors import SchedulerError
 from fleet.planners.intervals import FOREVER, IntervalTable, occupant
 from fleet.planners.lacam import NoSolution, lacam
+from fleet.planners.route_spreading import scatter
 from fleet.planners.sipp import FOUND, GROW, SippSpace, sipp
-from fleet.planners.suo import scatter
 from fleet.planners.tables import RouteSource
 
 __all__ = ["Plan", "Scheduler", "UnsolvableError"]
@@ -409,7 +409,7 @@ class Scheduler:
         seed = int(self.rng.integers(1 << 31))
         # Spread routes first (lacam3's space-utilisation optimisation), with
         # at most half the time left: at high density they cut the cost of
-        # LaCAM's first plan by a fifth or more (fleet.planners.suo).
+        # LaCAM's first plan by a fifth or more (fleet.planners.route_spreading).
         now = time.perf_counter()
         guide = scatter(self.w.neighbors, self._s, self._g, self._pool, self._rows,
                         deadline=now + (deadline - now) / 2, seed=seed)

@@ -11,7 +11,10 @@ first robot tries its next candidate. A robot that finds nowhere at all stays.
 Robots marked fixed (at work where they stand) do not move.
 
 The step is a numba kernel over flat arrays (cells as ids, a neighbour table,
-cost-to-go rows); the recursion of the paper runs on an explicit stack.
+cost-to-go rows); the recursion of the paper runs on an explicit stack. Its
+core (``pibt_for``) is the one LaCAM's successors come from too
+(``fleet.planners.lacam_pibt``): each hands it its own rule for a robot's
+candidates.
 
 >>> import numpy as np
 >>> nbr = np.array([[0, 1, 0, 0], [1, 2, 1, 0], [2, 2, 2, 1]])  # a corridor 0 - 1 - 2
@@ -22,6 +25,7 @@ cost-to-go rows); the recursion of the paper runs on an explicit stack.
 
 from __future__ import annotations
 
+from collections import namedtuple
 from collections.abc import Sequence
 
 import numba
@@ -29,7 +33,7 @@ import numpy as np
 
 from fleet.planners import kernel_cache
 
-__all__ = ["pibt_step"]
+__all__ = ["PibtSpace", "no_settle", "pibt_for", "pibt_kernel", "pibt_step"]
 
 _NIL = -1
 
@@ -63,11 +67,106 @@ def _turn_cost(tpool, trows, free_cost, big, heads, i, v, d, here):
     return float(c + turns if c < big else 1 << 30)
 
 
+#: The work space of one PIBT step over ``n`` robots: ``q_to[i]`` robot ``i``'s
+#: cell next (-1: not chosen yet), ``occ_now[c]`` / ``occ_next[c]`` the robot
+#: on cell ``c`` now / next (-1: none), ``cand[i, :ncand[i]]`` its candidates
+#: best first and ``kpos[i]`` the one it is on, ``stack`` the recursion's robots.
+PibtSpace = namedtuple("PibtSpace", ["q_to", "occ_now", "occ_next", "cand", "ncand", "kpos", "stack"])
+
+
+def pibt_for(candidates, settle):
+    """PIBT for one robot under a rule of candidates: ``pibt_robot(i0,
+    q_from, space, rule)``, a numba function, for robot ``i0`` (not chosen
+    yet) from the configuration ``q_from``: it takes its best free
+    candidate; a robot standing there that has not chosen inherits its
+    priority and must move first, or the next candidate is tried; a robot
+    that finds nowhere to go stays. It returns True if ``i0`` got a cell
+    other than by being forced to stay.
+
+    What differs between PIBT's users is ``rule``'s, read by two numba
+    functions: ``candidates(i, q_from, space, rule)`` writes robot ``i``'s
+    cells to try into ``space.cand[i]``, best first, and their count into
+    ``space.ncand[i]``; ``settle(i, q_from, space, rule)`` runs when ``i``
+    has its cell (the swap technique pulls a partner along there;
+    ``no_settle`` does nothing). The recursion of the paper runs on an
+    explicit stack, each robot resuming at its ``kpos``.
+
+    The function is compiled into each kernel that calls it, whose own cache
+    holds it (a function made here has no cache of its own: numba would key
+    it on this file alone and could load a stale copy of ``candidates``)."""
+
+    @numba.njit
+    def pibt_robot(i0, q_from, space, rule):
+        q_to, occ_now, occ_next, cand, ncand, kpos, stack = space
+        sp = 0
+        stack[0] = i0
+        candidates(i0, q_from, space, rule)
+        kpos[i0] = 0
+        result = False
+        resuming = False
+        while True:
+            i = stack[sp]
+            if resuming:
+                resuming = False
+                if result:
+                    settle(i, q_from, space, rule)
+                    if sp == 0:
+                        return True
+                    sp -= 1
+                    resuming = True
+                    continue
+                kpos[i] += 1  # the robot in the way could not move: try the next cell
+            called = False
+            done = False
+            while kpos[i] < ncand[i]:
+                u = cand[i, kpos[i]]
+                if occ_next[u] >= 0:
+                    kpos[i] += 1
+                    continue
+                j = occ_now[u]
+                if j >= 0 and q_to[j] == q_from[i]:  # would swap with j
+                    kpos[i] += 1
+                    continue
+                occ_next[u] = i
+                q_to[i] = u
+                if j >= 0 and j != i and q_to[j] < 0:  # priority inheritance
+                    sp += 1
+                    stack[sp] = j
+                    candidates(j, q_from, space, rule)
+                    kpos[j] = 0
+                    called = True
+                    break
+                done = True
+                break
+            if called:
+                continue
+            if done:
+                settle(i, q_from, space, rule)
+                result = True
+            else:
+                occ_next[q_from[i]] = i  # nowhere to go: stay (the caller tries elsewhere)
+                q_to[i] = q_from[i]
+                result = False
+            if sp == 0:
+                return result
+            sp -= 1
+            resuming = True
+
+    return pibt_robot
+
+
 @numba.njit(cache=True)
-def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out, heads, tpool, trows, tbig):
-    """Robot ``i``'s candidates into ``out``: the preferred cell first, then the
-    others by cost-to-go plus ``tie``; returns how many. With ``heads`` (the
+def no_settle(i, q_from, space, rule):
+    """Nothing to do once a robot has its cell (a ``settle`` for ``pibt_for``)."""
+
+
+@numba.njit(cache=True)
+def _candidates(i, cells, space, rule):
+    """Robot ``i``'s candidates into ``space.cand[i]``: the preferred cell
+    first, then the others by cost-to-go plus ``tie``. With ``heads`` (the
     turn model) the cost-to-go counts the turns (``_turn_cost``)."""
+    nbr, pool, rows, free_cost, big, preferred, tie, heads, tpool, trows, tbig = rule
+    out = space.cand[i]
     n_cells = nbr.shape[0]
     here = cells[i]
     keys = np.empty(5, dtype=np.float64)
@@ -97,73 +196,34 @@ def _candidates(i, cells, nbr, pool, rows, free_cost, big, preferred, tie, out, 
                     out[q] = out[q - 1]
                 out[0] = first
                 break
-    return m
+    space.ncand[i] = m
+
+
+_pibt = pibt_for(_candidates, no_settle)
 
 
 @numba.njit(cache=True)
 def pibt_kernel(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, heads, tpool, trows, tbig):
+    """Every robot's next cell by PIBT, robots in ``order``, each one's first
+    choice ``preferred`` (``pibt_step`` says what the arguments hold; ``heads``,
+    ``tpool``, ``trows``, ``tbig``: the turn model's headings and costs over
+    them, ``heads`` empty for grid moves)."""
     n_cells = nbr.shape[0]
     n = cells.shape[0]
-    to = np.full(n, _NIL, dtype=np.int64)
-    occupant = np.full(n_cells, _NIL, dtype=np.int64)  # robot standing on a cell now
-    claimed = np.full(n_cells, _NIL, dtype=np.int64)  # robot that goes to a cell next
+    space = PibtSpace(np.full(n, _NIL, dtype=np.int64), np.full(n_cells, _NIL, dtype=np.int64),
+                      np.full(n_cells, _NIL, dtype=np.int64), np.empty((n, 5), dtype=np.int64),
+                      np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), np.empty(n + 1, dtype=np.int64))
+    to, occupant, claimed = space.q_to, space.occ_now, space.occ_next
     for i in range(n):
         occupant[cells[i]] = i
     for i in range(n):
         if fixed[i]:
             to[i] = cells[i]
             claimed[cells[i]] = i
-    # The recursion's frames: robot, candidates, how many, the next to try.
-    f_robot = np.empty(n, dtype=np.int64)
-    f_cand = np.empty((n, 5), dtype=np.int64)
-    f_count = np.empty(n, dtype=np.int64)
-    f_next = np.empty(n, dtype=np.int64)
+    rule = (nbr, pool, rows, free_cost, big, preferred, tie, heads, tpool, trows, tbig)
     for i0 in order:
-        if to[i0] != _NIL:
-            continue
-        sp = 0
-        f_robot[0] = i0
-        f_count[0] = _candidates(i0, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[0], heads,
-                                 tpool, trows, tbig)
-        f_next[0] = 0
-        result = _NIL  # the answer of the frame just left: 1 found a move, 0 did not
-        while sp >= 0:
-            i = f_robot[sp]
-            here = cells[i]
-            if result == 1:  # the robot pushed aside found a move, so this one has its cell
-                sp -= 1
-                continue
-            result = _NIL
-            pushed = False
-            while f_next[sp] < f_count[sp]:
-                v = f_cand[sp, f_next[sp]]
-                f_next[sp] += 1
-                if claimed[v] != _NIL:
-                    continue
-                j = occupant[v]
-                if j != _NIL and j != i and to[j] == here:
-                    continue  # a swap with the robot there
-                to[i] = v
-                claimed[v] = i
-                if j != _NIL and j != i and to[j] == _NIL:  # it inherits the priority
-                    sp += 1
-                    f_robot[sp] = j
-                    f_count[sp] = _candidates(j, cells, nbr, pool, rows, free_cost, big, preferred, tie, f_cand[sp],
-                                              heads, tpool, trows, tbig)
-                    f_next[sp] = 0
-                    pushed = True
-                else:
-                    result = 1
-                break
-            if pushed:
-                continue
-            if result == 1:
-                sp -= 1
-                continue
-            to[i] = here  # nowhere to go: stays, and the robot that pushed it tries on
-            claimed[here] = i
-            result = 0
-            sp -= 1
+        if to[i0] == _NIL:
+            _pibt(i0, cells, space, rule)
     return to
 
 
@@ -214,5 +274,6 @@ def pibt_step(
     big = int(np.iinfo(pool.dtype).max) if np.issubdtype(pool.dtype, np.integer) else 1 << 62
     none = np.zeros(0, dtype=np.int64)
     return pibt_kernel(cells, nbr, pool, rows, free_cost, big, order, preferred, fixed, tie, none, pool[:0], rows, big)
+
 
 kernel_cache.refresh(__name__, globals(), [])

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fleet.planners import intervals, kernel_cache
+from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
 __all__ = ["FOUND", "GROW", "NO_PATH", "SippSpace", "sipp"]
@@ -67,9 +67,9 @@ class SippSpace:
             np.zeros(nodes, dtype=np.int64),  # node g: earliest arrival
             np.zeros(nodes, dtype=np.int32),  # node parent
             np.zeros(nodes, dtype=np.uint8),  # node closed
-            np.zeros(4 * nodes, dtype=np.float64),  # entry f
+            # entry key in the heap: least f, then latest arrival, then tie, then cell
+            np.zeros((4 * nodes, 4), dtype=np.float64),
             np.zeros(4 * nodes, dtype=np.int64),  # entry g
-            np.zeros(4 * nodes, dtype=np.int32),  # entry cell
             np.zeros(4 * nodes, dtype=np.int32),  # entry node
             np.zeros(4 * nodes, dtype=np.int32),  # heap of entries
             np.zeros(2, dtype=np.int64),  # tally over all searches: expansions, nodes
@@ -103,51 +103,6 @@ def _slot(key, shift, mask):
 
 
 @numba.njit(cache=True)
-def _before(a, b, ef, eg, tie, ecell):
-    """Entry ``a`` pops before ``b``: least f, then latest arrival, then tie, then cell."""
-    if ef[a] != ef[b]:
-        return ef[a] < ef[b]
-    if eg[a] != eg[b]:
-        return eg[a] > eg[b]
-    ta, tb = tie[ecell[a]], tie[ecell[b]]
-    if ta != tb:
-        return ta < tb
-    return ecell[a] < ecell[b]
-
-
-@numba.njit(cache=True)
-def _push(heap, size, e, ef, eg, tie, ecell):
-    i = size
-    heap[i] = e
-    while i > 0:
-        p = (i - 1) >> 1
-        if not _before(heap[i], heap[p], ef, eg, tie, ecell):
-            break
-        heap[i], heap[p] = heap[p], heap[i]
-        i = p
-    return size + 1
-
-
-@numba.njit(cache=True)
-def _pop(heap, size, ef, eg, tie, ecell):
-    top = heap[0]
-    size -= 1
-    heap[0] = heap[size]
-    i = 0
-    while True:
-        a, b, m = 2 * i + 1, 2 * i + 2, i
-        if a < size and _before(heap[a], heap[m], ef, eg, tie, ecell):
-            m = a
-        if b < size and _before(heap[b], heap[m], ef, eg, tie, ecell):
-            m = b
-        if m == i:
-            break
-        heap[i], heap[m] = heap[m], heap[i]
-        i = m
-    return top, size
-
-
-@numba.njit(cache=True)
 def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
     """Successors of node ``p`` in cell ``v``: its safe intervals from the one
     that ends at or after ``t_from``, each reached at its first step within
@@ -156,7 +111,7 @@ def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
     expanded (lazily: a cell crossed by many robots has many intervals, and
     most are never needed). ``counts`` = [nodes, entries, heap size]; False
     when the scratch arrays are full."""
-    hkey, hval, hstamp, stamps, ncell, nhi, ng, npar, nclosed, ef, eg, ecell, enode, heap, tally = work
+    hkey, hval, hstamp, stamps, ncell, nhi, ng, npar, nclosed, ekey, eg, enode, frontier, tally = work
     u, t, hi_u = ncell[p], ng[p], nhi[p]
     latest = hi_u + 1 if hi_u < FOREVER else FOREVER
     n_cells = view[0].shape[0]
@@ -187,13 +142,14 @@ def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
                 better = True
             if better:
                 e = counts[1]
-                if e >= ef.shape[0]:
+                if e >= eg.shape[0]:
                     return False
                 counts[1] += 1
                 ng[m], npar[m] = arr, p
                 hh = max(np.int64(hv), goal_free - arr)
-                ef[e], eg[e], ecell[e], enode[e] = arr + inflate * hh, arr, v, m
-                counts[2] = _push(heap, counts[2], e, ef, eg, tie, ecell)
+                ekey[e, 0], ekey[e, 1], ekey[e, 2], ekey[e, 3] = arr + inflate * hh, -arr, tie[v], v
+                eg[e], enode[e] = arr, m
+                counts[2] = heap.push(frontier, counts[2], e, ekey)
                 return True
         if s_hi >= FOREVER:
             break
@@ -221,7 +177,7 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
         arrival; ``NO_PATH`` (none, or none within ``max_expansions``);
         ``GROW`` (the scratch arrays are too small: grow and search again).
     """
-    hkey, hval, hstamp, stamps, ncell, nhi, ng, npar, nclosed, ef, eg, ecell, enode, heap, tally = work
+    hkey, hval, hstamp, stamps, ncell, nhi, ng, npar, nclosed, ekey, eg, enode, frontier, tally = work
     empty = np.zeros(0, dtype=np.int32)
     stamps[0] += 1
     mask = hkey.shape[0] - 1
@@ -239,12 +195,14 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
     s = _slot(np.int64(start), shift, mask)  # the key of (start, lo = 0)
     hkey[s], hval[s], hstamp[s] = start, 0, stamps[0]
     h0 = max(np.int64(h_pool[h_row, start]), goal_free)
-    ef[0], eg[0], ecell[0], enode[0] = inflate * h0, 0, start, 0
-    heap[0] = 0
+    ekey[0, 0], ekey[0, 1], ekey[0, 2], ekey[0, 3] = inflate * h0, 0, tie[start], start
+    eg[0], enode[0] = 0, 0
+    frontier[0] = 0
     counts = np.array([1, 1, 1], dtype=np.int64)  # nodes, entries, heap size
     expansions = 0
     while counts[2] > 0:
-        e, counts[2] = _pop(heap, counts[2], ef, eg, tie, ecell)
+        e = heap.pop(frontier, counts[2], ekey)
+        counts[2] -= 1
         node = enode[e]
         if nclosed[node] or eg[e] != ng[node]:
             continue  # a stale entry
@@ -278,5 +236,6 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
     return NO_PATH, empty
 
 
-# The kernels above carry compiled copies of the accessors: rebuild them when those change (numba issue 6845).
-kernel_cache.refresh(__name__, globals(), [intervals])
+# The kernels above carry compiled copies of the accessors and the heap: rebuild them when those change
+# (numba issue 6845).
+kernel_cache.refresh(__name__, globals(), [heap, intervals])

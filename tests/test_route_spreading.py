@@ -1,4 +1,4 @@
-"""Spread routes (``fleet.planners.suo``) and LaCAM guided by them, against oracles
+"""Spread routes (``fleet.planners.route_spreading``) and LaCAM guided by them, against oracles
 that share no code with either.
 
 * Routes are walked on a networkx graph built from the map text
@@ -23,9 +23,9 @@ import pytest
 
 from fleet.envs.maps import parse_map
 from fleet.envs.scenarios import read_scen
-from fleet.planners import suo
+from fleet.planners import route_spreading
 from fleet.planners.lacam import NoSolution, lacam
-from fleet.planners.suo import scatter, spread_route
+from fleet.planners.route_spreading import scatter, spread_route
 from tests.oracle import grid_graph, passable_cells
 from tests.test_lacam import check, pool_of, random_instance, reachable
 
@@ -102,7 +102,7 @@ def test_one_seed_gives_one_table():
 
 
 def test_too_big_a_table_spreads_nothing(monkeypatch):
-    monkeypatch.setattr(suo, "MAX_ENTRIES", 100)
+    monkeypatch.setattr(route_spreading, "MAX_ENTRIES", 100)
     starts, goals = random_robots(WAREHOUSE, 10, seed=3)
     assert all(len(r) == 1 for r in spread(WAREHOUSE, starts, goals))
 

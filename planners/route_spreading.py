@@ -44,10 +44,10 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from fleet.planners import kernel_cache, lacam
-from fleet.planners.lacam import guide_slot, guided, xorshift
+from fleet.planners import heap, kernel_cache, xorshift
+from fleet.planners.xorshift import draw, seeded
 
-__all__ = ["scatter", "spread_route"]
+__all__ = ["guide_slot", "guided", "scatter", "spread_route"]
 
 _NO = np.int64(-1)
 
@@ -125,36 +125,30 @@ def spread_route(
 
 
 @numba.njit(cache=True)
-def _push(hk, hv, hg, hp, hm, size, key, v, g, p, m):
-    i = size
-    while i > 0:
-        up = (i - 1) >> 1
-        if hk[up] <= key:
-            break
-        hk[i], hv[i], hg[i], hp[i], hm[i] = hk[up], hv[up], hg[up], hp[up], hm[up]
-        i = up
-    hk[i], hv[i], hg[i], hp[i], hm[i] = key, v, g, p, m
-    return size + 1
+def guide_slot(key, mask):
+    """Home slot of ``key`` in a guide table (``scatter`` writes it, ``guided`` reads it)."""
+    return (np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) >> np.uint64(17)) & np.uint64(mask)
 
 
 @numba.njit(cache=True)
-def _pop(hk, hv, hg, hp, hm, size):
-    """Remove the top entry (read it first); the new size."""
-    size -= 1
-    key, v, g, p, m = hk[size], hv[size], hg[size], hp[size], hm[size]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= size:
-            break
-        if c + 1 < size and hk[c + 1] < hk[c]:
-            c += 1
-        if hk[c] >= key:
-            break
-        hk[i], hv[i], hg[i], hp[i], hm[i] = hk[c], hv[c], hg[c], hp[c], hm[c]
-        i = c
-    hk[i], hv[i], hg[i], hp[i], hm[i] = key, v, g, p, m
-    return size
+def guided(keys, vals, key):
+    """The spread route's next cell stored under ``key`` (``scatter``'s table); -1 if none."""
+    mask = keys.shape[0] - 1
+    s = guide_slot(key, mask)
+    while keys[s] != -1:
+        if keys[s] == key:
+            return vals[s]
+        s = (s + np.uint64(1)) & np.uint64(mask)
+    return -1
+
+
+@numba.njit(cache=True)
+def _enter(entries, e, k0, k1, k2, v, g, p, m):
+    """Write entry ``e`` of a search's frontier: its key in the heap (three
+    columns), cell, steps so far, parent cell and meetings so far."""
+    ekey, ev, eg, ep, em = entries
+    ekey[e, 0], ekey[e, 1], ekey[e, 2] = k0, k1, k2
+    ev[e], eg[e], ep[e], em[e] = v, g, p, m
 
 
 @numba.njit(cache=True)
@@ -221,15 +215,13 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
     parent = np.empty(n_cells, np.int32)
     seen = np.full(n_cells, -1, np.int64)
     cap = 4 * n_cells + 8
-    hk = np.empty(cap, np.int64)
-    hv = np.empty(cap, np.int32)
-    hg = np.empty(cap, np.int32)
-    hp = np.empty(cap, np.int32)
-    hm = np.empty(cap, np.int64)
-    rng = np.empty(1, np.uint64)
-    rng[0] = np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(0x2545F4914F6CDD1D)
-    if rng[0] == 0:
-        rng[0] = np.uint64(1)
+    # the frontier's entries (a search closes a cell once, so it makes at most
+    # four a cell): key, cell, steps so far, parent cell, meetings so far
+    entries = (np.empty((cap, 3), np.float64), np.empty(cap, np.int32), np.empty(cap, np.int32),
+               np.empty(cap, np.int32), np.empty(cap, np.int64))
+    ekey, ev, eg, ep, em = entries
+    frontier = np.empty(cap, np.int64)
+    rng = seeded(seed)
     order = np.arange(n)
     total = 0
     best_total = np.int64(1) << 62
@@ -238,7 +230,7 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
     timed_out = False
     while passes < max_passes:
         for k in range(n - 1, 0, -1):  # a new random order (Fisher-Yates)
-            j = np.int64(xorshift(rng) % np.uint64(k + 1))
+            j = np.int64(draw(rng) % np.uint64(k + 1))
             order[k], order[j] = order[j], order[k]
         for k in range(n):
             if (k & 255) == 0 and deadline >= 0.0:
@@ -256,11 +248,14 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
                 total += _enroll(routes[i], lengths[i], i, -1, cnt, who, last, n_cells, horizon)
             bound = np.int64(pool[r, s]) + margin
             stamp += 1
-            size = _push(hk, hv, hg, hp, hm, 0, np.int64(pool[r, s]) << 21 | s, s, 0, -1, 0)
+            _enter(entries, 0, 0.0, pool[r, s], s, s, 0, -1, 0)
+            n_entries = 1
+            size = heap.push(frontier, 0, 0, ekey)
             found = False
             while size > 0:
-                v, gv, p, col = hv[0], hg[0], hp[0], hm[0]
-                size = _pop(hk, hv, hg, hp, hm, size)
+                e = heap.pop(frontier, size, ekey)
+                size -= 1
+                v, gv, p, col = ev[e], eg[e], ep[e], em[e]
                 if seen[v] == stamp:
                     continue
                 seen[v] = stamp
@@ -282,8 +277,12 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
                     # lexicographic (meetings, length), as lacam3, or their weighted sum;
                     # ties to the deeper cell (the rectangle of a grid's shortest routes is one plateau)
                     deep = (1 << 21) - 1 - (gv + 1)
-                    key = (m << 42) | (f << 21) | deep if weight <= 0 else ((f + weight * m) << 21) | deep
-                    size = _push(hk, hv, hg, hp, hm, size, key, u, gv + 1, v, m)
+                    if weight <= 0:
+                        _enter(entries, n_entries, m, f, deep, u, gv + 1, v, m)
+                    else:
+                        _enter(entries, n_entries, f + weight * m, deep, 0.0, u, gv + 1, v, m)
+                    size = heap.push(frontier, size, n_entries, ekey)
+                    n_entries += 1
             if found:
                 length = 0
                 c = goal
@@ -331,5 +330,6 @@ def _scatter(nb, starts, goals, pool, rows, margin, deadline, seed, max_passes, 
     return keys, vals
 
 
-# The kernels above carry compiled copies of lacam's helpers: rebuild them when it changes (numba issue 6845).
-kernel_cache.refresh(__name__, globals(), [lacam])
+# The kernels above carry compiled copies of the heap's and the generator's: rebuild them when those change
+# (numba issue 6845).
+kernel_cache.refresh(__name__, globals(), [heap, xorshift])
