@@ -186,9 +186,9 @@ def test_fleet_simulate_bad_budgets(argv, msg, capsys):
 
 def test_an_operation_that_turns_straight_back_costs_the_flip_cost_more():
     """A robot that turned last step commits to its heading: every operation
-    whose first action turns it back to where it faced costs ``_FLIP_COST``
+    whose first action turns it back to where it faced costs ``epibt.FLIP_COST``
     more, and no other operation's cost changes."""
-    from fleet.planners import operations as ops
+    from fleet.planners import epibt
 
     w = parse_map(SMALL)
     s = OperationScheduler(w, RouteTable(w), motion="turn", step_iterations=0)
@@ -202,17 +202,17 @@ def test_an_operation_that_turns_straight_back_costs_the_flip_cost_more():
     checked = {True: 0, False: 0}
     for back in (0, 2):  # it faced north (or south) and turned east last step
         for o in range(count[1]):
-            if not ops._trace(0, o, np.array([cell]), heads, s._nbr, dirs, opheads, path):
+            if not epibt.trace(0, o, np.array([cell]), heads, s._nbr, dirs, opheads, path):
                 continue
             costs = []
             for turned_from in (-1, back):
                 guide = np.array([[-1] * (s.depth + 1) + [turned_from]], dtype=np.int64)
-                costs.append(ops._op_cost(0, o, path, np.array([goal]), np.asarray(crows), cpool, cbig, 4, heads,
+                costs.append(epibt.op_cost(0, o, path, np.array([goal]), np.asarray(crows), cpool, cbig, 4, heads,
                                           opheads, dirs, s._op_costs, guide, 10.0))
             flips = opheads[1, o, 0] == back
-            assert costs[1] - costs[0] == pytest.approx(ops._FLIP_COST if flips else 0.0), (back, o)
+            assert costs[1] - costs[0] == pytest.approx(epibt.FLIP_COST if flips else 0.0), (back, o)
             checked[bool(flips)] += 1
-    assert ops._FLIP_COST > 0 and checked[True] > 0 and checked[False] > 0
+    assert epibt.FLIP_COST > 0 and checked[True] > 0 and checked[False] > 0
 
 
 def test_under_a_budget_in_seconds_the_searches_stop_by_their_share_of_it():
