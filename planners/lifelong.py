@@ -326,6 +326,14 @@ class LifelongScheduler:
             come, over the same edge the other way (0.2 per move).
         hold: steps a plan's last cell stays reserved past its end.
         seed: seed of the tie-breaking generator.
+        motion: ``"grid"`` (the default) or ``"turn"``, robots with headings
+            whose turns take steps (the League of Robot Runners' model).
+            ``table`` routes grid moves either way (progress and
+            reachability are measured by it).
+        turn_table: the turn model's routes over ``(cell, heading)``
+            (``RouteTable(motion="turn")``), which the searches and PIBT
+            cost by; None (the default) makes one of ``table``'s memory
+            (``turn_table`` then holds it). Only with ``motion="turn"``.
 
     Attributes:
         replanned: robots (indices) whose plan was made at the last step.
@@ -342,7 +350,8 @@ class LifelongScheduler:
 
     Raises:
         SchedulerError: a window or replan period out of range, a table of
-            another map.
+            another map, a ``table`` over headings or a ``turn_table`` that is
+            not one (or one given to grid moves).
 
     >>> from fleet.envs.maps import load_map
     >>> from fleet.planners.qlearning import train
@@ -370,6 +379,7 @@ class LifelongScheduler:
         hold: int = 1,
         seed: int = 0,
         motion: str = "grid",
+        turn_table: RouteTable | None = None,
     ) -> None:
         if window < 1 or replan < 1 or replan > window:
             raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
@@ -400,8 +410,7 @@ class LifelongScheduler:
         #: the turn model: after each step, each robot's next cell other than its own in its plan (-1: none)
         self.next_moves = np.zeros(0, dtype=np.int64)
         #: the turn model: the route table over (cell, heading), whose costs count turns, for the searches
-        self.turn_table = RouteTable(warehouse, memory=getattr(table, "memory", DEFAULT_MEMORY), motion="turn") \
-            if motion == "turn" else None
+        self.turn_table = self._turning(turn_table, motion)
         self._space = SearchSpace(self.n_cells, self.window, _EXPANSIONS * self.window,
                                   headings=4 if motion == "turn" else 1)
         self.reset(0)
@@ -411,7 +420,26 @@ class LifelongScheduler:
         kept until their next replan."""
         if table.warehouse.content_hash != self.w.content_hash:
             raise SchedulerError("the route table was trained on another map")
+        if getattr(table, "motion", "grid") != "grid":
+            raise SchedulerError("the route table routes robots with headings (motion='turn'); the scheduler's table "
+                                 "routes grid moves, and the one over headings is its turn_table")
         self.table = table
+
+    def _turning(self, turn_table: RouteTable | None, motion: str) -> RouteTable | None:
+        """The turn model's table over headings: ``turn_table`` once checked,
+        or a new one of the route table's memory; None for grid moves."""
+        if motion != "turn":
+            if turn_table is not None:
+                raise SchedulerError("a turn_table is for the turn model (motion='turn'), not for grid moves")
+            return None
+        if turn_table is None:
+            return RouteTable(self.w, memory=getattr(self.table, "memory", DEFAULT_MEMORY), motion="turn")
+        if getattr(turn_table, "motion", "grid") != "turn":
+            raise SchedulerError("the turn_table must route over headings (RouteTable(motion='turn')), "
+                                 "not grid moves")
+        if turn_table.warehouse.content_hash != self.w.content_hash:
+            raise SchedulerError("the turn_table was learned on another map")
+        return turn_table
 
     def reset(self, n_robots: int) -> None:
         """Forget every plan: a fleet of ``n_robots`` from step 0."""
@@ -534,6 +562,45 @@ class LifelongScheduler:
         rows[goals < 0] = -1
         t_book = time.perf_counter()
         working = busy > 0
+        redo, group = self._progress_of(cells, goals, working, pool, rows, big, t)
+        # Dynamic priorities: the longest on its current task plans first.
+        # (Ordering by distance to go, either way, or by slack did no better.)
+        order = np.lexsort((self._tie, -(self._boost * 1e9 + self._since), group))
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        budget = self._search_budget(self._searches(n), t_in if started is None else float(started))
+        todo, must = self._todo(order, rank, redo, ~working & (goals >= 0), budget, cells, t)
+        t_plan = time.perf_counter()
+        turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
+        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
+                   turn_rows)
+        self._from_scratch = False
+        t_planned = time.perf_counter()
+        # PIBT executes the plans: each robot's first choice is its plan's next cell.
+        preferred = self._preferred(cells, goals, working, t)
+        tie = self.rng.random(self.n_cells + 1)
+        t_pibt = time.perf_counter()
+        nxt = self._execute(cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t, started)
+        t_moved = time.perf_counter()
+        if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
+            self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)
+        _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
+        self._break_deadlock(n, t)
+        self._t += 1
+        sec, parts = self.seconds, (t_book - t_rows, t_planned - t_plan, t_moved - t_pibt)
+        sec["routes"] += parts[0]
+        sec["planning"] += parts[1]
+        sec["pibt"] += parts[2]
+        sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
+        return nxt
+
+    def _progress_of(self, cells, goals, working, pool, rows, big, t) -> tuple[np.ndarray, np.ndarray]:
+        """Each robot's progress on its task, recorded: new goals, the best
+        distance to go so far and when it was reached, jams. Returns
+        ``(redo, group)``: which robots need a plan (at rest, a new goal,
+        off their plan) and each one's priority group (0 at work, 1 on a
+        station it is not bound for, 2 on its way, 3 idle)."""
+        n = len(cells)
         at_rest = working | (goals < 0)
         active = ~at_rest
         group = np.full(n, 2, dtype=np.int64)
@@ -568,35 +635,36 @@ class LifelongScheduler:
             self._boost[i] = 1.0 + float(self.rng.random())
             self.stats["jams"] += 1
             self.events.append((t, "jam", f"robot {i} made no progress for {int(waited[i])} steps"))
-        # Dynamic priorities: the longest on its current task plans first.
-        # (Ordering by distance to go, either way, or by slack did no better.)
-        order = np.lexsort((self._tie, -(self._boost * 1e9 + self._since), group))
-        rank = np.empty(n, dtype=np.int64)
-        rank[order] = np.arange(n)
-        # At most ``budget`` searches a step; plans ``replan`` steps old are made
-        # afresh, the oldest first, up to ``ceil(n / replan)`` a step and only
-        # while the budget lasts after the robots that need a plan.
+        return redo, group
+
+    def _searches(self, n: int) -> int:
+        """The searches a step of ``n`` robots may make, at most."""
         budget = max(1, int(np.ceil(n * _BUDGET)))
         if self.motion == "turn":
             budget = max(budget, min(int(np.ceil(n * _TURN_SHARE)), _TURN_SEARCHES))
-        budget = self._search_budget(budget, t_in if started is None else float(started))
+        return budget
+
+    def _todo(self, order, rank, redo, active, budget, cells, t) -> tuple[np.ndarray, np.ndarray]:
+        """The robots to plan this step, in rank order, and which of them must
+        be (``(todo, must)``): everybody from scratch, or those that need a
+        plan and, while the budget lasts after them, plans ``replan`` steps
+        old, the oldest first, up to ``ceil(n / replan)`` a step."""
+        n = len(order)
         if self._from_scratch:
-            todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
-        else:
-            due = np.flatnonzero(active & ~redo & (self._kind == _PATH) & (t - self._t0 >= self.replan))
-            quota = min(-(-n // self.replan), max(0, budget - int(np.count_nonzero(redo & active))))
-            if len(due) > quota:  # the oldest plans first
-                due = due[np.lexsort((rank[due], self._t0[due]))[:quota]]
-            todo, must = np.concatenate([np.flatnonzero(redo), due]), redo
-            todo = todo[np.argsort(rank[todo], kind="stable")]
-        t_plan = time.perf_counter()
-        turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
-        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
-                   turn_rows)
-        self._from_scratch = False
-        t_planned = time.perf_counter()
-        # PIBT executes the plans: each robot's first choice is its plan's next cell.
+            return order, np.ones(n, dtype=np.bool_)
+        due = np.flatnonzero(active & ~redo & (self._kind == _PATH) & (t - self._t0 >= self.replan))
+        quota = min(-(-n // self.replan), max(0, budget - int(np.count_nonzero(redo & active))))
+        if len(due) > quota:  # the oldest plans first
+            due = due[np.lexsort((rank[due], self._t0[due]))[:quota]]
+        todo = np.concatenate([np.flatnonzero(redo), due])
+        return todo[np.argsort(rank[todo], kind="stable")], redo
+
+    def _preferred(self, cells, goals, working, t) -> np.ndarray:
+        """Each robot's first choice for PIBT: its plan's next cell (its last
+        past the plan's end); an idle robot its own cell, unless it is on a
+        station (-1: none)."""
+        n = len(cells)
         k = t - self._t0 + 1
         length = self._len
         has = (self._kind == _PATH) & (k > 0)
@@ -608,14 +676,12 @@ class LifelongScheduler:
         preferred[past] = self._path[idx[past], length[past] - 1]
         idle = ~working & (goals < 0)  # idle: stays put, unless it is on a station
         preferred[idle] = np.where(self._on_station[cells[idle]], -1, cells[idle])
-        tie = self.rng.random(self.n_cells + 1)
-        t_pibt = time.perf_counter()
-        nxt = self._execute(cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t, started)
-        t_moved = time.perf_counter()
-        if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
-            self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)
-        _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
-        # (busy and idle robots count as making progress: they are not in a jam)
+        return preferred
+
+    def _break_deadlock(self, n: int, t: int) -> None:
+        """More than half the fleet without progress for the stuck window (and
+        ``_deadlocked``): every priority drawn afresh, everybody planned from
+        scratch next step. (Busy and idle robots count as making progress.)"""
         stuck = int(np.count_nonzero(t - self._progress >= self.stuck_window))
         if stuck * 2 > n and self._deadlocked(t):
             self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
@@ -624,13 +690,6 @@ class LifelongScheduler:
             self._since = self.rng.permutation(n).astype(np.int64)
             self._progress[:] = t
             self._from_scratch = True  # plan from scratch next step
-        self._t += 1
-        sec, parts = self.seconds, (t_book - t_rows, t_planned - t_plan, t_moved - t_pibt)
-        sec["routes"] += parts[0]
-        sec["planning"] += parts[1]
-        sec["pibt"] += parts[2]
-        sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
-        return nxt
 
     def _deadlocked(self, t: int) -> bool:
         """Whether more than half the fleet without progress for the stuck

@@ -33,6 +33,7 @@ from fleet.planners.errors import SchedulerError
 from fleet.planners.guidance import DENSE, LANE_COST, crisscross
 from fleet.planners.lifelong import LifelongScheduler
 from fleet.planners.lns import best_costs, lns, lns_bands
+from fleet.planners.routes import RouteTable
 from fleet.planners.tables import RouteSource
 
 __all__ = ["OperationScheduler", "operation_table"]
@@ -59,8 +60,8 @@ class OperationScheduler(LifelongScheduler):
     actions come out too (``actions``), so that a robot planned to turn turns.
 
     Args:
-        warehouse, table, window, replan, stuck_window, seed, motion: as
-            ``LifelongScheduler``'s.
+        warehouse, table, window, replan, stuck_window, seed, motion,
+            turn_table: as ``LifelongScheduler``'s.
         depth: actions per operation (default 3 turning, 2 grid).
         step_budget: seconds of planning a step may take, all told, counted
             from ``step``'s ``started`` (the LNS improves until then); None
@@ -107,7 +108,8 @@ class OperationScheduler(LifelongScheduler):
     def __init__(self, warehouse: Warehouse, table: RouteSource, *, window: int = 32, replan: int = 16,
                  depth: int | None = None, step_budget: float | None = None, step_iterations: int | None = None,
                  neighbourhood: int = 8, penalty: float = 10.0, threads: int = 2, lanes: float | None = None,
-                 stuck_window: int = 20, seed: int = 0, motion: str = "grid") -> None:
+                 stuck_window: int = 20, seed: int = 0, motion: str = "grid",
+                 turn_table: RouteTable | None = None) -> None:
         if step_budget is not None and (isinstance(step_budget, bool) or not isinstance(step_budget, (int, float))
                                         or not 0 < step_budget < 1e6):
             raise SchedulerError(f"step_budget must be a number of seconds above 0, got {step_budget!r}")
@@ -138,7 +140,7 @@ class OperationScheduler(LifelongScheduler):
         self._chunk = 16  # LNS neighbourhoods per kernel call under a budget in seconds (adapted)
         self._per_iteration = 0.0
         super().__init__(warehouse, table, window=window, replan=replan, stuck_window=stuck_window, seed=seed,
-                         motion=motion)
+                         motion=motion, turn_table=turn_table)
         rows_of = np.asarray(warehouse.cells)[:, 0]
         # the first cell id on row r or below (ids run row by row), r = 0 .. H
         self._row_start = np.searchsorted(rows_of, np.arange(warehouse.kinds.shape[0] + 1)).astype(np.int64)

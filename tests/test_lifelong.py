@@ -468,6 +468,28 @@ def test_lifelong_errors_are_named():
         LifelongScheduler(w, other)
 
 
+def test_the_turn_model_takes_its_table_over_headings_and_checks_both():
+    """The scheduler's table routes grid moves; the turn model's table over
+    headings is its ``turn_table``, made for it unless one is handed in. A
+    table of the wrong kind in either place is an error, not a second table."""
+    from fleet.planners.routes import RouteTable
+
+    w = load_map("seed")
+    grid, turn = RouteTable(w), RouteTable(w, motion="turn")
+    made = LifelongScheduler(w, grid, motion="turn").turn_table
+    assert made is not None and made.motion == "turn" and made is not turn
+    assert LifelongScheduler(w, grid, motion="turn", turn_table=turn).turn_table is turn
+    assert LifelongScheduler(w, grid).turn_table is None
+    with pytest.raises(SchedulerError, match=r"routes robots with headings \(motion='turn'\)"):
+        LifelongScheduler(w, turn, motion="turn")
+    with pytest.raises(SchedulerError, match=r"turn_table must route over headings"):
+        LifelongScheduler(w, grid, motion="turn", turn_table=grid)
+    with pytest.raises(SchedulerError, match=r"a turn_table is for the turn model"):
+        LifelongScheduler(w, grid, turn_table=turn)
+    with pytest.raises(SchedulerError, match=r"turn_table was learned on another map"):
+        LifelongScheduler(w, grid, motion="turn", turn_table=RouteTable(parse_map("....\n"), motion="turn"))
+
+
 # ============================================================ numba cache
 def test_a_kernel_cache_follows_the_modules_it_calls(tmp_path):
     """numba keys a cached kernel on its own file only; ``fleet.planners.kernel_cache.refresh``
