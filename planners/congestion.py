@@ -77,7 +77,7 @@ import numpy as np
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Warehouse
-from fleet.planners.qlearning import Hyperparameters, QTable, RouteError, transitions
+from fleet.planners.qtable import Hyperparameters, QTable, RouteError, transitions
 
 __all__ = ["CongestionLearner", "Relearn", "learn_routes"]
 
@@ -170,6 +170,34 @@ def learn_routes(
         raise FleetError(f"dtype must be float32 or float64, got {dtype!r}")
     t0 = time.perf_counter()
     gather = transitions(w).T.ravel().astype(np.intp)  # (4 S,) next cell of (action, cell); S = the shelf
+    qa = _warm_start(table, init, w, goal_ids, gather, dt)
+    qa, sweeps, converged = _relax(qa, c, gather, goal_ids, learning_rate, max_sweeps, tol)
+    q = np.ascontiguousarray(qa.reshape(4, n, g).transpose(2, 1, 0))  # (G, S, 4), the QTable's layout
+    q[np.arange(g), goal_ids] = 0.0  # as in the sweep mode: the goal's own row is terminal
+    hyper = Hyperparameters(
+        mode=MODE, learning_rate=float(learning_rate), discount=1.0, epsilon=1.0, episodes=0,
+        sweeps=sweeps, walkers=0, dtype=dt.name, until_optimal=False, seed=0,
+    )
+    stats = {"episodes": 0, "sweeps": sweeps, "steps": sweeps * n * 4, "seconds": time.perf_counter() - t0,
+             "converged": converged, "max_cost": float(c.max())}
+    out = QTable(w, goal_ids, q, hyper, stats)
+    if (out.steps < 0).any():
+        gi, cell = (int(x[0]) for x in np.nonzero(out.steps < 0))
+        raise RouteError(
+            f"congestion routes did not converge in {sweeps} sweeps: the route from {w.cell(cell)} to "
+            f"{w.cell(int(goal_ids[gi]))} still loops (raise max_sweeps)"
+        )
+    out.stats["optimal"] = out.is_optimal()
+    return out
+
+
+def _relax(qa: np.ndarray, c: np.ndarray, gather: np.ndarray, goal_ids: np.ndarray, learning_rate: float,
+           max_sweeps: int, tol: float) -> tuple[np.ndarray, int, bool]:
+    """Synchronous sweeps of ``qa[action * S + cell, goal]`` towards the fixed
+    point of the cell costs ``c``, at most ``max_sweeps``, until no value
+    changes by more than ``tol``: ``(qa, sweeps, converged)``."""
+    dt = qa.dtype
+    n, g = len(c), len(goal_ids)
     step_cost = np.append(c, 0.0)[gather].astype(dt)[:, None]  # cost of entering it; 0 into a shelf
     rows = np.arange(g)
     # Cell-major values qa[action * S + cell, goal]: the pass gathers whole rows of v (one row
@@ -177,7 +205,6 @@ def learn_routes(
     # v has a last row for the shelf, worth _CRASH.
     v = np.full((n + 1, g), _CRASH, dtype=dt)
     vs = v[:n]
-    qa = _warm_start(table, init, w, goal_ids, gather, dt)
     tq = np.empty_like(qa)
     prev = np.empty((n, g), dtype=dt)
     sweeps, converged = 0, False
@@ -206,23 +233,7 @@ def learn_routes(
         if float(np.abs(prev).max()) <= tol:
             converged = True
             break
-    q = np.ascontiguousarray(qa.reshape(4, n, g).transpose(2, 1, 0))  # (G, S, 4), the QTable's layout
-    q[rows, goal_ids] = 0.0  # as in the sweep mode: the goal's own row is terminal
-    hyper = Hyperparameters(
-        mode=MODE, learning_rate=float(learning_rate), discount=1.0, epsilon=1.0, episodes=0,
-        sweeps=sweeps, walkers=0, dtype=dt.name, until_optimal=False, seed=0,
-    )
-    stats = {"episodes": 0, "sweeps": sweeps, "steps": sweeps * n * 4, "seconds": time.perf_counter() - t0,
-             "converged": converged, "max_cost": float(c.max())}
-    out = QTable(w, goal_ids, q, hyper, stats)
-    if (out.steps < 0).any():
-        gi, cell = (int(x[0]) for x in np.nonzero(out.steps < 0))
-        raise RouteError(
-            f"congestion routes did not converge in {sweeps} sweeps: the route from {w.cell(cell)} to "
-            f"{w.cell(int(goal_ids[gi]))} still loops (raise max_sweeps)"
-        )
-    out.stats["optimal"] = out.is_optimal()
-    return out
+    return qa, sweeps, converged
 
 
 def _warm_start(table: QTable, init: QTable | None, w: Warehouse, goal_ids: np.ndarray, gather: np.ndarray,

@@ -166,49 +166,16 @@ class Scheduler:
             SchedulerError: as many starts as goals are needed.
         """
         t_start = time.perf_counter()
-        w = self.w
-        s_ids = [w.cell_id(tuple(s), what=f"start of robot {i}") for i, s in enumerate(starts)]
-        g_ids = [w.cell_id(tuple(g), what=f"goal of robot {i}") for i, g in enumerate(goals)]
-        if len(s_ids) != len(g_ids):
-            raise SchedulerError(f"{len(s_ids)} starts but {len(g_ids)} goals")
-        self._check_solvable(s_ids, g_ids)
-        n = len(s_ids)
-        if n == 0:
+        s_ids, g_ids = self._load(starts, goals)
+        if not s_ids:
             return self._plan([], [], True, t_start, 0, {"method": "prioritised", "repairs": 0})
-        try:
-            self._pool, rows = self.table.rows(g_ids)
-        except FleetError as exc:
-            raise SchedulerError(f"goals: {exc}") from None
-        self._rows = np.asarray(rows, dtype=np.int64)
-        self._s = np.asarray(s_ids, dtype=np.int64)
-        self._g = np.asarray(g_ids, dtype=np.int64)
-        self._best = self._pool[self._rows, self._s].astype(np.int64)  # each robot's shortest trip
         lb = int(self._best.sum())
         until = t_start + (time_limit if improve is None else min(time_limit, improve))
         deadline = t_start + time_limit
-        # A search that fails explores everything it can reach, which at
-        # thousands of robots costs as much as a hundred that succeed: the
-        # budget grows with the trip, not with the map.
-        self._cap = np.minimum(4 * self.n_cells, 64 * (self._best + 16))
-
         order = self._order()
         self._weight = self.inflate
-        attempts = 0
         self._repairs = 0
-        paths = None
-        # Prioritised planning gets 40 % of the time; what it cannot solve by
-        # then goes to LaCAM, whose plan LNS then improves.
-        give_up = t_start + 0.4 * time_limit
-        while True:
-            attempts += 1
-            paths, res, failed = self._prioritised(order, give_up)
-            if paths is not None or failed is None:
-                break
-            now = time.perf_counter()
-            if now - t_start > time_limit * 0.25 or attempts >= 4 * n + 4:
-                break
-            order.remove(failed)
-            order.insert(0, failed)
+        paths, res, attempts = self._first_plan(order, t_start, time_limit)
         method = "prioritised"
         if paths is None:
             method = "lacam"
@@ -235,6 +202,52 @@ class Scheduler:
                  "first_sum_of_costs": first[0], "first_seconds": round(first[1], 4),
                  "exact_round": exact is not None, "lns_iterations": tried, "lns_accepted": kept}
         return self._plan(paths, g_ids, True, t_start, lb, stats)
+
+    def _load(self, starts: Sequence[Cell], goals: Sequence[Cell]) -> tuple[list[int], list[int]]:
+        """The robots' start and goal ids, checked, and what the searches read
+        of them: their cost-to-go rows, each one's shortest trip, and each
+        one's search budget. Raises as ``solve`` says."""
+        w = self.w
+        s_ids = [w.cell_id(tuple(s), what=f"start of robot {i}") for i, s in enumerate(starts)]
+        g_ids = [w.cell_id(tuple(g), what=f"goal of robot {i}") for i, g in enumerate(goals)]
+        if len(s_ids) != len(g_ids):
+            raise SchedulerError(f"{len(s_ids)} starts but {len(g_ids)} goals")
+        self._check_solvable(s_ids, g_ids)
+        if not s_ids:
+            return s_ids, g_ids
+        try:
+            self._pool, rows = self.table.rows(g_ids)
+        except FleetError as exc:
+            raise SchedulerError(f"goals: {exc}") from None
+        self._rows = np.asarray(rows, dtype=np.int64)
+        self._s = np.asarray(s_ids, dtype=np.int64)
+        self._g = np.asarray(g_ids, dtype=np.int64)
+        self._best = self._pool[self._rows, self._s].astype(np.int64)  # each robot's shortest trip
+        # A search that fails explores everything it can reach, which at
+        # thousands of robots costs as much as a hundred that succeed: the
+        # budget grows with the trip, not with the map.
+        self._cap = np.minimum(4 * self.n_cells, 64 * (self._best + 16))
+        return s_ids, g_ids
+
+    def _first_plan(self, order: list[int], t_start: float, time_limit: float):
+        """Prioritised planning, the robot that failed moved to the front of
+        ``order`` each time, for 40 % of the time at most (what it cannot
+        solve by then goes to LaCAM, whose plan LNS then improves):
+        ``(paths or None, reservations, attempts)``."""
+        n = len(order)
+        attempts = 0
+        give_up = t_start + 0.4 * time_limit
+        while True:
+            attempts += 1
+            paths, res, failed = self._prioritised(order, give_up)
+            if paths is not None or failed is None:
+                break
+            now = time.perf_counter()
+            if now - t_start > time_limit * 0.25 or attempts >= 4 * n + 4:
+                break
+            order.remove(failed)
+            order.insert(0, failed)
+        return paths, res, attempts
 
     def _order(self) -> list[int]:
         """The first priority order: shortest trip first."""

@@ -9,7 +9,7 @@ for the 10,356 endpoints of ``warehouse-20-40-10-2-1``), while a fleet only
 ever needs the goals its robots are heading for.
 
 The learning is Q-learning on the world's own transitions
-(``fleet.planners.qlearning.transitions``, from ``fleet.envs.dynamics.move``), in the
+(``fleet.planners.qtable.transitions``, from ``fleet.envs.dynamics.move``), in the
 undiscounted step-cost form that ``fleet.planners.congestion`` learns by: every
 step earns -1, the goal is terminal and worth 0, a move into a shelf is never
 worth taking. Undiscounted values stay exact integers at any route length,
@@ -63,14 +63,13 @@ from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-import numba
 import numpy as np
 
-from fleet.envs.dynamics import HEADINGS, TURN_WAIT, turn_move
+from fleet.envs.dynamics import HEADINGS
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Cell, Warehouse
-from fleet.planners import kernel_cache
-from fleet.planners.qlearning import QTable, QTableError, RouteError, read_table_file, transitions
+from fleet.planners.qtable import QTable, QTableError, RouteError, read_table_file, transitions
+from fleet.planners.sweeping import greedy_next, learn_batch, predecessors, sweep, turn_transitions
 
 __all__ = ["DEFAULT_MEMORY", "RouteMemoryError", "RouteTable", "load_table", "parse_memory", "turn_transitions"]
 
@@ -105,168 +104,6 @@ def parse_memory(text: str | int) -> int:
     if value <= 0:
         raise FleetError(f"--route-memory must be positive, got {text!r}")
     return value
-
-
-def turn_transitions(w: Warehouse) -> np.ndarray:
-    """``(4 * n_cells, 4)`` the state each (state, action) of the turn model
-    leads to, from the world's own step (``fleet.envs.dynamics.turn_move``): state
-    ``cell * 4 + heading``, actions forward, clockwise, counter-clockwise,
-    wait; ``4 * n_cells`` for a drive into a shelf."""
-    n = w.n_cells
-    cells = np.repeat(np.arange(n), 4)
-    heads = np.tile(np.arange(4), n)
-    out = np.empty((4 * n, 4), dtype=np.int64)
-    for a in range(TURN_WAIT + 1):
-        c, h, hit = turn_move(w, cells, heads, np.full(4 * n, a), shelves="crash")
-        out[:, a] = np.where(hit, 4 * n, c * 4 + h)
-    return out
-
-
-# ------------------------------------------------------------- kernels
-@numba.njit(cache=True)
-def _predecessors(nxt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The transitions into each cell: ``(indptr, pred)``, ``pred[indptr[c]:indptr[c + 1]]``
-    the cells with an action that leads to ``c`` (moves into a shelf and moves
-    that stay put, off the map's edge, left out)."""
-    n = nxt.shape[0]
-    count = np.zeros(n + 1, dtype=np.int64)
-    for s in range(n):
-        for a in range(4):
-            v = nxt[s, a]
-            if v < n and v != s:
-                count[v + 1] += 1
-    for c in range(n):
-        count[c + 1] += count[c]
-    pred = np.empty(count[n], dtype=np.int32)
-    fill = count[:-1].copy()
-    for s in range(n):
-        for a in range(4):
-            v = nxt[s, a]
-            if v < n and v != s:
-                pred[fill[v]] = s
-                fill[v] += 1
-    return count, pred
-
-
-@numba.njit(cache=True)
-def _sweep(indptr, pred, goals, value, queue) -> None:
-    """Prioritised sweeping for one goal, held by the states ``goals`` (one
-    cell, or a cell under each heading): ``value`` (int64, one per state) ends
-    as ``V = max_a Q``, ``-(1 << 40)`` where no route is found. The queue
-    pops states in order of their value's change (see the module docstring)."""
-    none = -(1 << 40)
-    value[:] = none
-    for k in range(goals.shape[0]):
-        value[goals[k]] = 0  # terminal for its own slice
-        queue[k] = goals[k]
-    head, tail = 0, goals.shape[0]
-    while head < tail:
-        s2 = queue[head]
-        head += 1
-        for k in range(indptr[s2], indptr[s2 + 1]):
-            s = pred[k]
-            if value[s] == 0:
-                continue  # a goal state
-            q_sa = -1 + value[s2]  # TD target r + max_b Q(s', b), learning rate 1
-            if q_sa > value[s]:  # V(s) = max_a Q(s, a) rises: s's own predecessors change
-                value[s] = q_sa
-                queue[tail] = s
-                tail += 1
-
-
-@numba.njit(cache=True)
-def _certify(nxt, goals, value, length, mark) -> bool:
-    """Greedy route lengths from ``value`` into ``length`` (-1: no route), and
-    whether they pass the BFS-free certificate (module docstring)."""
-    n = nxt.shape[0]
-    none = -(1 << 40)
-    # The greedy action: the first maximum of Q(s, a) = -1 + V(s') over the moves
-    # that stay on the map (np.argmax's rule); a shelf is never greedy.
-    greedy = np.empty(n, dtype=np.int32)
-    for s in range(n):
-        best, arg = none - 1, -1
-        for a in range(4):
-            v = nxt[s, a]
-            if v < n:
-                q = -1 + value[v] if value[v] > none else none
-                if q > best:
-                    best, arg = q, v
-        greedy[s] = arg
-    length[:] = -2  # not walked yet
-    for k in range(goals.shape[0]):
-        length[goals[k]] = 0
-    mark[:] = 0
-    stack = np.empty(n, dtype=np.int32)
-    for s0 in range(n):
-        if length[s0] != -2:
-            continue
-        depth = 0
-        s = s0
-        while length[s] == -2 and mark[s] == 0:  # walk the greedy route until a known cell or a loop
-            mark[s] = 1
-            stack[depth] = s
-            depth += 1
-            s = greedy[s]
-            if s < 0 or value[s] == none:
-                s = -1
-                break
-        end = -1 if s < 0 or length[s] < 0 else length[s]
-        for k in range(depth - 1, -1, -1):  # unwind: each cell one more step than the next
-            c = stack[k]
-            length[c] = -1 if end < 0 else end + 1 + (depth - 1 - k)
-            mark[c] = 0
-    # A cell with a route is at most one step farther than any cell it can move
-    # to that has one; a cell without a route cannot move to a cell with one.
-    # (Equivalent, on a map without closed cells, to "no cell with a route has
-    # a neighbour without one"; with closed cells moves are one-way.)
-    for s in range(n):
-        for a in range(4):
-            v = nxt[s, a]
-            if v < n and v != s and length[v] >= 0:
-                if length[s] < 0 or length[s] > 1 + length[v]:
-                    return False
-    return True
-
-
-@numba.njit(cache=True)
-def _learn_batch(nxt, indptr, pred, goals, out, big, group) -> int:
-    """Learn and certify each goal's slice into ``out[k]`` (goal cell ``g`` is
-    held by the states ``g * group .. g * group + group - 1``); returns the
-    index of the first goal whose certificate fails, or -1."""
-    n = nxt.shape[0]
-    value = np.empty(n, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int32)
-    length = np.empty(n, dtype=np.int64)
-    mark = np.empty(n, dtype=np.uint8)
-    held = np.empty(group, dtype=np.int64)
-    for k in range(goals.shape[0]):
-        for h in range(group):
-            held[h] = goals[k] * group + h
-        _sweep(indptr, pred, held, value, queue)
-        if not _certify(nxt, held, value, length, mark):
-            return k
-        row = out[k]
-        for s in range(n):
-            if length[s] >= big:
-                return -2 - k  # longer than the storage type holds
-            row[s] = big if length[s] < 0 else length[s]
-    return -1
-
-
-@numba.njit(cache=True)
-def _greedy_next(nxt, cost, big, shelf) -> np.ndarray:
-    """The cell each greedy action leads to (``shelf`` where there is no route)."""
-    n = nxt.shape[0]
-    out = np.empty(n, dtype=np.int32)
-    for s in range(n):
-        best, arg = big, shelf
-        if cost[s] != big:
-            for a in range(4):
-                v = nxt[s, a]
-                if v < n and cost[v] < best:
-                    best, arg = cost[v], v
-        out[s] = arg
-    return out
 
 
 # --------------------------------------------------------------- table
@@ -326,7 +163,7 @@ class RouteTable:
         self._open_nxt = np.ascontiguousarray(transitions(w) if motion == "grid" else turn_transitions(w),
                                               dtype=np.int32)
         self._nxt = self._open_nxt
-        self._indptr, self._pred = _predecessors(self._nxt)
+        self._indptr, self._pred = predecessors(self._nxt)
         self.closed = np.zeros(0, dtype=np.int64)  # cell ids nobody may enter now (set_closed)
         # The whole cap at once: np.empty only reserves address space, pages are
         # committed as slices are written, so resident memory still grows with
@@ -375,7 +212,7 @@ class RouteTable:
             shut = np.isin(into, ids) & (into != here // self.group)
             nxt[shut] = here[shut]
         self._nxt = nxt
-        self._indptr, self._pred = _predecessors(nxt)
+        self._indptr, self._pred = predecessors(nxt)
         self.closed = ids
         self._free.extend(self._lru.values())
         self.stats["dropped"] = self.stats.get("dropped", 0) + len(self._lru)
@@ -436,7 +273,7 @@ class RouteTable:
         for start in range(0, len(goal_ids), _BATCH):
             batch = np.asarray(goal_ids[start:start + _BATCH], dtype=np.int32)
             out = np.empty((len(batch), self.n_states), dtype=self.dtype)
-            bad = _learn_batch(self._nxt, self._indptr, self._pred, batch, out, big, self.group)
+            bad = learn_batch(self._nxt, self._indptr, self._pred, batch, out, big, self.group)
             if bad >= 0:  # pragma: no cover - exact sweeps always pass; the check is the guarantee
                 raise RouteError(f"the learned routes to {self.warehouse.cell(int(batch[bad]))} fail the "
                                  "optimality certificate")
@@ -514,7 +351,7 @@ class RouteTable:
         action leads to on the way to ``goal_id`` (``warehouse.shelf``, or in
         the turn model ``n_states``, where there is no route)."""
         shelf = self.warehouse.shelf if self.group == 1 else self.n_states
-        return _greedy_next(self._nxt, self.cost(goal_id), self.unreachable, shelf)
+        return greedy_next(self._nxt, self.cost(goal_id), self.unreachable, shelf)
 
     def q(self, goal_id: int) -> np.ndarray:
         """``(n_cells, 4)`` the slice's action values, recovered exactly:
@@ -642,4 +479,6 @@ def load_table(path: str | Path, warehouse: Warehouse, memory: int | str = DEFAU
                           f"not on {warehouse.name}; retrain it with fleet train")
     return RouteTable._from_file(data, warehouse, path, memory)
 
-kernel_cache.refresh(__name__, globals(), [])
+
+#: The sweep under the name the command line looks for to say it is compiling (``fleet.cli``).
+_sweep = sweep

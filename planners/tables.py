@@ -1,6 +1,6 @@
 """What the schedulers ask of a route table: one interface, two tables.
 
-The shared learned table comes in two forms. ``fleet.planners.qlearning.QTable``
+The shared learned table comes in two forms. ``fleet.planners.qtable.QTable``
 is the tutorial's dense ``Q[goal, cell, action]`` over goals declared up
 front, which ``--learn-congestion`` learns again from where robots wait.
 ``fleet.planners.routes.RouteTable`` learns a goal's slice the first time a robot

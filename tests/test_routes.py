@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 
 from fleet.envs.generate import kiva_text
 from fleet.envs.maps import load_map, parse_map, read_map
-from fleet.planners import routes as routes_mod
+from fleet.planners import sweeping
 from fleet.planners.qlearning import QTableError, RouteError, train
+from fleet.planners.qtable import transitions
 from fleet.planners.routes import RouteMemoryError, RouteTable, load_table, parse_memory
 from tests.oracle import bfs_table, greedy_lengths, passable_cells
 
@@ -116,21 +117,21 @@ def test_the_pool_grows_without_moving_what_it_holds():
 
 def test_the_certificate_can_fail():
     w = parse_map("....\n.@@.\n....\n")
-    nxt = np.ascontiguousarray(routes_mod.transitions(w), dtype=np.int32)
-    indptr, pred = routes_mod._predecessors(nxt)
+    nxt = np.ascontiguousarray(transitions(w), dtype=np.int32)
+    indptr, pred = sweeping.predecessors(nxt)
     value = np.empty(w.n_cells, dtype=np.int64)
     queue = np.empty(w.n_cells, dtype=np.int32)
     length = np.empty(w.n_cells, dtype=np.int64)
     mark = np.empty(w.n_cells, dtype=np.uint8)
     goal = np.array([0])
-    routes_mod._sweep(indptr, pred, goal, value, queue)
-    assert routes_mod._certify(nxt, goal, value, length, mark)
+    sweeping.sweep(indptr, pred, goal, value, queue)
+    assert sweeping.certify_slice(nxt, goal, value, length, mark)
     far = w.cell_id((2, 3))
     value[far] = 5  # a value that makes the greedy route from a neighbour go the long way
-    assert not routes_mod._certify(nxt, goal, value, length, mark)
+    assert not sweeping.certify_slice(nxt, goal, value, length, mark)
     value[:] = -(1 << 40)  # an unfinished sweep: only the goal's value known
     value[0] = 0
-    assert not routes_mod._certify(nxt, goal, value, length, mark)
+    assert not sweeping.certify_slice(nxt, goal, value, length, mark)
 
 
 def test_big_maps_store_wider_lengths():
