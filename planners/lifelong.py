@@ -40,33 +40,22 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Warehouse
-from fleet.planners import astar, flat_reservations, kernel_cache
-from fleet.planners.astar import SearchSpace, windowed_astar
+from fleet.planners.astar import SearchSpace
 from fleet.planners.errors import SchedulerError
-from fleet.planners.flat_reservations import (
-    EMPTY,
-    FlatReservations,
-    has_priorities,
-    hold,
-    priority,
-    release,
-    reserve,
-    step_holder,
-    unhold,
-)
+from fleet.planners.flat_reservations import FlatReservations
 from fleet.planners.pibt import pibt_kernel
 from fleet.planners.routes import DEFAULT_MEMORY, RouteTable
 from fleet.planners.tables import RouteSource
+from fleet.planners.windowed_plans import NONE, PATH, WORK, advance_flow, hold_cells, next_moves, plan_robots
 
 __all__ = ["LifelongScheduler"]
 
-# What a robot's plan is (``_kind``).
-_NONE, _PATH, _REST, _WORK = 0, 1, 2, 3
+# What a robot's plan is (``_kind``): fleet.planners.windowed_plans' kinds.
+_NONE, _PATH, _WORK = NONE, PATH, WORK
 _FAR = 1 << 30  # "no best distance yet"
 #: States a search may expand per step of its window before it gives up (as
 #: before; 20 lost much of the throughput on kiva-33x46 at 200 robots).
@@ -91,253 +80,6 @@ _TURN_SHARE = 0.75
 BUMP_HELD = True
 
 
-# ------------------------------------------------------------------ kernels
-@numba.njit(cache=True)
-def _count_flow(flow, nbr, path, start, length, sign):
-    """Add (``sign`` 1) or remove (-1) the moves of ``path[start:length]`` to
-    the counts of planned moves by (cell, action)."""
-    for k in range(start, length - 1):
-        u, v = path[k], path[k + 1]
-        if u != v:
-            for a in range(4):
-                if nbr[u, a] == v:
-                    flow[u * 4 + a] += sign
-                    break
-
-
-@numba.njit(cache=True)
-def _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, reserved):
-    """Drop robot ``i``'s reservations (if ``reserved``: they are still in the
-    table), and its moves still to come from the flow."""
-    p = path[i]
-    if reserved:
-        if kind[i] == _WORK:
-            unhold(view, p[0], i)
-        elif length[i] > 0:
-            for k in range(length[i]):
-                release(view, p[k], t0[i] + k, i)
-            last = t0[i] + length[i] - 1
-            for e in range(1, hold_steps[i] + 1):
-                release(view, p[length[i] - 1], last + e, i)
-    if kind[i] == _PATH:
-        _count_flow(flow, nbr, p, max(0, t - t0[i]), length[i], -1)
-    kind[i] = _NONE
-    length[i] = 0
-    hold_steps[i] = 0
-
-
-@numba.njit(cache=True)
-def _stand(i, cell, t, kind_now, view, path, t0, length, kind):
-    """Robot ``i`` holds its cell at ``t`` only (idle, or no path found)."""
-    reserve(view, cell, t, i)
-    path[i, 0] = cell
-    t0[i] = t
-    length[i] = 1
-    kind[i] = kind_now
-
-
-@numba.njit(cache=True)
-def _push_rank(heap, size, r):
-    """Push ``r`` on a min-heap of ranks; returns the new size."""
-    i = size
-    heap[i] = r
-    while i > 0 and heap[(i - 1) >> 1] > heap[i]:
-        p = (i - 1) >> 1
-        heap[i], heap[p] = heap[p], heap[i]
-        i = p
-    return size + 1
-
-
-@numba.njit(cache=True)
-def _pop_rank(heap, size):
-    """The least rank of the heap (which then has ``size - 1`` entries)."""
-    top = heap[0]
-    size -= 1
-    heap[0] = heap[size]
-    i = 0
-    while True:
-        c = 2 * i + 1
-        if c >= size:
-            break
-        if c + 1 < size and heap[c + 1] < heap[c]:
-            c += 1
-        if heap[c] >= heap[i]:
-            break
-        heap[i], heap[c] = heap[c], heap[i]
-        i = c
-    return top
-
-
-@numba.njit(cache=True)
-def _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts):
-    """Robot ``j``'s reservation is in the way of robot ``i``'s new path: if
-    ``j`` comes after ``i``, drop ``j``'s plan and queue it to be planned
-    again; returns the heap's size."""
-    if j == EMPTY or j == i or priority(view, j) <= priority(view, i):
-        return size
-    path, t0, length, kind, hold_steps, _ = plans
-    _release(j, t, view, nbr, flow, path, t0, length, kind, hold_steps, True)
-    if not pending[j]:
-        pending[j] = True
-        size = _push_rank(heap, size, priority(view, j))
-        counts[2] += 1
-    return size
-
-
-@numba.njit(cache=True)
-def _plan_robots(todo, must, budget, keep, order, cells, goals, busy, rows, pool, big, view, nbr, flow, weight, t,
-                 window, hold_for, max_expansions, tie, plans, work, replanned, counts, bump_held, headings, tpool,
-                 trows, lanes):
-    """Plan the robots of ``todo`` in priority order; returns how many got a
-    plan (their ids in ``replanned``). ``counts`` += [searches, no path, bumped].
-
-    ``order`` lists every robot by rank (``order[r]`` is the robot of rank
-    ``r``). With ranks set on the table, a robot plans through the
-    reservations of robots after it, and those whose reservations its path
-    overrides are planned again after it (in this call, in rank order):
-    prioritised planning over the robots that need it, not over everybody.
-
-    At most ``budget`` searches: past it, a robot whose plan is still good
-    (not in ``must``, not overridden) keeps it, and the others hold their cell
-    at ``t`` for now (PIBT moves them; they are planned at a later step).
-
-    ``keep``: a robot at work already held to the end of its work stays as it
-    is. Without it (planning from scratch, the table emptied but for every
-    robot's cell at ``t``) only the old plans' moves still to come are dropped
-    as each robot is planned: until then they still steer the contraflow cost.
-
-    ``lanes``: guidance, the extra cost of a move by ``cell * 4 + direction``
-    (``fleet.planners.guidance``), or None.
-    """
-    path, t0, length, kind, hold_steps, work_until = plans
-    soft = has_priorities(view)
-    n = cells.shape[0]
-    out = np.empty(window + 1, dtype=np.int32)
-    pending = np.zeros(n, dtype=np.bool_)
-    heap = np.empty(n, dtype=np.int64)
-    size = 0
-    for i in todo:
-        if not pending[i]:
-            pending[i] = True
-            size = _push_rank(heap, size, priority(view, i))
-    queue = todo.copy()  # without ranks: ``todo`` is taken as it is
-    head = 0
-    m = 0
-    searches = 0
-    while (size > 0) if soft else (head < queue.shape[0]):
-        if soft:
-            i = order[_pop_rank(heap, size)]
-            size -= 1
-        else:
-            i = queue[head]
-            head += 1
-        pending[i] = False
-        cell = cells[i]
-        if not keep:
-            release(view, cell, t, i)
-        if busy[i] > 0:
-            if keep and kind[i] == _WORK and work_until[i] >= t + busy[i] and path[i, 0] == cell:
-                continue  # already held to the end of its work
-            _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, keep)
-            # At work (or delayed, stopped): held where it stands to the end of it
-            # (and ``hold`` steps past); robots after it planned through its cell
-            # in that time are planned again now, round it.
-            if soft and bump_held:
-                for k in range(min(busy[i] + hold_for, window) + 1):
-                    size = _bump(step_holder(view, cell, t + k), i, view, pending, heap, size, t, nbr, flow, plans,
-                                 counts)
-            hold(view, cell, t, t + busy[i] + hold_for, i)
-            path[i, 0] = cell
-            t0[i] = t
-            work_until[i] = t + busy[i]
-            kind[i] = _WORK
-            replanned[m] = i
-            m += 1
-            continue
-        if goals[i] >= 0 and searches >= budget and kind[i] == _PATH and not must[i]:
-            continue  # over budget: a plan still good is kept
-        _release(i, t, view, nbr, flow, path, t0, length, kind, hold_steps, keep)
-        if goals[i] < 0:  # nothing to do: here for now, and PIBT may push it on
-            _stand(i, cell, t, _REST, view, path, t0, length, kind)
-            continue
-        if searches >= budget:  # over budget: planned at a later step
-            _stand(i, cell, t, _NONE, view, path, t0, length, kind)
-            continue
-        searches += 1
-        counts[0] += 1
-        if headings.shape[0] > 0:  # the turn model: over (cell, heading), by the turn table's costs
-            n_out = windowed_astar(view, nbr, tpool[trows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
-                                   max_expansions, work, out, headings[i], lanes)
-        else:
-            n_out = windowed_astar(view, nbr, pool[rows[i]], big, cell, goals[i], t, window, i, flow, weight, tie,
-                                   max_expansions, work, out, -1, lanes)
-        if n_out < 0:
-            counts[1] += 1
-            _stand(i, cell, t, _NONE, view, path, t0, length, kind)
-            continue
-        # The last cell is held ``hold_for`` steps past the path's end: at a goal
-        # the robot has its next task by then, and a window's end comes after
-        # its next planning (replan <= window). Holding window ends for longer
-        # walls off lanes that others then detour.
-        last = out[n_out - 1]
-        if soft:  # robots after this one whose reservations are in the way: planned again
-            for k in range(n_out):
-                size = _bump(step_holder(view, out[k], t + k), i, view, pending, heap, size, t, nbr, flow, plans,
-                             counts)
-                if k + 1 < n_out and out[k + 1] != out[k]:
-                    j = step_holder(view, out[k + 1], t + k)  # coming the other way
-                    if j != EMPTY and step_holder(view, out[k], t + k + 1) == j:
-                        size = _bump(j, i, view, pending, heap, size, t, nbr, flow, plans, counts)
-            for e in range(1, hold_for + 1):
-                size = _bump(step_holder(view, last, t + n_out - 1 + e), i, view, pending, heap, size, t, nbr, flow,
-                             plans, counts)
-        for k in range(n_out):
-            path[i, k] = out[k]
-            reserve(view, out[k], t + k, i)
-        for e in range(1, hold_for + 1):
-            reserve(view, last, t + n_out - 1 + e, i)
-        t0[i] = t
-        length[i] = n_out
-        kind[i] = _PATH
-        hold_steps[i] = hold_for
-        _count_flow(flow, nbr, path[i], 0, n_out, 1)
-        replanned[m] = i
-        m += 1
-    return m
-
-
-@numba.njit(cache=True)
-def _hold_cells(view, cells, t):
-    """Every robot holds its cell at ``t``."""
-    for i in range(cells.shape[0]):
-        reserve(view, cells[i], t, i)
-
-
-@numba.njit(cache=True)
-def _next_moves(path, t0, length, kind, cells, t):
-    """Each robot's next cell other than its own in its plan from step ``t`` on (-1: none)."""
-    n = cells.shape[0]
-    out = np.full(n, -1, dtype=np.int64)
-    for i in range(n):
-        if kind[i] != _PATH:
-            continue
-        for k in range(max(0, t - t0[i]), length[i]):
-            if path[i, k] != cells[i]:
-                out[i] = path[i, k]
-                break
-    return out
-
-
-@numba.njit(cache=True)
-def _advance_flow(flow, nbr, path, t0, length, kind, t):
-    """This step's planned moves are done: no longer to come."""
-    for i in range(path.shape[0]):
-        if kind[i] == _PATH:
-            k = t - t0[i]
-            if 0 <= k < length[i] - 1:
-                _count_flow(flow, nbr, path[i], k, k + 2, -1)
-
-
 # ---------------------------------------------------------------- scheduler
 class LifelongScheduler:
     """Lifelong planning: a policy from the robots' cells and goals to moves.
@@ -356,6 +98,14 @@ class LifelongScheduler:
             come, over the same edge the other way (0.2 per move).
         hold: steps a plan's last cell stays reserved past its end.
         seed: seed of the tie-breaking generator.
+        motion: ``"grid"`` (the default) or ``"turn"``, robots with headings
+            whose turns take steps (the League of Robot Runners' model).
+            ``table`` routes grid moves either way (progress and
+            reachability are measured by it).
+        turn_table: the turn model's routes over ``(cell, heading)``
+            (``RouteTable(motion="turn")``), which the searches and PIBT
+            cost by; None (the default) makes one of ``table``'s memory
+            (``turn_table`` then holds it). Only with ``motion="turn"``.
 
     Attributes:
         replanned: robots (indices) whose plan was made at the last step.
@@ -372,7 +122,8 @@ class LifelongScheduler:
 
     Raises:
         SchedulerError: a window or replan period out of range, a table of
-            another map.
+            another map, a ``table`` over headings or a ``turn_table`` that is
+            not one (or one given to grid moves).
 
     >>> from fleet.envs.maps import load_map
     >>> from fleet.planners.qlearning import train
@@ -400,6 +151,7 @@ class LifelongScheduler:
         hold: int = 1,
         seed: int = 0,
         motion: str = "grid",
+        turn_table: RouteTable | None = None,
     ) -> None:
         if window < 1 or replan < 1 or replan > window:
             raise SchedulerError(f"need 1 <= replan <= window, got window={window}, replan={replan}")
@@ -430,8 +182,7 @@ class LifelongScheduler:
         #: the turn model: after each step, each robot's next cell other than its own in its plan (-1: none)
         self.next_moves = np.zeros(0, dtype=np.int64)
         #: the turn model: the route table over (cell, heading), whose costs count turns, for the searches
-        self.turn_table = RouteTable(warehouse, memory=getattr(table, "memory", DEFAULT_MEMORY), motion="turn") \
-            if motion == "turn" else None
+        self.turn_table = self._turning(turn_table, motion)
         self._space = SearchSpace(self.n_cells, self.window, _EXPANSIONS * self.window,
                                   headings=4 if motion == "turn" else 1)
         self.reset(0)
@@ -441,7 +192,26 @@ class LifelongScheduler:
         kept until their next replan."""
         if table.warehouse.content_hash != self.w.content_hash:
             raise SchedulerError("the route table was trained on another map")
+        if getattr(table, "motion", "grid") != "grid":
+            raise SchedulerError("the route table routes robots with headings (motion='turn'); the scheduler's table "
+                                 "routes grid moves, and the one over headings is its turn_table")
         self.table = table
+
+    def _turning(self, turn_table: RouteTable | None, motion: str) -> RouteTable | None:
+        """The turn model's table over headings: ``turn_table`` once checked,
+        or a new one of the route table's memory; None for grid moves."""
+        if motion != "turn":
+            if turn_table is not None:
+                raise SchedulerError("a turn_table is for the turn model (motion='turn'), not for grid moves")
+            return None
+        if turn_table is None:
+            return RouteTable(self.w, memory=getattr(self.table, "memory", DEFAULT_MEMORY), motion="turn")
+        if getattr(turn_table, "motion", "grid") != "turn":
+            raise SchedulerError("the turn_table must route over headings (RouteTable(motion='turn')), "
+                                 "not grid moves")
+        if turn_table.warehouse.content_hash != self.w.content_hash:
+            raise SchedulerError("the turn_table was learned on another map")
+        return turn_table
 
     def reset(self, n_robots: int) -> None:
         """Forget every plan: a fleet of ``n_robots`` from step 0."""
@@ -564,6 +334,45 @@ class LifelongScheduler:
         rows[goals < 0] = -1
         t_book = time.perf_counter()
         working = busy > 0
+        redo, group = self._progress_of(cells, goals, working, pool, rows, big, t)
+        # Dynamic priorities: the longest on its current task plans first.
+        # (Ordering by distance to go, either way, or by slack did no better.)
+        order = np.lexsort((self._tie, -(self._boost * 1e9 + self._since), group))
+        rank = np.empty(n, dtype=np.int64)
+        rank[order] = np.arange(n)
+        budget = self._search_budget(self._searches(n), t_in if started is None else float(started))
+        todo, must = self._todo(order, rank, redo, ~working & (goals >= 0), budget, cells, t)
+        t_plan = time.perf_counter()
+        turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
+        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
+                   turn_rows)
+        self._from_scratch = False
+        t_planned = time.perf_counter()
+        # PIBT executes the plans: each robot's first choice is its plan's next cell.
+        preferred = self._preferred(cells, goals, working, t)
+        tie = self.rng.random(self.n_cells + 1)
+        t_pibt = time.perf_counter()
+        nxt = self._execute(cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t, started)
+        t_moved = time.perf_counter()
+        if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
+            self.next_moves = next_moves(self._path, self._t0, self._len, self._kind, cells, t)
+        advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
+        self._break_deadlock(n, t)
+        self._t += 1
+        sec, parts = self.seconds, (t_book - t_rows, t_planned - t_plan, t_moved - t_pibt)
+        sec["routes"] += parts[0]
+        sec["planning"] += parts[1]
+        sec["pibt"] += parts[2]
+        sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
+        return nxt
+
+    def _progress_of(self, cells, goals, working, pool, rows, big, t) -> tuple[np.ndarray, np.ndarray]:
+        """Each robot's progress on its task, recorded: new goals, the best
+        distance to go so far and when it was reached, jams. Returns
+        ``(redo, group)``: which robots need a plan (at rest, a new goal,
+        off their plan) and each one's priority group (0 at work, 1 on a
+        station it is not bound for, 2 on its way, 3 idle)."""
+        n = len(cells)
         at_rest = working | (goals < 0)
         active = ~at_rest
         group = np.full(n, 2, dtype=np.int64)
@@ -598,35 +407,36 @@ class LifelongScheduler:
             self._boost[i] = 1.0 + float(self.rng.random())
             self.stats["jams"] += 1
             self.events.append((t, "jam", f"robot {i} made no progress for {int(waited[i])} steps"))
-        # Dynamic priorities: the longest on its current task plans first.
-        # (Ordering by distance to go, either way, or by slack did no better.)
-        order = np.lexsort((self._tie, -(self._boost * 1e9 + self._since), group))
-        rank = np.empty(n, dtype=np.int64)
-        rank[order] = np.arange(n)
-        # At most ``budget`` searches a step; plans ``replan`` steps old are made
-        # afresh, the oldest first, up to ``ceil(n / replan)`` a step and only
-        # while the budget lasts after the robots that need a plan.
+        return redo, group
+
+    def _searches(self, n: int) -> int:
+        """The searches a step of ``n`` robots may make, at most."""
         budget = max(1, int(np.ceil(n * _BUDGET)))
         if self.motion == "turn":
             budget = max(budget, min(int(np.ceil(n * _TURN_SHARE)), _TURN_SEARCHES))
-        budget = self._search_budget(budget, t_in if started is None else float(started))
+        return budget
+
+    def _todo(self, order, rank, redo, active, budget, cells, t) -> tuple[np.ndarray, np.ndarray]:
+        """The robots to plan this step, in rank order, and which of them must
+        be (``(todo, must)``): everybody from scratch, or those that need a
+        plan and, while the budget lasts after them, plans ``replan`` steps
+        old, the oldest first, up to ``ceil(n / replan)`` a step."""
+        n = len(order)
         if self._from_scratch:
-            todo, must = order, np.ones(n, dtype=np.bool_)
             self._start_afresh(cells, t)
-        else:
-            due = np.flatnonzero(active & ~redo & (self._kind == _PATH) & (t - self._t0 >= self.replan))
-            quota = min(-(-n // self.replan), max(0, budget - int(np.count_nonzero(redo & active))))
-            if len(due) > quota:  # the oldest plans first
-                due = due[np.lexsort((rank[due], self._t0[due]))[:quota]]
-            todo, must = np.concatenate([np.flatnonzero(redo), due]), redo
-            todo = todo[np.argsort(rank[todo], kind="stable")]
-        t_plan = time.perf_counter()
-        turn_rows = self._turn_rows(goals, pool, rows, big)  # once a step, for the searches and for PIBT
-        self._plan(todo, must, budget, not self._from_scratch, order, rank, cells, goals, busy, rows, pool, big, t,
-                   turn_rows)
-        self._from_scratch = False
-        t_planned = time.perf_counter()
-        # PIBT executes the plans: each robot's first choice is its plan's next cell.
+            return order, np.ones(n, dtype=np.bool_)
+        due = np.flatnonzero(active & ~redo & (self._kind == _PATH) & (t - self._t0 >= self.replan))
+        quota = min(-(-n // self.replan), max(0, budget - int(np.count_nonzero(redo & active))))
+        if len(due) > quota:  # the oldest plans first
+            due = due[np.lexsort((rank[due], self._t0[due]))[:quota]]
+        todo = np.concatenate([np.flatnonzero(redo), due])
+        return todo[np.argsort(rank[todo], kind="stable")], redo
+
+    def _preferred(self, cells, goals, working, t) -> np.ndarray:
+        """Each robot's first choice for PIBT: its plan's next cell (its last
+        past the plan's end); an idle robot its own cell, unless it is on a
+        station (-1: none)."""
+        n = len(cells)
         k = t - self._t0 + 1
         length = self._len
         has = (self._kind == _PATH) & (k > 0)
@@ -638,14 +448,12 @@ class LifelongScheduler:
         preferred[past] = self._path[idx[past], length[past] - 1]
         idle = ~working & (goals < 0)  # idle: stays put, unless it is on a station
         preferred[idle] = np.where(self._on_station[cells[idle]], -1, cells[idle])
-        tie = self.rng.random(self.n_cells + 1)
-        t_pibt = time.perf_counter()
-        nxt = self._execute(cells, goals, working, order, preferred, tie, pool, rows, big, turn_rows, t, started)
-        t_moved = time.perf_counter()
-        if self.motion == "turn":  # where each robot's plan goes next: a robot staying turns towards it
-            self.next_moves = _next_moves(self._path, self._t0, self._len, self._kind, cells, t)
-        _advance_flow(self._flow, self._nbr, self._path, self._t0, self._len, self._kind, t)
-        # (busy and idle robots count as making progress: they are not in a jam)
+        return preferred
+
+    def _break_deadlock(self, n: int, t: int) -> None:
+        """More than half the fleet without progress for the stuck window (and
+        ``_deadlocked``): every priority drawn afresh, everybody planned from
+        scratch next step. (Busy and idle robots count as making progress.)"""
         stuck = int(np.count_nonzero(t - self._progress >= self.stuck_window))
         if stuck * 2 > n and self._deadlocked(t):
             self.events.append((t, "deadlock", f"{stuck} of {n} robots made no progress for {self.stuck_window} steps"))
@@ -654,13 +462,6 @@ class LifelongScheduler:
             self._since = self.rng.permutation(n).astype(np.int64)
             self._progress[:] = t
             self._from_scratch = True  # plan from scratch next step
-        self._t += 1
-        sec, parts = self.seconds, (t_book - t_rows, t_planned - t_plan, t_moved - t_pibt)
-        sec["routes"] += parts[0]
-        sec["planning"] += parts[1]
-        sec["pibt"] += parts[2]
-        sec["bookkeeping"] += time.perf_counter() - t_in - sum(parts)
-        return nxt
 
     def _deadlocked(self, t: int) -> bool:
         """Whether more than half the fleet without progress for the stuck
@@ -746,7 +547,7 @@ class LifelongScheduler:
         """Empty the table but for every robot's cell at ``t`` (each robot is
         planned from scratch next, in priority order)."""
         self._res.clear()
-        _hold_cells(self._res.view, cells, t)
+        hold_cells(self._res.view, cells, t)
         self.stats["full_replans"] += 1
 
     def _plan(self, todo, must, budget, keep, order, rank, cells, goals, busy, rows, pool, big, t,
@@ -755,7 +556,7 @@ class LifelongScheduler:
         before = self._counts.copy()
         expanded = self._space.expanded
         self._res.set_priorities(rank)
-        m = _plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
+        m = plan_robots(np.ascontiguousarray(todo, dtype=np.int64), must, budget, keep, order, cells, goals, busy,
                          rows, pool, big, self._res.view, self._nbr, self._flow, self.contraflow, t, self.window,
                          self.hold, self._space.max_expansions, self._tie_cells, plans, self._space.work,
                          self._replanned, self._counts, BUMP_HELD, self._headings, *turn_rows[:2], self._lanes)
@@ -766,4 +567,5 @@ class LifelongScheduler:
         self.stats["expansions"] += self._space.expanded - expanded
 
 
-kernel_cache.refresh(__name__, globals(), [astar, flat_reservations])
+#: The planning kernel under the name the command line looks for to say it is compiling (``fleet.cli``).
+_plan_robots = plan_robots
