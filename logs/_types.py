@@ -13,21 +13,25 @@ translation between them.
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Cell, Kind
 
 __all__ = [
+    "CHUNK_SIZE",
     "EVENT_KINDS",
     "EVENT_LEVELS",
     "Event",
     "CLOSED_COLOUR",
     "KIND_COLOURS",
+    "Metrics",
     "PHASES",
     "PHASE_COLOURS",
     "RecordingError",
     "RobotState",
+    "Routes",
     "TOPICS",
 ]
 
@@ -74,6 +78,11 @@ class Event(NamedTuple):
     kind: str  # one of EVENT_KINDS for the loop's own events
     message: str
 
+
+#: A step's figures by name, as ``Recorder.step`` takes them.
+Metrics = Mapping[str, float | int]
+#: Robot name -> its newly planned path, as ``Recorder.step`` takes them.
+Routes = Mapping[str, Sequence[Cell]]
 
 #: Phase -> the phase it is drawn as. The env's ``done`` and ``idle`` are
 #: drawn as parked, ``collided`` as crashed, ``picking`` and ``dropping`` as
@@ -135,6 +144,8 @@ TOPICS: dict[str, tuple[str, str, str]] = {
     "/fleet/congestion": ("foxglove.Grid", "protobuf", "protobuf"),
 }
 
+CHUNK_SIZE = 128 * 1024  # uncompressed bytes per chunk, by default: what a killed process can lose
+NS = 1_000_000_000  # nanoseconds per second: recordings count time in integer nanoseconds
 WORLD_FRAME = "world"
 WAREHOUSE_FRAME = "warehouse"
 METADATA_NAME = "fleet"

@@ -1,8 +1,8 @@
 """A ``Recorder`` in a second process, so that recording costs the loop little.
 
 ``Recorder.step`` checks and encodes every robot, route and event in the
-caller's thread (about 1 ms per step at 100 robots on this project's 2-core
-machine, against 2.3 ms for the step itself). ``BackgroundRecorder`` has the
+caller's thread, at a cost that is a large share of a lifelong step's own
+(``bench/record.py`` measures both ways). ``BackgroundRecorder`` has the
 same methods, but its ``step`` only hands the step's values over a pipe to a
 process that runs a ``Recorder``; the encoding then runs on another core while
 the loop plans the next step. ``step_raw`` goes further: the caller hands over
@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from fleet.envs.maps import Cell, Warehouse
-from fleet.logs._types import Event, RecordingError, RobotState
+from fleet.logs._types import CHUNK_SIZE, Event, Metrics, RecordingError, RobotState, Routes
 from fleet.logs.recorder import Recorder, hold_sigint, stop_reason
 
 __all__ = ["BackgroundRecorder"]
@@ -61,9 +61,8 @@ _PROTOCOL = pickle.HIGHEST_PROTOCOL
 _BATCH = 8  # steps handed over at once: one pickle, one write and one wake-up of the process for eight steps
 
 
-def _record(rec: Recorder, step: int, robots: Sequence[tuple], metrics: Mapping[str, float | int],
-            events: Sequence[tuple], routes: Mapping[str, Sequence[Cell]] | None,
-            closed: Sequence[Cell] | None) -> None:
+def _record(rec: Recorder, step: int, robots: Sequence[tuple], metrics: Metrics, events: Sequence[tuple],
+            routes: Routes | None, closed: Sequence[Cell] | None) -> None:
     """``rec.step`` of a step handed over as plain tuples (robots and events)."""
     rec.step(step, [RobotState._make(r) for r in robots], metrics, [Event._make(e) for e in events], routes, closed)
 
@@ -157,16 +156,8 @@ class BackgroundRecorder:
             next call (see the module docstring).
     """
 
-    def __init__(
-        self,
-        path: str | Path,
-        warehouse: Warehouse,
-        step_seconds: float = 1.0,
-        *,
-        metadata: Mapping[str, Any] | None = None,
-        chunk_size: int = 128 * 1024,
-        builder: Any = None,
-    ) -> None:
+    def __init__(self, path: str | Path, warehouse: Warehouse, step_seconds: float = 1.0, *,
+                 metadata: Mapping[str, Any] | None = None, chunk_size: int = CHUNK_SIZE, builder: Any = None) -> None:
         self.path = Path(path)
         self.steps = 0
         self._builder = builder
@@ -227,10 +218,7 @@ class BackgroundRecorder:
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: Any) -> None:
-        if self._inline is not None:
-            self._inline.__exit__(exc_type, exc, tb)
-            return
-        self.close(_why=stop_reason(exc_type, exc) if exc_type is not None else None)
+        self._finish(stop_reason(exc_type, exc) if exc_type is not None else None)
 
     # ------------------------------------------------------------ the pipe
     def _receive(self) -> tuple[str, Any]:
@@ -260,21 +248,14 @@ class BackgroundRecorder:
         raise RecordingError(text)
 
     # ------------------------------------------------------------ Recorder's methods
-    def step(
-        self,
-        step: int,
-        robots: Sequence[RobotState],
-        metrics: Mapping[str, float | int],
-        events: Sequence[Event] = (),
-        routes: Mapping[str, Sequence[Cell]] | None = None,
-        closed: Sequence[Cell] | None = None,
-    ) -> None:
+    def step(self, step: int, robots: Sequence[RobotState], metrics: Metrics, events: Sequence[Event] = (),
+             routes: Routes | None = None, closed: Sequence[Cell] | None = None) -> None:
         """Hand one step to the writing process (``Recorder.step``'s arguments)."""
         if self._inline is not None:
             self._inline.step(step, robots, metrics, events, routes, closed)
             self.steps = self._inline.steps
             return
-        # Plain tuples: a NamedTuple pickles four times slower.
+        # Plain tuples: a NamedTuple pickles much slower (through its class).
         self._queue((step, [r if r.__class__ is tuple else tuple(r) for r in robots], metrics,
                      [tuple(e) for e in events], routes, closed))
 
@@ -314,9 +295,15 @@ class BackgroundRecorder:
         self._flush()
         self._send(("congestion", waits))
 
-    def close(self, *, _why: tuple[bool, str] | None = None) -> None:
+    def close(self) -> None:
         """Finish the file and wait for it (idempotent); raises the writing process's error, if any."""
+        self._finish(None)
+
+    def _finish(self, why: tuple[bool, str] | None) -> None:
+        """``close``, first logging ``why`` the run stopped (``Recorder.stopped``'s arguments), if given."""
         if self._inline is not None:
+            if why is not None:
+                self._inline.stopped(*why)
             self._inline.close()
             return
         if self._closed:
@@ -331,7 +318,7 @@ class BackgroundRecorder:
         held, previous = hold_sigint()  # a Ctrl-C now waits until the file is whole (then surfaces)
         try:
             try:
-                self._data.send_bytes(pickle.dumps(("close", _why)))
+                self._data.send_bytes(pickle.dumps(("close", why)))
             except (BrokenPipeError, OSError):
                 pass
             while True:  # the reply to "close", after any error the process reported first
