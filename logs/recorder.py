@@ -200,11 +200,6 @@ class Recorder:
         """True once the file is closed (by ``close``, or after a write failed)."""
         return self._closed
 
-    @property
-    def last_step(self) -> int | None:
-        """The last step recorded, or ``None`` before the first."""
-        return self._last_step
-
     def stopped(self, interrupt: bool, why: str) -> None:
         """Log why the run ended (an ``interrupted`` event at the last recorded
         step): ``interrupt`` for Ctrl-C (a warning), else an error; ``why`` ends

@@ -108,16 +108,13 @@ def run_file(tmp_path):
 
 # ------------------------------------------------------------ topics and schemas
 def test_every_topic_has_its_well_known_schema_and_encoding(run_file):
-    want = {
-        "/map": ("foxglove.Grid", "protobuf", "protobuf"),
-        "/tf": ("foxglove.FrameTransforms", "protobuf", "protobuf"),
-        "/scene": ("foxglove.SceneUpdate", "protobuf", "protobuf"),
-        "/routes": ("foxglove.SceneUpdate", "protobuf", "protobuf"),
-        "/fleet/robots": ("fleet.RobotStates", "jsonschema", "json"),
-        "/fleet/metrics": ("fleet.Metrics", "jsonschema", "json"),
-        "/fleet/events": ("foxglove.Log", "protobuf", "protobuf"),
-        "/fleet/congestion": ("foxglove.Grid", "protobuf", "protobuf"),
-    }
+    # The contract: Foxglove's protobuf messages for what it draws, JSON Schema for the project's own topics.
+    protobuf = {"/map": "foxglove.Grid", "/tf": "foxglove.FrameTransforms", "/scene": "foxglove.SceneUpdate",
+                "/routes": "foxglove.SceneUpdate", "/fleet/events": "foxglove.Log",
+                "/fleet/congestion": "foxglove.Grid"}
+    json_schema = {"/fleet/robots": "fleet.RobotStates", "/fleet/metrics": "fleet.Metrics"}
+    want = {topic: (name, "protobuf", "protobuf") for topic, name in protobuf.items()}
+    want.update({topic: (name, "jsonschema", "json") for topic, name in json_schema.items()})
     with open(run_file, "rb") as fp:
         summary = make_reader(fp).get_summary()
     got = {}
