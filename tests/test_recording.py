@@ -4,14 +4,12 @@ The oracle is the file format, not the project's reader: messages are decoded
 with ``mcap.reader.make_reader``, the protobuf decoder factory of
 ``mcap_protobuf`` and plain ``json``, and the JSON topics are validated with
 ``jsonschema`` against the schemas stored in the file itself. The expected
-values are read off the hand-written run below.
+values are read off the hand-written run of ``tests/recordings.py``.
 """
 
 from __future__ import annotations
 
 import json
-import re
-import signal
 from importlib import resources
 from importlib.metadata import version
 
@@ -19,86 +17,11 @@ import jsonschema
 import numpy as np
 import pytest
 from google.protobuf.descriptor_pb2 import FileDescriptorSet
-from mcap.decoder import DecoderFactory as McapDecoderFactory
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
-from fleet.envs.errors import FleetError
 from fleet.envs.maps import Kind, load_map, parse_map
-from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
-from fleet.logs.reader import recover
-from fleet.planners.validate import validate_paths
-
-# Shelves around the edge and in the middle; one of each other kind of cell.
-MAP = parse_map(
-    """
-@@@@@@@
-@e...P@
-@.@@@.@
-@r...e@
-@@@@@@@
-""",
-    name="tiny",
-)
-H, W = MAP.shape
-METRICS = {"tasks_completed": 0, "throughput": 0.0, "waiting": 0, "collisions": 0}
-
-# (step, robots, events, routes). robot_2 leaves after step 1. Every phase
-# the recorder colours appears, and "done" / "collided" as their aliases.
-RUN = [
-    (
-        0,
-        [("robot_0", 1, 2, "to_pick", (1, 1)), ("robot_1", 3, 2, "to_station", (1, 5)),
-         ("robot_2", 3, 4, "waiting", None)],
-        [Event("info", "robot_0", "task_assigned", "pick at (1, 1)"),
-         Event("info", "robot_1", "task_assigned", "deliver to (1, 5)")],
-        {"robot_0": [(1, 2), (1, 1)], "robot_1": [(3, 2), (3, 3), (3, 3), (3, 4), (3, 5), (2, 5), (1, 5)],
-         "robot_2": [(3, 4)]},
-    ),
-    (1, [("robot_0", 1, 1, "to_pick", (1, 1)), ("robot_1", 3, 3, "to_station", (1, 5)),
-         ("robot_2", 3, 4, "waiting", None)], [Event("info", "", "replan", "fleet replanned")], None),
-    (2, [("robot_0", 1, 1, "parked", None), ("robot_1", 3, 4, "to_station", (1, 5))],
-     [Event("info", "robot_0", "task_finished", "picked at (1, 1)")], {"robot_1": [(3, 4), (3, 5), (2, 5), (1, 5)]}),
-    (3, [("robot_0", 1, 1, "done", None), ("robot_1", 3, 5, "to_station", (1, 5))], [], None),
-    (4, [("robot_0", 1, 1, "done", None), ("robot_1", 2, 5, "collided", (1, 5))],
-     [Event("warning", "robot_1", "collision", "blocked at (2, 5)")], None),
-    (5, [("robot_0", 1, 1, "done", None), ("robot_1", 2, 5, "crashed", None)],
-     [Event("error", "robot_1", "crash", "crashed at (2, 5)"), Event("warning", "", "deadlock", "jam broken")],
-     {"robot_1": []}),
-]
-DRAWN = {"to_pick": "to_pick", "to_station": "to_station", "waiting": "waiting", "parked": "parked",
-         "done": "parked", "crashed": "crashed", "collided": "crashed"}
-
-
-def write_run(path, run=RUN, step_seconds=0.25, **kwargs):
-    with Recorder(path, MAP, step_seconds, metadata={"robots": "3", "seed": 7, "scheduler": {"window": 32}},
-                  **kwargs) as rec:
-        for step, robots, events, routes in run:
-            metrics = dict(METRICS, tasks_completed=step // 2, throughput=step / 4, waiting=step % 2)
-            rec.step(step, [RobotState(*r) for r in robots], metrics, events, routes)
-    return path
-
-
-class JsonDecoderFactory(McapDecoderFactory):
-    def decoder_for(self, message_encoding, schema):
-        return json.loads if message_encoding == "json" else None
-
-
-def read_all(path):
-    """[(topic, schema, channel, message, decoded)] in log-time order, with mcap's own reader."""
-    with open(path, "rb") as fp:
-        reader = make_reader(fp, decoder_factories=[ProtobufDecoderFactory(), JsonDecoderFactory()])
-        return [(m.channel.topic, m.schema, m.channel, m.message, m.decoded_message)
-                for m in reader.iter_decoded_messages()]
-
-
-def by_topic(path, topic):
-    return [(msg, decoded) for t, _, _, msg, decoded in read_all(path) if t == topic]
-
-
-def ns(ts):
-    return ts.seconds * 1_000_000_000 + ts.nanos
+from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata
+from tests.recordings import DRAWN, MAP, METRICS, RUN, H, W, by_topic, ns, read_all, write_run
 
 
 @pytest.fixture
@@ -313,227 +236,6 @@ def test_metadata_records_map_robots_seed_settings_and_version(run_file):
     assert read_metadata(run_file) == meta.metadata
 
 
-# ------------------------------------------------------------ the project's reader
-def test_iter_steps_gives_back_what_was_recorded(run_file):
-    steps = list(iter_steps(run_file))
-    assert [s.step for s in steps] == [s for s, *_ in RUN]
-    for got, (step, robots, events, routes) in zip(steps, RUN, strict=True):
-        assert got.time_ns == step * 250_000_000
-        assert got.robots == tuple(RobotState(*r) for r in robots)
-        assert got.metrics == {"tasks_completed": step // 2, "throughput": step / 4, "waiting": step % 2,
-                               "collisions": 0}
-        assert got.events == tuple(events)
-        want = {k: tuple(v) for k, v in (routes or {}).items()}
-        if step == 2:
-            want["robot_2"] = ()  # its route was deleted as it left
-        assert got.routes == want
-    assert read_warehouse(run_file).content_hash == MAP.content_hash
-
-
-def test_inspect_passes_a_good_file(run_file):
-    report = inspect(run_file)
-    assert report.ok, report.failed
-    assert [c.name for c in report.checks] == ["schemas", "time order", "timestamps", "one message per step", "map",
-                                               "conflicts"]
-    assert (report.steps, report.first_step, report.last_step) == (6, 0, 5)
-    assert report.robots == ("robot_0", "robot_1", "robot_2")
-    assert (report.start_ns, report.end_ns) == (0, 5 * 250_000_000)
-    assert report.last_metrics == {"tasks_completed": 2, "throughput": 1.25, "waiting": 1, "collisions": 0}
-    assert {t.topic: t.messages for t in report.topics}["/scene"] == 6
-    assert report.metadata["map"] == "tiny"
-    assert inspect(run_file, validate=validate_paths).ok
-    assert "[ok] conflicts" in str(report) and json.dumps(report.to_dict())
-
-
-@pytest.mark.parametrize(
-    "second, reason",
-    [
-        # two robots on one cell at step 1
-        ([("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 2, "to_pick", None)],
-         r"^robot_0 and robot_1 are both at \(1, 2\) at step 1$"),
-        # a head-on swap between step 0 and step 1
-        ([("robot_0", 1, 3, "to_pick", None), ("robot_1", 1, 2, "to_pick", None)],
-         r"^robot_0 and robot_1 swap cells \(1, 2\) and \(1, 3\) between step 0 and step 1$"),
-        # a jump of two cells
-        ([("robot_0", 3, 1, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)],
-         r"^robot_0 jumps from \(1, 2\) to \(3, 1\) between step 0 and step 1$"),
-    ],
-)
-def test_inspect_names_the_first_conflict(tmp_path, second, reason):
-    first = [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)]
-    path = write_run(tmp_path / "bad.mcap", [(0, first, [], None), (1, second, [], None)])
-    report = inspect(path)
-    assert [c.name for c in report.failed] == ["conflicts"]
-    assert re.match(reason, report.failed[0].reason), report.failed[0].reason
-    assert "[FAILED] conflicts" in str(report)
-
-
-def test_inspect_with_the_plan_validator_names_steps_not_t(tmp_path):
-    run = [(0, [("robot_0", 1, 1, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)], [], None),
-           (1, [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None)], [], None),
-           # robot_2 joins at step 2, onto robot_1's cell
-           (2, [("robot_0", 1, 2, "to_pick", None), ("robot_1", 1, 3, "to_pick", None),
-                ("robot_2", 1, 3, "to_pick", None)], [], None)]
-    path = write_run(tmp_path / "bad.mcap", run)
-    (failed,) = inspect(path, validate=validate_paths).failed
-    assert failed.name == "conflicts"
-    assert failed.reason == "robot_1 and robot_2 are both at (1, 3) at step 2"
-    (failed,) = inspect(path).failed
-    assert failed.reason == "robot_1 and robot_2 are both at (1, 3) at step 2"
-
-
-def test_a_robot_leaving_is_not_parked_by_the_validator(run_file):
-    # robot_2 left at step 2 from (3, 4), and robot_1 drove onto (3, 4) at step 2
-    assert inspect(run_file, validate=validate_paths).ok
-
-
-# ------------------------------------------------------------ faults
-@pytest.mark.parametrize("error", [RuntimeError("boom"), KeyboardInterrupt()])
-def test_an_exception_inside_the_run_still_closes_a_valid_file(tmp_path, error):
-    path = tmp_path / "run.mcap"
-    with pytest.raises(type(error)), Recorder(path, MAP) as rec:
-        for step, robots, events, routes in RUN[:3]:
-            rec.step(step, [RobotState(*r) for r in robots], METRICS, events, routes)
-        raise error
-    assert rec.closed
-    report = inspect(path)
-    assert report.ok, report.failed
-    assert report.last_step == 2
-    last = list(iter_steps(path))[-1]
-    stop = last.events[-1]
-    assert (stop.kind, stop.robot) == ("interrupted", "")
-    assert stop.level == ("warning" if isinstance(error, KeyboardInterrupt) else "error")
-    assert type(error).__name__ in stop.message and "after step 2" in stop.message
-
-
-def test_ctrl_c_during_a_write_waits_for_the_step_to_be_whole(tmp_path):
-    path = tmp_path / "run.mcap"
-    rec = Recorder(path, MAP)
-    add = rec._writer.add_message
-    calls = []
-
-    def interrupted_add(*args):  # the signal arrives after the step's first message
-        calls.append(args[0])
-        add(*args)
-        if len(calls) == 1:
-            signal.raise_signal(signal.SIGINT)
-
-    rec._writer.add_message = interrupted_add
-    with pytest.raises(KeyboardInterrupt), rec:
-        step, robots, events, routes = RUN[0]
-        rec.step(step, [RobotState(*r) for r in robots], METRICS, events, routes)
-    assert len(calls) > 3  # the whole step was written before the interrupt surfaced
-    report = inspect(path)
-    assert report.ok, report.failed
-    assert {t.topic: t.messages for t in report.topics}["/fleet/metrics"] == 1
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-
-
-def long_run(steps=40):
-    """Two robots shuttling along rows 1 and 3 (never meeting), one cell per step at most."""
-    out = []
-    for t in range(steps):
-        x = 1 + (t % 8 if t % 16 < 8 else 8 - t % 8) // 2
-        out.append((t, [("robot_0", 1, x, "to_pick", (1, 5)), ("robot_1", 3, 6 - x, "to_station", (1, 5))],
-                    [Event("info", "robot_0", "replan", f"step {t}")], {"robot_0": [(1, x), (1, 5)]}))
-    return out
-
-
-def test_long_run_is_consistent(tmp_path):
-    path = write_run(tmp_path / "long.mcap", long_run(), chunk_size=1024)
-    assert inspect(path).ok
-
-
-def chunk_messages(path):
-    """[(end offset of the chunk record, messages in it)] of a complete file, from its chunk indexes."""
-    with open(path, "rb") as fp:
-        reader = make_reader(fp)
-        summary = reader.get_summary()
-        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
-    out = []
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        n = sum(ci.message_start_time <= t <= ci.message_end_time for t in times)
-        out.append((ci.chunk_start_offset + ci.chunk_length, n))
-    assert sum(n for _, n in out) == len(times)  # chunks hold whole steps: time ranges do not overlap
-    return out
-
-
-def test_a_truncated_file_is_recovered_up_to_its_last_complete_chunk(tmp_path):
-    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
-    data = path.read_bytes()
-    chunks = chunk_messages(path)
-    assert len(chunks) >= 5
-    (end0, _), (end1, _), (end2, _) = chunks[:3]
-    cuts = [12, 60, end0 - 7, end0, end0 + 3, end1 + 40, (end1 + end2) // 2, chunks[-1][0], len(data) - 100,
-            len(data) - 1]
-    for cut in cuts:
-        cut_path = tmp_path / f"cut-{cut}.mcap"
-        cut_path.write_bytes(data[:cut])
-        truncated = rf"^{cut_path}: truncated at byte {cut}; run fleet inspect --recover$"
-        with pytest.raises(RecordingError, match=truncated):
-            inspect(cut_path)
-        out = tmp_path / f"recovered-{cut}.mcap"
-        kept = recover(cut_path, out)
-        assert kept == sum(n for end, n in chunks if end <= cut), cut
-        with open(out, "rb") as fp:  # a valid, indexed file
-            reader = make_reader(fp)
-            assert reader.get_summary().statistics.message_count == kept
-            assert len(list(reader.iter_messages())) == kept
-        report = inspect(out)
-        assert report.messages == kept
-        if kept:  # whole steps, the metadata, the map: every check passes
-            assert report.ok, (cut, report.failed)
-            assert report.metadata["map_hash"] == MAP.content_hash
-    # a complete file is copied whole
-    assert recover(path, tmp_path / "copy.mcap") == sum(n for _, n in chunks)
-
-
-def test_make_reader_alone_fails_on_a_truncated_file(tmp_path):
-    # why recover streams: the seeking reader looks for the footer and finds garbage
-    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
-    data = path.read_bytes()
-    cut = tmp_path / "cut.mcap"
-    cut.write_bytes(data[: len(data) // 2])
-    with open(cut, "rb") as fp, pytest.raises(McapError):  # typically "record has length ... exceeds limit"
-        list(make_reader(fp).iter_messages())
-
-
-# ------------------------------------------------------------ bad input
-def test_reading_bad_files_names_the_file_and_the_problem(tmp_path):
-    missing = tmp_path / "none.mcap"
-    with pytest.raises(RecordingError, match=rf"^{missing}: no such file$"):
-        inspect(missing)
-    text = tmp_path / "run.mcap"
-    text.write_text("hello, world\n")
-    for call in (inspect, iter_steps, read_metadata, lambda p: recover(p, tmp_path / "out.mcap")):
-        with pytest.raises(RecordingError, match=rf"^{text}: not an MCAP file$"):
-            result = call(text)
-            list(result) if not isinstance(result, int) else None
-    empty = tmp_path / "empty.mcap"
-    empty.write_bytes(b"")
-    with pytest.raises(RecordingError, match=r"empty.mcap: not an MCAP file \(it is empty\)$"):
-        inspect(empty)
-    with pytest.raises(RecordingError, match=r"is a directory"):
-        inspect(tmp_path)
-    good = write_run(tmp_path / "good.mcap")
-    with pytest.raises(RecordingError, match=r"would overwrite the file being recovered"):
-        recover(good, good)
-    assert issubclass(RecordingError, FleetError)
-
-
-def test_a_damaged_chunk_is_reported_not_crashed_on(tmp_path):
-    path = write_run(tmp_path / "run.mcap", long_run(), chunk_size=1024)
-    (end0, _), (end1, _) = chunk_messages(path)[:2]
-    data = bytearray(path.read_bytes())
-    data[(end0 + end1) // 2] ^= 0xFF  # one flipped byte inside the second chunk's compressed data
-    path.write_bytes(bytes(data))
-    with pytest.raises(RecordingError, match=rf"^{path}: corrupt MCAP file \(.*\); run fleet inspect --recover$"):
-        inspect(path)
-    out = tmp_path / "recovered.mcap"
-    assert recover(path, out) == chunk_messages(out)[0][1]  # the first chunk, up to the damage
-    assert inspect(out).ok
-
-
 def test_recorder_arguments_are_checked(tmp_path):
     with pytest.raises(RecordingError, match=r"step_seconds must be positive"):
         Recorder(tmp_path / "a.mcap", MAP, 0)
@@ -656,7 +358,6 @@ def test_the_layout_frames_the_map_and_fits_the_task_mode(tmp_path):
     never records."""
     import math
 
-    from fleet.envs.maps import parse_map
     from fleet.logs.layout import camera, layout, plot
 
     for rows, cols in ((11, 11), (33, 46), (140, 500)):
