@@ -25,7 +25,7 @@ topic                    schema (encoding)            when
 ``/fleet/events``        ``foxglove.Log`` (protobuf)  one message per event; ``name`` is the
                                                       robot (``fleet`` for fleet-wide), the
                                                       text is ``"<kind>: <message>"``
-``/fleet/congestion``    ``foxglove.Grid`` (protobuf) once, at the end (``write_congestion``):
+``/fleet/congestion``    ``foxglove.Grid`` (protobuf) once, at the end (``congestion``):
                                                       where robots waited, per cell, field
                                                       ``waits``
 ======================== ============================ =========================================
@@ -60,7 +60,7 @@ Faults. On an exception or Ctrl-C inside ``with Recorder(...)`` the recorder
 logs an ``interrupted`` event and closes a valid file; a Ctrl-C that lands
 while a step is being written waits until that step is whole. Each completed
 chunk is flushed to the OS at once, so a killed process loses at most the
-chunk in progress (a few steps); ``fleet.logs.reader.recover`` gives back every
+chunk in progress (a few steps); ``fleet.logs.recovery.recover`` gives back every
 complete chunk, that is, every step before it. A write that fails (a full
 disk) raises ``RecordingError`` naming the step, and the file is left as the
 OS holds it, for ``recover``.
@@ -254,7 +254,7 @@ class Recorder:
 
     def _abandon(self) -> None:
         """Close the file without its summary, after a write failed (what the OS
-        holds stays as it is: ``fleet.logs.reader.recover`` reads its whole chunks)."""
+        holds stays as it is: ``fleet.logs.recovery.recover`` reads its whole chunks)."""
         self._closed = True
         try:
             self._fp.close()

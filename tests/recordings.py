@@ -86,3 +86,26 @@ def by_topic(path, topic):
 def ns(ts):
     return ts.seconds * 1_000_000_000 + ts.nanos
 
+
+def long_run(steps=40):
+    """Two robots shuttling along rows 1 and 3 (never meeting), one cell per step at most."""
+    out = []
+    for t in range(steps):
+        x = 1 + (t % 8 if t % 16 < 8 else 8 - t % 8) // 2
+        out.append((t, [("robot_0", 1, x, "to_pick", (1, 5)), ("robot_1", 3, 6 - x, "to_station", (1, 5))],
+                    [Event("info", "robot_0", "replan", f"step {t}")], {"robot_0": [(1, x), (1, 5)]}))
+    return out
+
+
+def chunk_messages(path):
+    """[(end offset of the chunk record, messages in it)] of a complete file, from its chunk indexes."""
+    with open(path, "rb") as fp:
+        reader = make_reader(fp)
+        summary = reader.get_summary()
+        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
+    out = []
+    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        n = sum(ci.message_start_time <= t <= ci.message_end_time for t in times)
+        out.append((ci.chunk_start_offset + ci.chunk_length, n))
+    assert sum(n for _, n in out) == len(times)  # chunks hold whole steps: time ranges do not overlap
+    return out

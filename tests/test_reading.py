@@ -17,10 +17,10 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from fleet.envs.errors import FleetError
-from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
+from fleet.logs import Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata, read_warehouse
 from fleet.logs.reader import recover
 from fleet.planners.validate import validate_paths
-from tests.recordings import MAP, METRICS, RUN, write_run
+from tests.recordings import MAP, METRICS, RUN, chunk_messages, long_run, write_run
 
 
 @pytest.fixture
@@ -144,33 +144,9 @@ def test_ctrl_c_during_a_write_waits_for_the_step_to_be_whole(tmp_path):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
-def long_run(steps=40):
-    """Two robots shuttling along rows 1 and 3 (never meeting), one cell per step at most."""
-    out = []
-    for t in range(steps):
-        x = 1 + (t % 8 if t % 16 < 8 else 8 - t % 8) // 2
-        out.append((t, [("robot_0", 1, x, "to_pick", (1, 5)), ("robot_1", 3, 6 - x, "to_station", (1, 5))],
-                    [Event("info", "robot_0", "replan", f"step {t}")], {"robot_0": [(1, x), (1, 5)]}))
-    return out
-
-
 def test_long_run_is_consistent(tmp_path):
     path = write_run(tmp_path / "long.mcap", long_run(), chunk_size=1024)
     assert inspect(path).ok
-
-
-def chunk_messages(path):
-    """[(end offset of the chunk record, messages in it)] of a complete file, from its chunk indexes."""
-    with open(path, "rb") as fp:
-        reader = make_reader(fp)
-        summary = reader.get_summary()
-        times = [m.log_time for _, _, m in reader.iter_messages(log_time_order=False)]
-    out = []
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        n = sum(ci.message_start_time <= t <= ci.message_end_time for t in times)
-        out.append((ci.chunk_start_offset + ci.chunk_length, n))
-    assert sum(n for _, n in out) == len(times)  # chunks hold whole steps: time ranges do not overlap
-    return out
 
 
 def test_a_truncated_file_is_recovered_up_to_its_last_complete_chunk(tmp_path):

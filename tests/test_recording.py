@@ -22,6 +22,8 @@ from mcap.reader import make_reader
 from fleet.envs.maps import Kind, load_map, parse_map
 from fleet.logs import Event, Recorder, RecordingError, RobotState, inspect, iter_steps, read_metadata
 from tests.recordings import DRAWN, MAP, METRICS, RUN, H, W, by_topic, ns, read_all, write_run
+from tests.recordings import chunk_messages as chunk_messages  # tests/test_bad_input.py imports these from here
+from tests.recordings import long_run as long_run
 
 
 @pytest.fixture
