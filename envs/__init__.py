@@ -1,6 +1,6 @@
 """The world: warehouse maps, grid dynamics, scenarios, tasks and orders, League
-of Robot Runners problems, and
-the PettingZoo environment (``fleet.envs.warehouse_v0``, imported on its own)."""
+of Robot Runners problems, the ``World`` that steps robots by those rules, and
+the PettingZoo environment over it (``fleet.envs.warehouse_v0``, imported on its own)."""
 
 from fleet.envs.errors import EnvError, FleetError, MapError, ScenarioError
 from fleet.envs.lorr import LoRRTasks, Problem, read_problem
@@ -17,6 +17,7 @@ from fleet.envs.maps import (
     read_map,
 )
 from fleet.envs.tasks import EndpointTasks, Order, PickPackTasks, SingleTrip, TaskSource
+from fleet.envs.world import Rules, StepResult, World
 
 __all__ = [
     "ACTIONS",
@@ -32,10 +33,13 @@ __all__ = [
     "Order",
     "PickPackTasks",
     "Problem",
+    "Rules",
     "ScenarioError",
     "SingleTrip",
+    "StepResult",
     "TaskSource",
     "Warehouse",
+    "World",
     "load_map",
     "parse_cells",
     "parse_map",

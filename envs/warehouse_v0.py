@@ -2,9 +2,11 @@
 
 ``parallel_env(**kwargs)`` is the native ``ParallelEnv``; ``raw_env(**kwargs)``
 its AEC conversion (``parallel_to_aec``) and ``env(**kwargs)`` that conversion
-with PettingZoo's usual wrappers. The rules live in ``fleet.envs.dynamics`` (the
-same ``move`` that Q-learning trains on, and ``resolve`` for conflicts between
-robots) and ``fleet.envs.tasks``; this module adapts them to PettingZoo.
+with PettingZoo's usual wrappers. The rules live in ``fleet.envs.world.World``
+(state, steps, tasks, faults; its moves are ``fleet.envs.dynamics``'s, the same
+``move`` that Q-learning trains on, and ``resolve`` for conflicts between
+robots); this module adapts a world to PettingZoo: spaces, observations,
+infos and rewards built from the world's arrays.
 
 >>> e = parallel_env(map="seed", n_robots=2, tasks="single")
 >>> obs, infos = e.reset(seed=0)
@@ -14,7 +16,6 @@ robots) and ``fleet.envs.tasks``; this module adapts them to PettingZoo.
 
 from __future__ import annotations
 
-import colorsys
 import functools
 from collections.abc import Sequence
 from typing import Any
@@ -25,42 +26,23 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions, wrappers
 
-from fleet.envs.dynamics import (
-    CLOCKWISE,
-    COUNTER,
-    CRASH_REWARD,
-    FORWARD,
-    GOAL_REWARD,
-    HEADINGS,
-    STEP_REWARD,
-    TURN_WAIT,
-    WAIT,
-    resolve,
-    resolve_targets,
-    resolve_ticks,
-    turn_move,
-)
-from fleet.envs.errors import EnvError, FleetError
-from fleet.envs.faults import FOREVER, FaultModel, Faults
-from fleet.envs.maps import OFFSETS, Cell, Kind, Warehouse, load_map
-from fleet.envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS
+from fleet.envs.errors import EnvError
+from fleet.envs.faults import FaultModel
+from fleet.envs.maps import Cell, Kind, Warehouse, load_map
+from fleet.envs.render import ansi, palette, rgb, show
+from fleet.envs.tasks import PHASES, TaskSource
+from fleet.envs.world import ACTION_SPACES, MOTIONS, Rules, World, positive_int
 
-__all__ = ["WarehouseEnv", "env", "infos_from_arrays", "parallel_env", "raw_env"]
+__all__ = ["MOTIONS", "OBSERVATIONS", "WarehouseEnv", "env", "infos_from_arrays", "parallel_env", "raw_env"]
 
-DONE, CRASHED, COLLIDED = PHASES.index("done"), PHASES.index("crashed"), PHASES.index("collided")
-_HELD = np.array([0, 0, 0, 0, 1], dtype=np.int8)  # the action mask of a robot at work: wait only
-_HELD_TURN = np.array([0, 0, 0, 1], dtype=np.int8)  # the same in the turn model
-MOTIONS = ("grid", "turn")
 OBSERVATIONS = ("dict", "flat")
 _DOING = {FORWARD: "forward", CLOCKWISE: "clockwise", COUNTER: "counter"}  # an action under way, in infos
-_ARROWS = "^>v<"  # a robot's heading in ansi renders of the turn model
-_CELL_COLOURS = {  # RGB of each cell kind in rgb_array renders
-    Kind.AISLE: (245, 245, 245),
-    Kind.SHELF: (60, 60, 70),
-    Kind.ENDPOINT: (250, 236, 180),
-    Kind.HOME: (205, 225, 250),
-    Kind.STATION: (90, 190, 110),
-}
+
+
+def _of_world(name: str, doc: str) -> property:
+    """A read-only property that is the world's attribute ``name``."""
+    return property(lambda self: getattr(self.world, name), doc=doc)
 
 
 class WarehouseEnv(ParallelEnv):
@@ -235,42 +217,33 @@ class WarehouseEnv(ParallelEnv):
         observation: str = "dict",
     ) -> None:
         super().__init__()
-        self.warehouse = w = load_map(map, stations=stations)
-        self.n_robots = _positive_int(n_robots, "n_robots")
-        self.max_cycles = _positive_int(max_cycles, "max_cycles")
-        self.view_radius = _positive_int(view_radius, "view_radius", minimum=0)
-        if collisions not in ("block", "terminate"):
-            raise EnvError(f"collisions must be 'block' or 'terminate', got {collisions!r}")
-        if shelves not in ("crash", "block"):
-            raise EnvError(f"shelves must be 'crash' or 'block', got {shelves!r}")
+        rules = Rules(motion=motion, agent_counter=agent_counter, collisions=collisions, shelves=shelves,
+                      collision_reward=collision_reward, max_cycles=max_cycles, max_ticks=max_ticks)
+        #: the world this env adapts: its state, rules, tasks and faults
+        self.world = world = World(load_map(map, stations=stations), n_robots, tasks=tasks, starts=starts,
+                                   faults=faults, rules=rules)
+        self.view_radius = positive_int(view_radius, "view_radius", minimum=0)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise EnvError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if motion not in MOTIONS:
-            raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
         if observation not in OBSERVATIONS:
             raise EnvError(f"observation must be 'dict' or 'flat', got {observation!r}")
-        self.observation = observation
-        self.motion = motion
-        self.agent_counter = _positive_int(agent_counter, "agent_counter")
-        if self.agent_counter > 1 and motion != "turn":
-            raise EnvError(f"agent_counter={agent_counter} (ticks per action) needs motion='turn', got {motion!r}")
-        self.max_ticks = None if max_ticks is None else _positive_int(max_ticks, "max_ticks")
-        self.collisions, self.shelves, self.render_mode = collisions, shelves, render_mode
-        self.collision_reward = float(collision_reward)
-        self.tasks = make_tasks(tasks)
-        if faults is not None and not isinstance(faults, FaultModel):
-            raise EnvError(f"faults must be an fleet.envs.faults.FaultModel, got {faults!r}")
-        self.fault_model = faults if faults is not None and faults.active else None
-        self._faults: Faults | None = None
-        self.fault_events: list[tuple[str, int, int]] = []
-        self._starts = self._check_starts(starts)
+        self.warehouse, self.n_robots, self.tasks = world.warehouse, world.n_robots, world.tasks
+        self.motion, self.agent_counter, self.n_actions = world.motion, world.agent_counter, world.n_actions
+        self.max_cycles, self.max_ticks = rules.max_cycles, rules.max_ticks
+        self.collisions, self.shelves, self.collision_reward = rules.collisions, rules.shelves, rules.collision_reward
+        self.fault_model, self.render_mode, self.observation = world.fault_model, render_mode, observation
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.agents: list[str] = []
+        self._make_spaces()
+        self._static = self._static_layers()
+        self._figure: tuple | None = None
 
-        h, wd, d = w.height, w.width, 2 * self.view_radius + 1
-        high = np.array([h - 1, wd - 1], dtype=np.int32)
-        turn = motion == "turn"
+    # ------------------------------------------------------------ spaces
+    def _make_spaces(self) -> None:
+        w, turn = self.warehouse, self.motion == "turn"
+        d = 2 * self.view_radius + 1
+        high = np.array([w.height - 1, w.width - 1], dtype=np.int32)
         self._observation_spaces = {
             a: gymnasium.spaces.Dict({
                 "cell": gymnasium.spaces.Box(0, high, shape=(2,), dtype=np.int32),
@@ -281,33 +254,26 @@ class WarehouseEnv(ParallelEnv):
             })
             for a in self.possible_agents
         }
-        self.n_actions = 4 if turn else 5
-        if observation == "flat":
+        if self.observation == "flat":
             self.flat_slices = self._flat_slices()
             self._observation_spaces = {a: self._flat_space(self._observation_spaces[a]) for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(self.n_actions) for a in self.possible_agents}
-        layers = (3 if self.fault_model is None else 5) + turn
-        top = np.ones((layers, h, wd), dtype=np.uint8)
+        top = np.ones((self.world.state_layers, w.height, w.width), dtype=np.uint8)
         if turn:
             top[-1] = 4  # heading + 1
         self.state_space = gymnasium.spaces.Box(np.zeros_like(top), top, dtype=np.uint8)
 
-        # Static layers, padded by the view radius: shelves (and outside) and stations.
-        k = self.view_radius
-        self._static = np.zeros((2, h + 2 * k, wd + 2 * k), dtype=np.uint8)
-        self._static[0] = 1
-        self._static[0, k:k + h, k:k + wd] = w.kinds == Kind.SHELF
-        self._static[1, k:k + h, k:k + wd] = w.kinds == Kind.STATION
-        mask = np.ones((w.n_cells, 5), dtype=np.int8)
-        mask[:, :4] = (w.neighbors != w.shelf) & (w.neighbors != np.arange(w.n_cells)[:, None])
-        self._mask = mask
-        self._rng: np.random.Generator | None = None
-        self._fig = None
+    def _static_layers(self) -> np.ndarray:
+        """The layers that never change, padded by the view radius: shelves (and outside) and stations."""
+        w, k = self.warehouse, self.view_radius
+        static = np.zeros((2, w.height + 2 * k, w.width + 2 * k), dtype=np.uint8)
+        static[0] = 1
+        static[0, k:k + w.height, k:k + w.width] = w.kinds == Kind.SHELF
+        static[1, k:k + w.height, k:k + w.width] = w.kinds == Kind.STATION
+        return static
 
-    # ------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Space:
         return self._observation_spaces[agent]
-
     def _flat_slices(self) -> dict[str, slice]:
         """Where each part of a flat observation lies, in ``flat_slices``' order."""
         d = 2 * self.view_radius + 1
@@ -339,320 +305,51 @@ class WarehouseEnv(ParallelEnv):
     def action_space(self, agent: str) -> gymnasium.spaces.Space:
         return self._action_spaces[agent]
 
-    # ------------------------------------------------------------- checks
-    def _check_starts(self, starts: str | Sequence[Cell]) -> str | np.ndarray:
-        w, n = self.warehouse, self.n_robots
-        if isinstance(starts, str):
-            if starts == "random":
-                free = len(np.setdiff1d(w.largest_component(), w.station_ids))
-                if n > free:
-                    where = "" if free == w.n_cells - len(w.station_ids) else " in its largest connected part"
-                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name}{where} "
-                                   "(stations excluded)")
-            elif starts == "homes":
-                if len(w.home_ids) == 0:
-                    raise EnvError(f"starts='homes' but {w.name} has no robot homes ('r' cells)")
-                free = w.n_cells - len(w.station_ids)
-                if n > free:
-                    raise EnvError(f"n_robots={n} is more than the {free} free cells of {w.name} (stations excluded)")
-            else:
-                raise EnvError(f"starts must be 'random', 'homes' or a list of (row, col), got {starts!r}")
-            return starts
-        cells = list(starts)
-        if len(cells) != n:
-            raise EnvError(f"starts lists {len(cells)} cells for n_robots={n}")
-        ids = []
-        for i, cell in enumerate(cells):
-            try:
-                ids.append(w.cell_id(tuple(cell), what=f"start of robot_{i}"))
-            except FleetError as exc:
-                raise EnvError(str(exc)) from None
-        first: dict[int, int] = {}
-        for i, cid in enumerate(ids):
-            if cid in first:
-                raise EnvError(f"starts: robot_{i} and robot_{first[cid]} both start on {w.cell(cid)}")
-            first[cid] = i
-        return np.array(ids, dtype=np.intp)
+    # ------------------------------------------------------- world state
+    faults = _of_world("faults", """This episode's fault state (delays, breakdowns, robot-steps lost,
+        the delay log), or None without a fault model or before ``reset``.""")
+    fault_events = _of_world("fault_events", "The ``(kind, robot or cell id, steps)`` fault events of the coming step.")
+    ticks = _of_world("ticks", "Execution ticks so far (``agent_counter`` a step).")
+    tick_actions = _of_world("tick_actions", "``(ticks, n_robots)`` int8: what each robot did in each tick of the last "
+                             "step.")
+    tick_commands = _of_world("tick_commands", "``(ticks, n_robots)`` int8: what each robot tried in each tick of the "
+                              "last step.")
 
     # -------------------------------------------------------------- reset
-    @property
-    def faults(self) -> Faults | None:
-        """This episode's fault state (delays, breakdowns, robot-steps lost,
-        the delay log), or None without a fault model or before ``reset``."""
-        return self._faults
-
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        if seed is not None or self._rng is None:
-            self._rng = np.random.default_rng(seed)
-        w, n, rng = self.warehouse, self.n_robots, self._rng
-        if isinstance(self._starts, np.ndarray):
-            pos = self._starts.copy()
-        elif self._starts == "homes":
-            k = min(n, len(w.home_ids))
-            pos = rng.choice(w.home_ids, size=k, replace=False).astype(np.intp)
-            if k < n:  # more robots than homes: the rest start on random free cells
-                free = np.setdiff1d(np.arange(w.n_cells), np.concatenate([w.station_ids, w.home_ids]))
-                pos = np.concatenate([pos, rng.choice(free, size=n - k, replace=False)]).astype(np.intp)
-        else:  # in the largest part of the map: closed-off pockets are not where the fleet works
-            free = np.setdiff1d(w.largest_component(), w.station_ids)
-            pos = rng.choice(free, size=n, replace=False).astype(np.intp)
-        self._pos = pos
-        self._rc = w.cells[pos].astype(np.int32)
-        self._heading = np.ones(n, dtype=np.intp)  # everybody faces east (the turn model)
-        self._alive = np.ones(n, dtype=bool)
-        self._goal = np.full(n, -1, dtype=np.intp)
-        self._phase = np.full(n, DONE, dtype=np.int64)
-        self._done_tasks = np.zeros(n, dtype=np.int64)
-        self._collided = np.zeros(n, dtype=bool)
-        self._busy = np.zeros(n, dtype=np.int64)
-        self._count = np.zeros(n, dtype=np.int64)  # ticks done of the action under way (agent_counter > 1)
-        self._doing = np.full(n, -1, dtype=np.intp)  # that action (-1: none)
-        self._started = np.zeros(n, dtype=bool)  # this step's command has begun
-        #: ``(ticks, n_robots)`` int8: what each robot did in each tick of the last step (the turn
-        #: model's action codes; a paused, refused or idle tick is a wait), and what it tried to do
-        #: (the same but for a refused drive that no delayed or stopped robot explains: a collision)
-        self.tick_actions = self.tick_commands = np.zeros((0, n), dtype=np.int8)
-        self._t = 0
-        self.ticks = 0  # execution ticks so far (agent_counter per step)
-        self._dwell = getattr(self.tasks, "dwell", None)
-        self._tick = getattr(self.tasks, "tick", None)
-        self._dispatch = getattr(self.tasks, "dispatch", None)
-        self.tasks.reset(w, n, rng)
-        for i in range(n):
-            self._assign(i)
-        self._give_orders(np.arange(n))
+        self.world.reset(seed)
         self.agents = self.possible_agents[:]
-        idx = np.arange(n)
-        if self.fault_model is not None:
-            # the faults' own stream, from the seed: the tasks are those of the same run without faults
-            rng = None if seed is not None or self._faults is None else self._faults.rng
-            self._faults = Faults(self.fault_model, n, w.n_cells, seed=seed, rng=rng)
-            self.fault_events = self._faults.advance(1, idx)
-        return self._observe(idx)
-
-    def _assign(self, i: int) -> bool:
-        """Give robot i its next task; False when the source says it is done."""
-        task = self.tasks.assign(i, int(self._pos[i]), self._rng)
-        if task is None:
-            self._goal[i], self._phase[i] = -1, DONE
-            return False
-        goal, phase = task
-        self._goal[i], self._phase[i] = int(goal), int(phase)
-        return True
-
-    def _give_orders(self, idx: np.ndarray) -> None:
-        """Let a dispatching source hand work to the idle robots among ``idx``."""
-        if self._dispatch is None:
-            return
-        idle = idx[self._phase[idx] == IDLE]
-        if idle.size:
-            for i, (goal, phase) in self._dispatch(idle.tolist(), self._pos[idle].tolist(), self._rng).items():
-                self._goal[i], self._phase[i] = int(goal), int(phase)
+        return self._observe(np.arange(self.n_robots))
 
     # --------------------------------------------------------------- step
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             return {}, {}, {}, {}, {}
-        live = np.fromiter((self._index[a] for a in self.agents), dtype=np.intp, count=len(self.agents))
-        turn = self.motion == "turn"
-        wait = TURN_WAIT if turn else WAIT
-        act = np.full(self.n_robots, wait, dtype=np.intp)
+        alive = self.world.alive
+        act = np.full(self.n_robots, self.world.wait, dtype=np.intp)
         for agent, a in actions.items():
             i = self._index.get(agent)
             if i is None:
                 raise EnvError(f"unknown agent {agent!r} (agents are robot_0 .. robot_{self.n_robots - 1})")
             if a is None:
                 continue
-            if not self._alive[i]:
+            if not alive[i]:
                 raise EnvError(f"{agent} is no longer active (terminated or truncated) but was given action {a!r}")
             try:
                 ok = float(a) == int(a) and 0 <= int(a) < 5
             except (TypeError, ValueError):
                 ok = False
-            ok = ok and int(a) < self.n_actions
-            if not ok:
-                what = ("Discrete(4) (0 forward, 1 turn clockwise, 2 turn counter-clockwise, 3 wait)"
-                        if self.motion == "turn" else "Discrete(5) (0 up, 1 right, 2 down, 3 left, 4 wait)")
-                raise EnvError(f"{agent}: action {a!r} is outside {what}")
+            if not (ok and int(a) < self.n_actions):
+                raise EnvError(f"{agent}: action {a!r} is outside {ACTION_SPACES[self.motion]}")
             act[i] = int(a)
-
-        w = self.warehouse
-        held = self._busy[live] > 0  # at work: stays put whatever it was told
-        act[live[held]] = wait
-        f = self._faults
-        if self.agent_counter > 1:
-            return self._step_ticks(live, act, held)
-        if f is not None:
-            act[live[f.frozen[live]]] = wait  # delayed or stopped: does not move
-            way = self._heading[live] if turn else np.minimum(act[live], 3)
-            into = w.neighbors[self._pos[live], way]
-            moving = act[live] == FORWARD if turn else act[live] != WAIT
-            shut = moving & (into != w.shelf) & f.closed[np.minimum(into, w.n_cells - 1)]
-            act[live[shut]] = wait  # nobody enters a closed cell
-        if turn:
-            target, heads, hit = turn_move(w, self._pos[live], self._heading[live], act[live], shelves=self.shelves)
-            crashed = hit if self.shelves == "crash" else np.zeros(len(live), dtype=bool)
-            nxt, collided, crashed = resolve_targets(w, self._pos[live], target, crashed)
-            self._heading[live] = heads  # turns never collide; a blocked drive keeps its heading anyway
-        else:
-            nxt, collided, crashed = resolve(w, self._pos[live], act[live], shelves=self.shelves)
-        self._t += 1
-        self.ticks += 1
-        if self._tick is not None:
-            self._tick(self._t, self._rng)
-        self._collided[:] = False
-        self._collided[live] = collided
-        reward = np.full(len(live), STEP_REWARD)
-        reward[collided] += self.collision_reward
-        terminated = np.zeros(len(live), dtype=bool)
-        if crashed.any():
-            hit = live[crashed]
-            off = np.array(OFFSETS, dtype=np.int32)[self._heading[hit] if turn else act[hit]]
-            self._rc[hit] += off  # the shelf cell it drove into
-            reward[crashed] = CRASH_REWARD
-            terminated |= crashed
-            self._phase[hit] = CRASHED
-            self._goal[hit] = -1
-        moved = ~crashed
-        self._pos[live[moved]] = nxt[moved]
-        self._rc[live[moved]] = w.cells[nxt[moved]]
-        if self.collisions == "terminate" and collided.any():
-            terminated |= collided
-            self._phase[live[collided]] = COLLIDED
-            self._goal[live[collided]] = -1
-        arrived = moved & (nxt == self._goal[live]) & ~terminated & ~held
-        self._work(live, held, terminated)
-        self._arrive(live, arrived, collided, reward, terminated)
-        return self._finish(live, reward, terminated)
-
-    def _step_ticks(self, live: np.ndarray, act: np.ndarray, held: np.ndarray):
-        """A step of ``agent_counter`` execution ticks (the LoRR 2026 model).
-
-        Each robot's command (``act``) begins at the first tick it can (not
-        while delayed or stopped, not while an earlier action is still under
-        way) and takes ``agent_counter`` ticks; the robot's cell or heading
-        changes on the last. A delayed or stopped robot pauses, its action's
-        progress kept, and goes on when it can: so a robot may be part way
-        through an action when a step ends, and it then goes on with it
-        whatever it is told next. Drives advance tick by tick as
-        ``fleet.envs.dynamics.resolve_ticks`` allows; a refused drive waits and
-        tries again next tick, and one that has not begun when the step ends
-        is dropped. A drive refused for a reason other than a delayed or
-        stopped robot in the way (one that would have been refused with
-        nobody paused) is a collision. Goals are checked after every tick.
-        """
-        w, k_ticks, f = self.warehouse, self.agent_counter, self._faults
-        n_live = len(live)
-        cnt, doing, started = self._count, self._doing, self._started
-        started[live] = False
-        cmd = act[live]
-        ticks = np.full((k_ticks, self.n_robots), TURN_WAIT, dtype=np.int8)
-        asked = ticks.copy()
-        collided = np.zeros(n_live, dtype=bool)
-        terminated = np.zeros(n_live, dtype=bool)
-        reward = np.full(n_live, STEP_REWARD)
-        self._t += 1
-        self._work(live, held, terminated)
-        events: list[tuple[str, int, int]] = []
-        none = np.zeros(n_live, dtype=bool)
-        ran = 0
-        for k in range(k_ticks):
-            if self.max_ticks is not None and self.ticks >= self.max_ticks:
-                break
-            self.ticks += 1
-            ran += 1
-            frozen = f.frozen[live] if f is not None else none
-            begin = (doing[live] < 0) & ~started[live] & (cmd != TURN_WAIT) & ~frozen & ~terminated
-            doing[live[begin]] = cmd[begin]
-            started[live[begin]] = True
-            d = doing[live]
-            fw = d == FORWARD
-            pos, head, c = self._pos[live], self._heading[live], cnt[live]
-            closed = f.closed if f is not None and f.closed.any() else None
-            go = resolve_ticks(w, pos, head, c, fw, k_ticks, fw & ~frozen, closed)
-            would = resolve_ticks(w, pos, head, c, fw, k_ticks, fw, closed) if frozen.any() else go
-            into = w.neighbors[pos, head]
-            open_ = (into != w.shelf) & (into != pos)
-            if closed is not None:
-                open_ &= ~closed[np.minimum(into, w.n_cells - 1)]
-            collided |= fw & ~frozen & ~would & open_
-            turning = ((d == CLOCKWISE) | (d == COUNTER)) & ~frozen
-            adv = go | turning
-            cnt[live[adv]] += 1
-            ticks[k, live[adv]] = d[adv]
-            tried = (d >= 0) & ~frozen & ~(fw & ~go & would)  # what it tried: held back by a fault, a wait
-            asked[k, live[tried]] = d[tried]
-            done = adv & (cnt[live] >= k_ticks)
-            moved = done & fw
-            self._pos[live[moved]] = into[moved]
-            self._rc[live[moved]] = w.cells[into[moved]]
-            turned = done & turning
-            self._heading[live[turned]] = (head[turned] + np.where(d[turned] == CLOCKWISE, 1, 3)) % 4
-            cnt[live[done]] = 0
-            doing[live[done]] = -1
-            if self._tick is not None:
-                self._tick(self.ticks, self._rng)
-            arrived = (self._pos[live] == self._goal[live]) & ~terminated & (self._busy[live] == 0)
-            self._arrive(live, arrived, none, reward, terminated)
-            if f is not None:  # the faults of the next tick
-                events += f.advance(self.ticks + 1, live[~terminated])
-        waiting = (doing[live] >= 0) & (cnt[live] == 0)  # never began: dropped
-        doing[live[waiting]] = -1
-        self.tick_actions, self.tick_commands = ticks[:ran], asked[:ran]
-        self._collided[:] = False
-        self._collided[live] = collided
-        reward[collided] += self.collision_reward
-        if f is not None:
-            self.fault_events = events
-        return self._finish(live, reward, terminated)
-
-    def _work(self, live: np.ndarray, held: np.ndarray, terminated: np.ndarray) -> None:
-        """Work goes on (not on a broken robot); when it is done, the next task."""
-        f = self._faults
-        for j in np.flatnonzero(held):
-            i = int(live[j])
-            if f is not None and f.stop_left[i] > 0:
-                continue
-            self._busy[i] -= 1
-            if self._busy[i] == 0 and not self._assign(i):
-                terminated[j] = True
-
-    def _arrive(self, live: np.ndarray, arrived: np.ndarray, collided: np.ndarray, reward: np.ndarray,
-                terminated: np.ndarray) -> None:
-        """The robots ``live[arrived]`` reached their goals: reward, work or the next task."""
-        for j in np.flatnonzero(arrived):
-            i = int(live[j])
-            reward[j] = GOAL_REWARD + (self.collision_reward if collided[j] else 0.0)
-            self._done_tasks[i] += 1
-            stay = self._dwell(i, int(self._phase[i])) if self._dwell is not None else 0
-            if stay > 0:
-                self._busy[i] = stay
-                self._phase[i] = PICKING if self._phase[i] == TO_PICK else DROPPING
-            elif not self._assign(i):
-                terminated[j] = True
-
-    def _finish(self, live: np.ndarray, reward: np.ndarray, terminated: np.ndarray):
-        """The end of a step: new work for idle robots, truncation, the faults
-        of the next step, and the step's returns."""
-        f = self._faults
-        if self._dispatch is not None:
-            self._give_orders(live[~terminated])
-        else:
-            for j in np.flatnonzero(self._phase[live] == IDLE):  # nothing to do: is there now?
-                if not terminated[j] and not self._assign(int(live[j])):
-                    terminated[j] = True
-        last = self._t >= self.max_cycles or (self.max_ticks is not None and self.ticks >= self.max_ticks)
-        truncated = last & ~terminated
-        self._alive[live[terminated | truncated]] = False
-        if f is not None and self.agent_counter == 1:  # the faults of the next step, reported now
-            self.fault_events = f.advance(self._t + 1, np.flatnonzero(self._alive))
-
-        obs, infos = self._observe(live)
+        r = self.world.step(act)
+        obs, infos = self._observe(r.robots)
         names = self.agents
-        rewards = dict(zip(names, reward.tolist(), strict=True))
-        terms = dict(zip(names, terminated.tolist(), strict=True))
-        truncs = dict(zip(names, np.broadcast_to(truncated, len(live)).tolist(), strict=True))
-        self.agents = [a for a, gone in zip(names, (terminated | truncated).tolist(), strict=True) if not gone]
+        rewards = dict(zip(names, r.rewards.tolist(), strict=True))
+        terms = dict(zip(names, r.terminated.tolist(), strict=True))
+        truncs = dict(zip(names, r.truncated.tolist(), strict=True))
+        gone = (r.terminated | r.truncated).tolist()
+        self.agents = [a for a, out in zip(names, gone, strict=True) if not out]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terms, truncs, infos
@@ -674,16 +371,18 @@ class WarehouseEnv(ParallelEnv):
         return {a: flat[j] for j, a in enumerate(names)}, infos
 
     def _observations(self, idx: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
-        k = self.view_radius
+        world, k = self.world, self.view_radius
         d = 2 * k + 1
-        rc = self._rc[idx]
+        all_rc, goals = world.rc, world.goals
+        rc = all_rc[idx]
         grid = np.empty((3,) + self._static.shape[1:], dtype=np.uint8)
         grid[:2] = self._static
-        if self._faults is not None and self._faults.closed.any():
-            c = self.warehouse.cells[np.flatnonzero(self._faults.closed)]
+        closed = world.closed
+        if closed is not None and closed.any():
+            c = self.warehouse.cells[np.flatnonzero(closed)]
             grid[0, c[:, 0] + k, c[:, 1] + k] = 1  # a closed cell is an obstacle
         grid[2] = 0
-        alive_rc = self._rc[self._alive]
+        alive_rc = all_rc[world.alive]
         grid[2, alive_rc[:, 0] + k, alive_rc[:, 1] + k] = 1
         windows = np.empty((len(idx), 4, d, d), dtype=np.uint8)
         view = sliding_window_view(grid, (d, d), axis=(1, 2))  # (3, H, W, d, d)
@@ -692,55 +391,33 @@ class WarehouseEnv(ParallelEnv):
         windows[:, 1] = win[2]
         windows[:, 2] = win[1]
         windows[:, 1, k, k] = 0  # the robot itself
-        goal_rc = np.where((self._goal[idx] >= 0)[:, None], self.warehouse.cells[self._goal[idx]], rc)
+        goal_rc = np.where((goals[idx] >= 0)[:, None], self.warehouse.cells[goals[idx]], rc)
         goal_rc = goal_rc.astype(np.int32)
         off = np.clip(goal_rc - rc, -k, k) + k
         windows[:, 3] = 0
         windows[np.arange(len(idx)), 3, off[:, 0], off[:, 1]] = 1
+        names = self.possible_agents
         if self.agent_counter > 1:
-            heads, counts = self._heading[idx].tolist(), self._count[idx].tolist()
+            heads, counts = world.headings[idx].tolist(), world.counter[idx].tolist()
             return {
-                self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j],
-                                          "counter": counts[j], "window": windows[j]}
+                names[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j], "counter": counts[j],
+                           "window": windows[j]}
                 for j, i in enumerate(idx.tolist())
             }
         if self.motion == "turn":
-            heads = self._heading[idx].tolist()
+            heads = world.headings[idx].tolist()
             return {
-                self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j], "window": windows[j]}
+                names[i]: {"cell": rc[j], "goal": goal_rc[j], "heading": heads[j], "window": windows[j]}
                 for j, i in enumerate(idx.tolist())
             }
-        return {
-            self.possible_agents[i]: {"cell": rc[j], "goal": goal_rc[j], "window": windows[j]}
-            for j, i in enumerate(idx.tolist())
-        }
+        return {names[i]: {"cell": rc[j], "goal": goal_rc[j], "window": windows[j]} for j, i in enumerate(idx.tolist())}
 
     def _infos(self, idx: np.ndarray) -> dict[str, dict[str, Any]]:
-        w = self.warehouse
-        pos = np.minimum(self._pos[idx], w.n_cells - 1)
-        busy = self._busy[idx]
-        f = self._faults
-        frozen = f.frozen[idx] if f is not None else np.zeros(len(idx), dtype=bool)
-        turn = self.motion == "turn"
-        if turn:  # forward where the grid move of the heading is allowed; turns and waiting always
-            masks = np.ones((len(idx), 4), dtype=np.int8)
-            masks[:, 0] = self._mask[pos, self._heading[idx]]
-        else:
-            masks = self._mask[pos]
-        if busy.any() or frozen.any() or (f is not None and f.closed.any()):
-            masks = masks.copy()
-            if f is not None and f.closed.any():
-                if turn:
-                    into = w.neighbors[pos, self._heading[idx]]
-                    masks[:, 0] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
-                else:
-                    into = w.neighbors[pos, :4]
-                    masks[:, :4] &= ~f.closed[np.minimum(into, w.n_cells - 1)] | (into == w.shelf)
-            masks[(busy > 0) | frozen] = _HELD_TURN if turn else _HELD
+        world = self.world
         names = [self.possible_agents[i] for i in idx.tolist()]
-        out = infos_from_arrays(w, names, self._info_arrays(idx), masks)
+        out = infos_from_arrays(self.warehouse, names, world.info_arrays(idx), world.action_masks(idx))
         if self.agent_counter > 1:
-            doing, counts = self._doing[idx].tolist(), self._count[idx].tolist()
+            doing, counts = world.doing[idx].tolist(), world.counter[idx].tolist()
             for name, a, c in zip(names, doing, counts, strict=True):
                 out[name]["doing"] = _DOING[a] if c > 0 else None
                 out[name]["counter"] = c
@@ -754,130 +431,40 @@ class WarehouseEnv(ParallelEnv):
         ``collided``, ``busy``, ``delayed``, ``stopped`` (-1: for good) and, in
         the turn model, ``heading`` (index into ``HEADINGS``). A few numpy
         calls, where the infos dict costs a Python loop over the robots; for
-        the whole fleet they are views of the env's own arrays, valid until the
-        next ``step``. ``infos_from_arrays`` turns them back into those infos."""
+        the whole fleet they are views of the world's own arrays, valid until the
+        next ``step`` (``World.info_arrays``). ``infos_from_arrays`` turns them back into those infos."""
         agents = self.agents if agents is None else agents
         if len(agents) == self.n_robots:  # every robot, in their order: views, no copies
-            return self._info_arrays(slice(None))
-        return self._info_arrays(np.fromiter((self._index[a] for a in agents), dtype=np.intp, count=len(agents)))
-
-    def _info_arrays(self, idx: np.ndarray | slice) -> dict[str, np.ndarray]:
-        f = self._faults
-        out = {"rc": self._rc[idx], "goal": self._goal[idx], "phase": self._phase[idx],
-               "tasks_completed": self._done_tasks[idx], "collided": self._collided[idx], "busy": self._busy[idx]}
-        if f is not None:
-            out["delayed"] = f.delay_left[idx]
-            out["stopped"] = np.where(f.stop_left[idx] >= FOREVER, -1, f.stop_left[idx])
-        if self.motion == "turn":
-            out["heading"] = self._heading[idx]
-        return out
+            return self.world.info_arrays()
+        return self.world.info_arrays(np.fromiter((self._index[a] for a in agents), dtype=np.intp, count=len(agents)))
 
     def state(self) -> np.ndarray:
-        """``(3, H, W)`` uint8: shelves, robots, goals of the live robots."""
-        w = self.warehouse
-        out = np.zeros(self.state_space.shape, dtype=np.uint8)
-        out[0] = w.kinds == Kind.SHELF
-        if hasattr(self, "_alive"):
-            rc = self._rc[self._alive]
-            out[1, rc[:, 0], rc[:, 1]] = 1
-            goals = self._goal[self._alive]
-            g = w.cells[goals[goals >= 0]]
-            out[2, g[:, 0], g[:, 1]] = 1
-            f = self._faults
-            if f is not None:
-                rc = self._rc[self._alive & f.frozen]
-                out[3, rc[:, 0], rc[:, 1]] = 1
-                c = w.cells[np.flatnonzero(f.closed)]
-                out[4, c[:, 0], c[:, 1]] = 1
-            if self.motion == "turn":
-                rc = self._rc[self._alive]
-                out[-1, rc[:, 0], rc[:, 1]] = self._heading[self._alive] + 1
-        return out
+        """``(3, H, W)`` uint8: shelves, robots, goals of the live robots (``World.state``)."""
+        return self.world.state()
 
     # ------------------------------------------------------------ render
     @functools.cached_property
     def _palette(self) -> np.ndarray:
-        """One colour per robot, hues spread by the golden ratio."""
-        hues = (np.arange(self.n_robots) * 0.618033988749895) % 1.0
-        return (np.array([colorsys.hsv_to_rgb(h, 0.85, 0.9) for h in hues]) * 255).astype(np.uint8)
+        return palette(self.n_robots)
 
     def render(self) -> str | np.ndarray | None:
         if self.render_mode is None:
             gymnasium.logger.warn("render() needs a render_mode: pass render_mode='ansi', 'rgb_array' or 'human'")
             return None
         if self.render_mode == "ansi":
-            return self._ansi()
-        image = self._rgb()
+            return ansi(self.world)
+        image = rgb(self.world, self._palette)
         if self.render_mode == "rgb_array":
             return image
-        self._show(image)
+        self._figure = show(image, self._figure, self.metadata["render_fps"])
         return None
 
-    def _ansi(self) -> str:
-        w = self.warehouse
-        marks: dict[Cell, str] = {}
-        if hasattr(self, "_alive"):
-            for i in np.flatnonzero(self._alive):
-                if self._goal[i] >= 0:
-                    marks[w.cell(int(self._goal[i]))] = "+"
-            for i in np.flatnonzero(self._alive):
-                mark = _ARROWS[self._heading[i]] if self.motion == "turn" else str(i % 10)
-                marks[tuple(int(v) for v in self._rc[i])] = mark
-        return w.show(marks) + "\n"
-
-    def _rgb(self) -> np.ndarray:
-        w = self.warehouse
-        px = max(3, min(16, 640 // max(w.height, w.width)))
-        colours = np.zeros((len(Kind), 3), dtype=np.uint8)
-        for kind, rgb in _CELL_COLOURS.items():
-            colours[kind] = rgb
-        image = np.repeat(np.repeat(colours[w.kinds], px, axis=0), px, axis=1)
-        if hasattr(self, "_alive"):
-            m = max(1, px // 5)
-            for i in np.flatnonzero(self._alive):
-                colour = self._palette[i]
-                if self._goal[i] >= 0:  # goal: a small square in the robot's colour
-                    gr, gc = w.cells[self._goal[i]] * px
-                    image[gr + 2 * m:gr + px - 2 * m, gc + 2 * m:gc + px - 2 * m] = colour
-                r, c = self._rc[i] * px
-                image[r + m:r + px - m, c + m:c + px - m] = colour
-                if self.motion == "turn":  # the front: a dark strip on the side it faces
-                    dr, dc = OFFSETS[self._heading[i]]
-                    r0, c0 = r + m + (px - 2 * m - m) * (dr > 0), c + m + (px - 2 * m - m) * (dc > 0)
-                    rows = slice(r0, r0 + m) if dr else slice(r + m, r + px - m)
-                    cols = slice(c0, c0 + m) if dc else slice(c + m, c + px - m)
-                    image[rows, cols] = colour // 3
-        return image
-
-    def _show(self, image: np.ndarray) -> None:
-        try:
-            import matplotlib.pyplot as plt
-        except ImportError:
-            raise FleetError(
-                "render_mode='human' needs matplotlib: pip install matplotlib (or pip install 'fleet-planner[render]')"
-            ) from None
-        if self._fig is None:
-            self._fig, ax = plt.subplots()
-            ax.set_axis_off()
-            self._im = ax.imshow(image)
-        else:
-            self._im.set_data(image)
-        self._fig.canvas.draw_idle()
-        if plt.get_backend().lower() != "agg":
-            plt.pause(1.0 / self.metadata["render_fps"])
-
     def close(self) -> None:
-        if self._fig is not None:
+        if self._figure is not None:
             import matplotlib.pyplot as plt
 
-            plt.close(self._fig)
-            self._fig = None
-
-
-def _positive_int(value: Any, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise EnvError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+            plt.close(self._figure[0])
+            self._figure = None
 
 
 def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray],

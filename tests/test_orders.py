@@ -33,7 +33,7 @@ MOVES = {(-1, 0): 0, (0, 1): 1, (1, 0): 2, (0, -1): 3}
 
 def _drive(e, agent, goal, graph):
     """Step one robot along a networkx shortest path to ``goal``; the last step's output."""
-    here = e.warehouse.cell(int(e._pos[e.possible_agents.index(agent)]))
+    here = e.warehouse.cell(int(e.world.cells[e.possible_agents.index(agent)]))
     path = nx.shortest_path(graph, here, tuple(goal))
     out = None
     for a, b in zip(path, path[1:], strict=False):
@@ -76,9 +76,9 @@ def test_pick_and_drop_hold_the_robot_for_their_time():
     e.step({})
     _, _, _, _, infos = e.step({})
     order = e.tasks.orders[0]
-    assert infos["robot_0"]["phase"] == "to_pick" and order.delivered == e._t and order.station == e.warehouse.cell_id(
-        (0, 5))
-    assert e.tasks.order_of(0).id == 1 and e.tasks.orders[1].arrived == e._t  # endless backlog: the next at once
+    assert infos["robot_0"]["phase"] == "to_pick" and order.delivered == e.world.t
+    assert order.station == e.warehouse.cell_id((0, 5))
+    assert e.tasks.order_of(0).id == 1 and e.tasks.orders[1].arrived == e.world.t  # endless backlog: the next at once
 
 
 def test_backlog_runs_out_and_robots_go_idle():
