@@ -87,6 +87,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from fleet.envs.errors import MapError
 from fleet.envs.maps import Warehouse, parse_map
@@ -240,21 +241,10 @@ def kiva_layout(
     border = _width(border, "border")
     wanted = _stations(stations)
     walls = _homes(homes)
-    n_rows, n_cols = blocks
-    shelf_h, shelf_w = shelf
-    block_h = shelf_h + 2  # endpoint row, shelf rows, endpoint row
-
+    block_h = shelf[0] + 2  # endpoint row, shelf rows, endpoint row
     top = border + _BAND * ("top" in walls)
     left = border + _BAND * ("left" in walls)
-    area_h = n_rows * block_h + (n_rows - 1) * aisle
-    area_w = n_cols * shelf_w + (n_cols - 1) * aisle
-    height = top + area_h + border + _BAND * ("bottom" in walls)
-    width = left + area_w + border + _BAND * ("right" in walls)
-    if height * width > MAX_CELLS:
-        raise MapError(f"blocks {n_rows}x{n_cols} of shelves {shelf_h}x{shelf_w} make a {height} x {width} map, "
-                       f"{height * width:,} cells: at most {MAX_CELLS:,} are generated (the League of Robot "
-                       "Runners' largest maps in ../shared/lorr/ have 70,000)")
-
+    height, width = _map_size(blocks, shelf, aisle, border, walls)
     for wall, k in wanted.items():
         length = (width if wall in ("top", "bottom") else height) - 2
         if k > length:
@@ -262,10 +252,34 @@ def kiva_layout(
                 f"stations: {k} stations do not fit on the {wall} wall "
                 f"(it has {length} cells that are not corners, so at most {length} stations)"
             )
-
     grid = [["."] * width for _ in range(height)]
-    row_spans = _spans(top, n_rows, block_h, aisle)
-    col_spans = _spans(left, n_cols, shelf_w, aisle)
+    row_spans = _spans(top, blocks[0], block_h, aisle)
+    col_spans = _spans(left, blocks[1], shelf[1], aisle)
+    _draw_shelves(grid, row_spans, col_spans, endpoints)
+    _draw_homes(grid, row_spans, col_spans, walls, border)
+    _draw_stations(grid, wanted)
+    text = f"type octile\nheight {height}\nwidth {width}\nmap\n" + "".join("".join(row) + "\n" for row in grid)
+    return parse_map(text, name=name or _default_name(blocks, shelf, aisle, border, wanted, walls, endpoints))
+
+
+def _map_size(blocks: tuple[int, int], shelf: tuple[int, int], aisle: int, border: int,
+              walls: frozenset[str]) -> tuple[int, int]:
+    """``(height, width)`` of the layout; a ``MapError`` above ``MAX_CELLS`` cells."""
+    n_rows, n_cols = blocks
+    shelf_h, shelf_w = shelf
+    area_h = n_rows * (shelf_h + 2) + (n_rows - 1) * aisle
+    area_w = n_cols * shelf_w + (n_cols - 1) * aisle
+    height = border + _BAND * ("top" in walls) + area_h + border + _BAND * ("bottom" in walls)
+    width = border + _BAND * ("left" in walls) + area_w + border + _BAND * ("right" in walls)
+    if height * width > MAX_CELLS:
+        raise MapError(f"blocks {n_rows}x{n_cols} of shelves {shelf_h}x{shelf_w} make a {height} x {width} map, "
+                       f"{height * width:,} cells: at most {MAX_CELLS:,} are generated (the League of Robot "
+                       "Runners' largest maps in ../shared/lorr/ have 70,000)")
+    return height, width
+
+
+def _draw_shelves(grid: list[list[str]], row_spans: list[range], col_spans: list[range], endpoints: bool) -> None:
+    """Each block: a row of endpoints (or aisle), its shelf rows, a row of endpoints."""
     for rows in row_spans:
         for cols in col_spans:
             for r in rows:
@@ -274,9 +288,13 @@ def kiva_layout(
                 for c in cols:
                     grid[r][c] = letter
 
-    # Home bands: the home lines sit at fixed offsets from the border ring, and
-    # homes only where a band line crosses a block's rows (or columns), so the
-    # aisles between blocks continue straight through the band.
+
+def _draw_homes(grid: list[list[str]], row_spans: list[range], col_spans: list[range], walls: frozenset[str],
+                border: int) -> None:
+    """Home bands: the home lines sit at fixed offsets from the border ring, and
+    homes only where a band line crosses a block's rows (or columns), so the
+    aisles between blocks continue straight through the band."""
+    height, width = len(grid), len(grid[0])
     block_rows = [r for rows in row_spans for r in rows]
     block_cols = [c for cols in col_spans for c in cols]
     for wall in walls:
@@ -291,6 +309,10 @@ def kiva_layout(
                 for c in block_cols:
                     grid[r][c] = "r"
 
+
+def _draw_stations(grid: list[list[str]], wanted: dict[str, int]) -> None:
+    """Packaging stations on the outermost line of each wall, at the centres of equal segments."""
+    height, width = len(grid), len(grid[0])
     for wall, k in wanted.items():
         across = wall in ("top", "bottom")
         length = (width if across else height) - 2
@@ -300,20 +322,8 @@ def kiva_layout(
             assert grid[r][c] == ".", (wall, r, c)  # the outermost line is border ring
             grid[r][c] = "P"
 
-    text = f"type octile\nheight {height}\nwidth {width}\nmap\n" + "".join("".join(row) + "\n" for row in grid)
-    return parse_map(text, name=name or _default_name(blocks, shelf, aisle, border, wanted, walls, endpoints))
 
-
-def kiva_text(
-    blocks: tuple[int, int] = (4, 3),
-    shelf: tuple[int, int] = (1, 10),
-    aisle: int = 1,
-    border: int = 1,
-    stations: dict[str, int] | None = None,
-    homes: Sequence[str] = _DEFAULT_HOMES,
-    endpoints: bool = True,
-    name: str | None = None,
-) -> str:
+def kiva_text(*args: Any, **kwargs: Any) -> str:
     """The MovingAI ``.map`` text of ``kiva_layout`` with the same arguments.
 
     Args:
@@ -329,7 +339,7 @@ def kiva_text(
     >>> kiva_text(blocks=(1, 1), shelf=(1, 2), stations={"bottom": 1}, homes=()).splitlines()
     ['type octile', 'height 5', 'width 4', 'map', '....', '.ee.', '.@@.', '.ee.', '..P.']
     """
-    return kiva_layout(blocks, shelf, aisle, border, stations, homes, endpoints, name).to_text()
+    return kiva_layout(*args, **kwargs).to_text()
 
 
 # ------------------------------------------------------ argument parsing
