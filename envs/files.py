@@ -1,7 +1,7 @@
 """Reading a user's text file: one set of clear errors for every kind of file.
 
 Maps, scenarios, LoRR problems, configurations, regression scenarios and
-baselines are all read through ``read_text``, so each says the same thing
+baselines are all read through ``read_text`` (JSON objects through ``read_json_object``), so each says the same thing
 for the same mistake: no such file, a folder where a file was expected, a
 file that cannot be read, or a byte that is not UTF-8 (with its line). A
 byte-order mark at the start is dropped, as editors on Windows write one.
@@ -9,9 +9,10 @@ byte-order mark at the start is dropped, as editors on Windows write one.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
-__all__ = ["read_text"]
+__all__ = ["read_json_object", "read_text"]
 
 
 def read_text(path: str | Path, what: str, kind: str, error: type[Exception]) -> str:
@@ -39,3 +40,28 @@ def read_text(path: str | Path, what: str, kind: str, error: type[Exception]) ->
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise error(f"{path}: line {line}: not a {kind} text file (byte {exc.start} is not UTF-8)") from None
+
+
+def read_json_object(path: str | Path, what: str, holding: str, error: type[Exception]) -> tuple[dict, str]:
+    """The JSON object in the ``what`` file at ``path`` (an object of ``holding``,
+    for messages), and the file's text (to find a key's line). Raises ``error``
+    as ``read_text`` does, and naming the line and column of bad JSON, or what
+    the file holds when it is not a JSON object.
+
+    >>> import tempfile
+    >>> path = Path(tempfile.mkdtemp()) / "p.json"
+    >>> _ = path.write_text("[1, 2]")
+    >>> try:
+    ...     read_json_object(path, "problem", "problem keys", ValueError)
+    ... except ValueError as exc:
+    ...     print(str(exc).removeprefix(f"{path}: "))
+    expected a JSON object of problem keys, got a list
+    """
+    text = read_text(path, what, "JSON", error)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(f"{path}: line {exc.lineno}, column {exc.colno}: bad JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise error(f"{path}: expected a JSON object of {holding}, got a {type(data).__name__}")
+    return data, text

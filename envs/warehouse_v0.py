@@ -26,13 +26,13 @@ from numpy.lib.stride_tricks import sliding_window_view
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import conversions, wrappers
 
-from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD
 from fleet.envs.errors import EnvError
 from fleet.envs.faults import FaultModel
 from fleet.envs.maps import Cell, Kind, Warehouse, load_map
 from fleet.envs.render import ansi, palette, rgb, show
-from fleet.envs.tasks import PHASES, TaskSource
-from fleet.envs.world import ACTION_SPACES, MOTIONS, Rules, World, positive_int
+from fleet.envs.tasks import TaskSource
+from fleet.envs.world import ACTION_SPACES, MOTIONS, Rules, World, infos_from_arrays, positive_int
 
 __all__ = ["MOTIONS", "OBSERVATIONS", "WarehouseEnv", "env", "infos_from_arrays", "parallel_env", "raw_env"]
 
@@ -465,34 +465,6 @@ class WarehouseEnv(ParallelEnv):
 
             plt.close(self._figure[0])
             self._figure = None
-
-
-def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray],
-                      masks: np.ndarray | None = None) -> dict[str, dict]:
-    """The infos ``info_arrays`` came from: ``goal``, ``phase``,
-    ``tasks_completed``, ``collided``, ``busy``, ``delayed``, ``stopped``,
-    ``heading`` in the turn model and, given ``masks``, ``action_mask`` (the
-    env builds its own infos here, from the same arrays)."""
-    n = len(names)
-    goals = arrays["goal"]
-    goal_rc = warehouse.cells[np.maximum(goals, 0)].tolist()
-    has = (goals >= 0).tolist()
-    phases = arrays["phase"].tolist()
-    done, hit, busy = arrays["tasks_completed"].tolist(), arrays["collided"].tolist(), arrays["busy"].tolist()
-    zeros = [0] * n
-    delayed = arrays["delayed"].tolist() if "delayed" in arrays else zeros
-    stopped = arrays["stopped"].tolist() if "stopped" in arrays else zeros
-    out = {}
-    for j, name in enumerate(names):
-        out[name] = {"goal": tuple(goal_rc[j]) if has[j] else None, "phase": PHASES[phases[j]],
-                     "tasks_completed": done[j], "collided": hit[j], "busy": busy[j], "delayed": delayed[j],
-                     "stopped": stopped[j]}
-        if masks is not None:
-            out[name]["action_mask"] = masks[j]
-    if "heading" in arrays:
-        for name, h in zip(names, arrays["heading"].tolist(), strict=True):
-            out[name]["heading"] = HEADINGS[h]
-    return out
 
 
 def parallel_env(**kwargs: Any) -> WarehouseEnv:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from fleet.envs.dynamics import GOAL_REWARD, TURN_WAIT, WAIT
+from fleet.envs.dynamics import GOAL_REWARD, HEADINGS, TURN_WAIT, WAIT
 from fleet.envs.engines import step_moves, step_ticks
 from fleet.envs.errors import EnvError
 from fleet.envs.faults import FOREVER, FaultModel, Faults
@@ -40,7 +40,9 @@ from fleet.envs.maps import Cell, Kind, Warehouse, load_map
 from fleet.envs.starts import check_starts, draw_starts
 from fleet.envs.tasks import DROPPING, IDLE, PHASES, PICKING, TO_PICK, TaskSource, make_tasks
 
-__all__ = ["ACTION_SPACES", "MOTIONS", "RobotState", "Rules", "StepResult", "World", "positive_int"]
+__all__ = [
+    "ACTION_SPACES", "MOTIONS", "RobotState", "Rules", "StepResult", "World", "infos_from_arrays", "positive_int",
+]
 
 DONE = PHASES.index("done")
 MOTIONS = ("grid", "turn")
@@ -524,3 +526,32 @@ class World:
                 rc = self._s.rc[self._s.alive]
                 out[-1, rc[:, 0], rc[:, 1]] = self._s.heading[self._s.alive] + 1
         return out
+
+
+def infos_from_arrays(warehouse: Warehouse, names: Sequence[str], arrays: dict[str, np.ndarray],
+                      masks: np.ndarray | None = None) -> dict[str, dict]:
+    """The infos ``info_arrays`` came from: ``goal``, ``phase``,
+    ``tasks_completed``, ``collided``, ``busy``, ``delayed``, ``stopped``,
+    ``heading`` in the turn model and, given ``masks``, ``action_mask``: the
+    infos of ``fleet.envs.warehouse_v0``'s env, which builds its own here, from
+    ``World.info_arrays`` and ``World.action_masks``."""
+    n = len(names)
+    goals = arrays["goal"]
+    goal_rc = warehouse.cells[np.maximum(goals, 0)].tolist()
+    has = (goals >= 0).tolist()
+    phases = arrays["phase"].tolist()
+    done, hit, busy = arrays["tasks_completed"].tolist(), arrays["collided"].tolist(), arrays["busy"].tolist()
+    zeros = [0] * n
+    delayed = arrays["delayed"].tolist() if "delayed" in arrays else zeros
+    stopped = arrays["stopped"].tolist() if "stopped" in arrays else zeros
+    out = {}
+    for j, name in enumerate(names):
+        out[name] = {"goal": tuple(goal_rc[j]) if has[j] else None, "phase": PHASES[phases[j]],
+                     "tasks_completed": done[j], "collided": hit[j], "busy": busy[j], "delayed": delayed[j],
+                     "stopped": stopped[j]}
+        if masks is not None:
+            out[name]["action_mask"] = masks[j]
+    if "heading" in arrays:
+        for name, h in zip(names, arrays["heading"].tolist(), strict=True):
+            out[name]["heading"] = HEADINGS[h]
+    return out
