@@ -32,6 +32,7 @@ time (then they share the machine and its memory bandwidth: read the ratios).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
@@ -39,7 +40,12 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _report import print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
+    markdown,
+    print_columns,
+    print_verdicts,
+)
 from instances import TR23_RANDOM, write_instance
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--timeout", type=float, default=7200.0)
     ap.add_argument("--json", action="store_true")
+    add_markdown(ap)
     ap.add_argument("--lns-rate", action="store_true",
                     help="instead: the LNS's neighbourhoods a second on one thread and on two (the first --robots "
                          "size, from its state after --steps steps, default 50)")
@@ -189,11 +196,12 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"runs": out, "targets": [{"target": a, "met": b, "figure": c} for a, b, c in targets]},
                          indent=2))
         return 0
-    print_columns(["problem", "planner", "steps", "tasks/step", "stalls", "collisions", "ms mean/p99/max",
-                   "steps >10% over", "target", "lone-robot bound"], rows)
-    print("\nlone-robot bound: tasks a step if every robot were alone on the map, at full speed, turns counted "
-          "(fleet.planners.bfs.lone_tasks)\n")
-    print_verdicts(targets)
+    with markdown(args.markdown) if args.markdown else contextlib.nullcontext():
+        print_columns(["problem", "planner", "steps", "tasks/step", "stalls", "collisions", "ms mean/p99/max",
+                       "steps >10% over", "target", "lone-robot bound"], rows)
+        print("\nlone-robot bound: tasks a step if every robot were alone on the map, at full speed, turns counted "
+              "(fleet.planners.bfs.lone_tasks)\n")
+        print_verdicts(targets)
     return 0
 
 

@@ -71,7 +71,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
+    finish,
+    print_columns,
+    print_verdicts,
+)
 
 from fleet.envs.warehouse_v0 import parallel_env
 
@@ -380,6 +385,7 @@ def main(argv: list[str] | None = None) -> int:
         "--steps-scale", type=float, default=1.0, help="multiply the timed steps (e.g. 0.1 for a smoke run)"
     )
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if not args.steps_scale > 0:
         ap.error("--steps-scale must be positive")
@@ -436,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         for n in ROBOTS
     }
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

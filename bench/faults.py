@@ -50,7 +50,12 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
+    finish,
+    print_columns,
+    print_verdicts,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT.parent / "shared" / "maps" / "kiva-33x46.map"
@@ -170,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--responses", nargs="+", choices=RESPONSES, default=list(RESPONSES))
     ap.add_argument("--jobs", type=int, default=2, help="runs at a time (default 2; ms/step includes contention)")
     ap.add_argument("--json", action="store_true")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if not MAP.is_file():
         print(f"bench/faults.py needs {MAP} (the ../shared/maps/ folder beside the repository); it is absent, skipping")
@@ -188,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {"steps": args.steps, "seeds": args.seeds, "jobs": args.jobs, "cpus": os.cpu_count(),
            "seconds": time.perf_counter() - t0, "runs": runs}
     res["summary"] = summarise(runs)
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

@@ -46,23 +46,25 @@ Targets: maze-128-128-1 with 100 robots solved in at most 3 s (median, first
 solution); every instance solved within 10 s (the budget of ``fleet plan``).
 A miss prints ``MISSED`` and the script still exits 0.
 
-Needs: numpy, numba, networkx, the project; the peers' folder (default
-``../peers`` beside the repository), set by environment variables:
+Needs: numpy, numba, networkx, the project; ``../shared/maps/`` for the
+warehouse map and scenario; the peers, found only through environment
+variables:
 
-- ``FLEET_PEERS_MAPS`` (default ``../peers/maps``): ``maze-128-128-1.map``,
+- ``FLEET_PEER_MAPS``: a folder with ``maze-128-128-1.map`` and
   ``den520d.map`` (from lacam3's ``scripts/map/``);
-- ``FLEET_LACAM3`` (default ``../peers/lacam3/build/main``): the lacam3 binary;
-- ``FLEET_PEERS_SCEN`` (default ``../peers/scen``): where the random
-  instances are written for lacam3;
-- ``../shared/maps/`` for the warehouse map and scenario.
+- ``FLEET_LACAM3``: the lacam3 binary;
+- ``FLEET_PEERS_SCEN`` (optional): where the random instances are written
+  for lacam3 (default: a new temporary folder).
 
-Without the maps it says so and exits 0; without the binary it runs ours only.
-Building lacam3 (commit 1a269b7 of github.com/Kei18/lacam3, with its
-submodule p-ranav/argparse at 69dabd8 in ``third_party/argparse``)::
+Without the maps it says so, naming the variable, and exits 0; without the
+binary it runs ours only. Building lacam3 (commit 1a269b7 of
+github.com/Kei18/lacam3, with its submodule p-ranav/argparse at 69dabd8 in
+``third_party/argparse``), in folders of your choosing (LACAM3_SRC, MAPS)::
 
-    git clone --recursive https://github.com/Kei18/lacam3.git ../peers/lacam3   (or a snapshot, and argparse's)
-    bash bench/peers/build_lacam3.sh ../peers/lacam3 [ARGPARSE_SRC]
-    mkdir -p ../peers/maps && cp ../peers/lacam3/scripts/map/{maze-128-128-1,den520d}.map ../peers/maps/
+    git clone --recursive https://github.com/Kei18/lacam3.git LACAM3_SRC   (or a snapshot, and argparse's)
+    bash bench/peers/build_lacam3.sh LACAM3_SRC [ARGPARSE_SRC]
+    mkdir -p MAPS && cp LACAM3_SRC/scripts/map/{maze-128-128-1,den520d}.map MAPS/
+    export FLEET_LACAM3=LACAM3_SRC/build/main FLEET_PEER_MAPS=MAPS
 
 Run from the repository root::
 
@@ -78,6 +80,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,7 +90,15 @@ import networkx as nx
 import numba
 import numpy as np
 from _oracle import OBSTACLES, grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
-from _report import finish, print_columns, print_verdicts, spread  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
+    finish,
+    missing_peer,
+    peer,
+    print_columns,
+    print_verdicts,
+    spread,
+)
 
 from fleet.envs.maps import Warehouse, read_map
 from fleet.envs.scenarios import read_scen
@@ -95,9 +106,18 @@ from fleet.planners.lacam import lacam
 from fleet.planners.validate import PlanError, validate_paths
 
 ROOT = Path(__file__).resolve().parents[1].parent
-PEERS_MAPS = Path(os.environ.get("FLEET_PEERS_MAPS", ROOT / "peers" / "maps"))
-LACAM3 = Path(os.environ.get("FLEET_LACAM3", ROOT / "peers" / "lacam3" / "build" / "main"))
-PEERS_SCEN = Path(os.environ.get("FLEET_PEERS_SCEN", ROOT / "peers" / "scen"))
+PEERS_MAPS = peer("FLEET_PEER_MAPS") or Path("FLEET_PEER_MAPS-is-not-set")  # MovingAI maps beyond ../shared/maps
+LACAM3 = peer("FLEET_LACAM3")  # lacam3 binary (bench/peers/build_lacam3.sh), None where unset
+_SCEN: list[Path] = []
+
+
+def scen_dir() -> Path:
+    """Where the random instances are written for lacam3: ``$FLEET_PEERS_SCEN``, else a new temporary folder."""
+    if not _SCEN:
+        given = os.environ.get("FLEET_PEERS_SCEN", "").strip()
+        _SCEN.append(Path(given).expanduser() if given else Path(tempfile.mkdtemp(prefix="fleet-lacam-")))
+        _SCEN[0].mkdir(parents=True, exist_ok=True)
+    return _SCEN[0]
 SHARED_MAPS = ROOT / "shared" / "maps"
 TIME_LIMIT = 30.0  # seconds, ours and lacam3's
 RUNS = 3
@@ -244,7 +264,7 @@ def run_ours(inst: Instance, runs: int, cache: dict) -> dict[str, Any]:
     text = inst.map_path.read_text(encoding="utf-8")
     if inst.scen is None:
         starts, goals = random_agents(w, inst.n)
-        scen = PEERS_SCEN / f"{inst.map_path.stem}-random-{inst.n}-seed0.scen"
+        scen = scen_dir() / f"{inst.map_path.stem}-random-{inst.n}-seed0.scen"
         write_scen(w, starts, goals, scen)
     else:
         agents = read_scen(inst.scen)[: inst.n]
@@ -316,7 +336,7 @@ def run_peer(inst: Instance, scen: str, flags: list[str], runs: int, bound: int)
     """lacam3 on the instance, ``runs`` seeds; its figures from its log file."""
     res = []
     for k in range(runs):
-        out = PEERS_SCEN / "lacam3-result.txt"
+        out = scen_dir() / "lacam3-result.txt"
         cmd = [
             str(LACAM3),
             "-m",
@@ -437,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quick", action="store_true", help="maze and den520d N=100, one run, no lacam3 default run")
     ap.add_argument("--no-peer", action="store_true", help="ours only")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error("--runs must be positive")
@@ -448,18 +469,21 @@ def main(argv: list[str] | None = None) -> int:
         | {str(i.scen) for i in chosen if i.scen is not None and not i.scen.is_file()}
     )
     if missing:
-        print(f"bench/lacam.py needs {', '.join(missing)} (set FLEET_PEERS_MAPS; see its docstring); absent, skipping")
+        where = missing_peer("FLEET_PEER_MAPS", "a folder with maze-128-128-1.map and den520d.map") \
+            if PEERS_MAPS.name.endswith("-is-not-set") else f"{', '.join(missing)} absent; skipped"
+        print(f"bench/lacam.py needs its maps (see its docstring): {where}")
         return 0
-    peer = not args.no_peer and LACAM3.is_file() and os.access(LACAM3, os.X_OK)
+    peer = not args.no_peer and LACAM3 is not None and LACAM3.is_file() and os.access(LACAM3, os.X_OK)
     res: dict[str, Any] = {
         "runs": args.runs,
         "quick": args.quick,
         "time_limit": TIME_LIMIT,
-        "lacam3": str(LACAM3) if peer else f"not run ({'--no-peer' if args.no_peer else f'no binary at {LACAM3}'})",
+        "lacam3": str(LACAM3) if peer else f"not run ({'--no-peer' if args.no_peer else '$FLEET_LACAM3 unset'})",
         "instances": {},
     }
     if not peer and not args.no_peer:
-        log(f"bench/lacam.py: no lacam3 binary at {LACAM3} (set FLEET_LACAM3); running ours only")
+        log(f"bench/lacam.py: {missing_peer('FLEET_LACAM3', 'the lacam3 binary (bench/peers/build_lacam3.sh)')}; "
+            "running ours only")
     cache: dict = {}
     try:
         for inst in chosen:
@@ -475,7 +499,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"CORRECTNESS FAILURE: {exc}", file=sys.stderr)
         return 1
     res["numba_load_seconds"] = {str(k): v for k, v in cache.items()}
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

@@ -61,7 +61,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
 from fleet.envs.maps import Warehouse, read_map
 from fleet.planners.qlearning import QTable
@@ -248,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=PROCESSES,
                     help=f"worker processes (default {PROCESSES}; 2 inflates ms/step through contention)")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if args.steps < 1 or args.seeds < 1 or min(args.robots) < 1:
         ap.error("--steps, --seeds and --robots must be positive")
@@ -274,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs": runs,
     }
     res["summary"] = summarise(runs, read_map(path))
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

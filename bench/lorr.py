@@ -29,10 +29,18 @@ runs fleet alone where it is not built) and then with fleet, the Start-Kit
 run's own delays replayed (its ``delayIntervals``, as scripted delays), and
 prints tasks finished by each, fleet's planning calls (the Start-Kit's limit
 per call is its ``planCommTimeLimit``, 1 s), errors and collisions. fleet's
-output file (``--lorr-output``) is checked by the decoder that
-``$FLEET_STARTKIT_DECODER`` names, where it is set (a decoder written from the Start-Kit's source: events on
-their errand cells, delayed ticks waits). Target: at least 1.25 times the
-Start-Kit's tasks, zero errors, every call inside 1 s.
+output file (``--lorr-output``) is checked by ``fleet.logs.lorr_output.check_output``,
+which replays it by the Start-Kit's rules (free cells, no two robots on one
+cell, events on their errand cells, delayed ticks waits). Target: at least
+1.25 times the Start-Kit's tasks, zero errors, every call inside 1 s.
+
+The peers are found only through environment variables, each built by a
+script of ``bench/peers/`` from a source folder you fetch yourself (see
+``bench/README.md``): ``FLEET_STARTKIT`` the 2026 Start-Kit's ``lifelong``
+(``bench/peers/build_startkit.sh``), ``FLEET_STARTKIT2023`` the 2023 one,
+patched to replay outputs (``bench/peers/build_startkit2023.sh``). Where one
+is unset the script says so, names the variable and runs fleet alone.
+``--markdown FILE.md`` writes the result table as Markdown too.
 
 ``--jobs 2`` runs two problems at a time (each run is single-threaded, so two
 share this 2-core machine about fairly, but memory bandwidth is shared: the
@@ -48,6 +56,8 @@ Run from the repository root::
         warehouse_large_2000 warehouse_large_8000 sortation_large_2000 sortation_large_8000 --jobs 2
     python bench/lorr.py --start-kit                       # fulfill-example_2500, 1500 ticks (about 5 minutes)
     python bench/lorr.py --problems warehouse_small_200 --steps 200   # a quick one
+    FLEET_STARTKIT2023=SK23/build/lifelong python bench/lorr.py --motion turn --replay \\
+        --problems warehouse_small_50 --steps 100                  # the 2023 Start-Kit replays fleet's output
 """
 
 from __future__ import annotations
@@ -63,6 +73,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
     finish,
     missing_peer,
     peer,
@@ -148,6 +159,7 @@ def run(name: str, steps: int, timeout: float, motion: str = "grid", memory: str
         return {"name": name, "error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "failed"}
     res = {"name": name, **json.loads(done.stdout.strip().splitlines()[-1])}
     if out is not None:
+        res["output_check"] = output_check(path, out)
         res["replay"] = replay_2023(path, out, steps, timeout)
     return res
 
@@ -165,11 +177,14 @@ def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
     ``plan(int, std::vector<Action>&)``, so the kit's own A* runs instead
     and nothing is written. Built with those two fixed (the override, the
     key) and an ``--evaluationOutput`` option that saves the replay with the
-    kit's own ``saveResults``, it replays the file's plannerPaths through the
-    kit's unchanged simulator (point ``FLEET_STARTKIT2023`` at that binary)."""
+    kit's own ``saveResults`` (``bench/peers/startkit2023.patch``, applied by
+    ``bench/peers/build_startkit2023.sh``), it replays the file's plannerPaths
+    through the kit's unchanged simulator (point ``FLEET_STARTKIT2023`` at
+    that binary)."""
     binary = peer(REPLAY_2023)
     if binary is None:
-        return {"error": missing_peer(REPLAY_2023, "the 2023 Start-Kit built for replays")}
+        return {"skipped": missing_peer(REPLAY_2023, "the 2023 Start-Kit built for replays "
+                                        "(bench/peers/build_startkit2023.sh)")}
     again = out.with_name(out.stem + ".replayed.json")
     try:
         subprocess.run([str(binary), "-i", str(problem), "-o", str(out), "--evaluationMode", "true",
@@ -188,20 +203,13 @@ def replay_2023(problem: Path, out: Path, steps: int, timeout: float) -> dict:
 # ------------------------------------------------- 2026, beside the Start-Kit
 LORR26 = ROOT.parent / "shared" / "lorr" / "2026"
 START_KIT = "FLEET_STARTKIT"  # the variable naming the 2026 Start-Kit's lifelong binary
-DECODER = "FLEET_STARTKIT_DECODER"  # the variable naming a decoder of the Start-Kit's output
 RATIO = 1.25  # the issue's target: fleet finishes at least 1.25 times the Start-Kit's tasks
 CALL_LIMIT_MS = 1000.0  # the Start-Kit's planCommTimeLimit (its default)
 BUILD = """{missing}
-The Start-Kit (github.com/MAPF-Competition/Start-Kit, tag v3.1.0, MIT) builds outside the project,
-in a folder of your choosing (PEERS below), and FLEET_STARTKIT then names its binary:
-    git clone https://github.com/MAPF-Competition/Start-Kit PEERS/startkit   (or the fetch tool's snapshot)
-    apt-get install -y libboost-program-options-dev libboost-system-dev libboost-filesystem-dev libboost-log-dev
-    python -m venv PEERS/venv && PEERS/venv/bin/pip install pybind11
-    cd PEERS/startkit && cmake -B build . -DCMAKE_BUILD_TYPE=Release \\
-        -Dpybind11_DIR=$(PEERS/venv/bin/python -c 'import pybind11; print(pybind11.get_cmake_dir())') \\
-        -DPYTHON_EXECUTABLE=PEERS/venv/bin/python
-    make -C build -j2 lifelong
-    export FLEET_STARTKIT=PEERS/startkit/build/lifelong"""
+The Start-Kit (github.com/MAPF-Competition/Start-Kit, tag v3.1.0, MIT) builds outside the project, from a
+source folder of your choosing (SK below; a clone, or `git archive v3.1.0` of one):
+    bash bench/peers/build_startkit.sh SK
+    export FLEET_STARTKIT=SK/build/lifelong"""
 
 _RUN26 = """
 import json, resource, sys, time
@@ -249,7 +257,18 @@ def start_kit(binary: Path, problem: Path, ticks: int, out: Path, timeout: float
             "calls": done.stdout.count("planner returns")}
 
 
-def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) -> int:
+def output_check(problem: Path, output: Path) -> list[str]:
+    """fleet's output file checked by the Start-Kit's rules
+    (``fleet.logs.lorr_output.check_output``): one line a problem, or one
+    line saying there is none."""
+    from fleet.envs.lorr import read_problem
+    from fleet.logs.lorr_output import check_output
+
+    problems = check_output(json.loads(output.read_text()), read_problem(problem).warehouse)
+    return problems or ["no problem: free cells, no two robots on one cell, events on their errands, delays waited"]
+
+
+def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool, markdown: Path | None = None) -> int:
     """fleet beside the Start-Kit's default planner on a 2026 problem: same ticks, same delays."""
     problem = LORR26 / f"{name}.json"
     if not problem.exists():
@@ -271,11 +290,7 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
         fl = {"error": (done.stderr.strip().splitlines() or ["failed"])[-1]}
     else:
         fl = json.loads(done.stdout.strip().splitlines()[-1])
-    check = None
-    decoder = peer(DECODER)
-    if "error" not in fl and decoder is not None:  # the Start-Kit's rules, read from its source: events, delays
-        c = subprocess.run([sys.executable, str(decoder), str(fleet_out)], capture_output=True, text=True)
-        check = c.stdout.strip().splitlines()[-3:] if c.returncode == 0 else [c.stderr.strip()[-200:]]
+    check = output_check(problem, fleet_out) if "error" not in fl else None
     res = {"problem": name, "ticks": ticks, "start_kit": sk, "fleet": fl, "same_delays": same,
            "output": str(fleet_out), "output_check": check}
     targets = []
@@ -285,6 +300,8 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
         targets.append(("zero errors, zero collisions, no stall", fl["errors"] == 0 and fl["collisions"] == 0
                         and fl["deadlocks"] == 0, f"{fl['errors']} errors, {fl['collisions']} collisions, "
                         f"{fl['deadlocks']} deadlock breaks"))
+        targets.append(("the output obeys the Start-Kit's rules", check is not None and check[0].startswith("no "),
+                        f"{len(check)} problem(s)" if check and not check[0].startswith("no ") else "none"))
         targets.append((f"every planning call <= {CALL_LIMIT_MS:g} ms", fl["calls_over_limit"] == 0,
                         f"{fl['calls']} calls, mean {fl['call_ms_mean']:.0f} ms, longest {fl['call_ms_max']:.0f} ms"))
         if same:
@@ -307,15 +324,50 @@ def versus(name: str, ticks: int, timeout: float, memory: str, as_json: bool) ->
         delays = "the Start-Kit run's own, replayed" if res["same_delays"] else "fleet's draw of the delayConfig"
         print(f"\n{res['problem']}, {res['ticks']} ticks; delays: {delays}; fleet's output: {res['output']}")
         if res["output_check"]:
-            print("fleet's output, checked by the Start-Kit's rules ($" + DECODER + "):")
+            print("fleet's output, checked by the Start-Kit's rules (fleet.logs.lorr_output.check_output):")
             for line in res["output_check"]:
                 print("    " + line)
         print("the Start-Kit v3.1.0 cannot read an output back: its --evaluationMode was removed (not listed by "
               "--help, refused as an unknown option)")
         print_verdicts(targets)
 
-    finish(res, targets, table, as_json)
+    finish(res, targets, table, as_json, markdown)
     return 0 if "error" not in fl else 1
+
+
+def run_targets(runs: list[dict], step_budget: float | None) -> list:
+    """The verdicts of the 2023 runs: each run's collisions and stalls, its share of the best known,
+    its steps against the step budget, its output's check and replay, its ms per step at scale."""
+    targets = []
+    for r in runs:
+        if "error" in r:
+            targets.append((f"{r['name']}: runs", False, r["error"]))
+            continue
+        targets.append((f"{r['name']}: zero collisions, no stall", r["collisions"] == 0 and r["deadlocks"] == 0,
+                        f"{r['collisions']} collisions, {r['deadlocks']} deadlock breaks"))
+        if "best_known" in r and r["best_known_steps"] == r["steps"]:
+            targets.append((f"{r['name']}: above the best known ({r['best_known']:,})", r["tasks"] > r["best_known"],
+                            f"{r['tasks']:,} tasks, {r['tasks'] / r['best_known']:.1%}"))
+        if step_budget:
+            limit = 1.1 * step_budget * 1000
+            targets.append((f"{r['name']}: 99th percentile step <= {limit:.0f} ms", r["ms_per_step_p99"] <= limit,
+                            f"{r['ms_per_step_p99']:.0f} ms (longest {r['ms_per_step_max']:.0f} ms)"))
+        if "output_check" in r:
+            ok = r["output_check"][0].startswith("no ")
+            targets.append((f"{r['name']}: the output obeys the Start-Kit's rules", ok,
+                            "none" if ok else "; ".join(r["output_check"][:3])))
+        rp = r.get("replay")
+        if rp is not None and "skipped" in rp:
+            print(f"{r['name']}: {rp['skipped']}")
+        elif rp is not None:
+            ok = "error" not in rp and not rp["differ"] and rp["AllValid"] == "Yes"
+            targets.append((f"{r['name']}: the 2023 Start-Kit replays fleet's output", ok, rp.get("error") or
+                            f"AllValid {rp['AllValid']}, numTaskFinished {rp['numTaskFinished']} (fleet's "
+                            f"{rp['fleet_numTaskFinished']}), fields that differ: {', '.join(rp['differ']) or 'none'}"))
+        if r["robots"] >= LIMIT_ROBOTS:
+            targets.append((f"{r['name']}: <= {MS_LIMIT:g} ms per step", r["ms_per_step"] <= MS_LIMIT,
+                            f"{r['ms_per_step']:.0f} ms mean, longest {r['ms_per_step_max']:.0f} ms"))
+    return targets
 
 
 def main() -> int:
@@ -340,9 +392,10 @@ def main() -> int:
                     help="a best-known.tsv (../shared/lorr/2023-test/): runs its instances (unless --problems is "
                          "given) and prints each run's share of the best known")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args()
     if args.start_kit:
-        return versus(args.start_kit, args.ticks, args.timeout, args.route_memory, args.json)
+        return versus(args.start_kit, args.ticks, args.timeout, args.route_memory, args.json, args.markdown)
     best = {}
     if args.best_known is not None:
         if not args.best_known.exists():
@@ -364,29 +417,7 @@ def main() -> int:
             r["best_known_steps"] = int(b.get("steps") or 0)
     res = {"steps": args.steps, "jobs": args.jobs, "motion": args.motion, "step_budget": args.step_budget,
            "runs": runs}
-    targets = []
-    for r in runs:
-        if "error" in r:
-            targets.append((f"{r['name']}: runs", False, r["error"]))
-            continue
-        targets.append((f"{r['name']}: zero collisions, no stall", r["collisions"] == 0 and r["deadlocks"] == 0,
-                        f"{r['collisions']} collisions, {r['deadlocks']} deadlock breaks"))
-        if "best_known" in r and r["best_known_steps"] == r["steps"]:
-            targets.append((f"{r['name']}: above the best known ({r['best_known']:,})", r["tasks"] > r["best_known"],
-                            f"{r['tasks']:,} tasks, {r['tasks'] / r['best_known']:.1%}"))
-        if args.step_budget:
-            limit = 1.1 * args.step_budget * 1000
-            targets.append((f"{r['name']}: 99th percentile step <= {limit:.0f} ms", r["ms_per_step_p99"] <= limit,
-                            f"{r['ms_per_step_p99']:.0f} ms (longest {r['ms_per_step_max']:.0f} ms)"))
-        rp = r.get("replay")
-        if rp is not None:
-            ok = "error" not in rp and not rp["differ"] and rp["AllValid"] == "Yes"
-            targets.append((f"{r['name']}: the 2023 Start-Kit replays fleet's output", ok, rp.get("error") or
-                            f"AllValid {rp['AllValid']}, numTaskFinished {rp['numTaskFinished']} (fleet's "
-                            f"{rp['fleet_numTaskFinished']}), fields that differ: {', '.join(rp['differ']) or 'none'}"))
-        if r["robots"] >= LIMIT_ROBOTS:
-            targets.append((f"{r['name']}: <= {MS_LIMIT:g} ms per step", r["ms_per_step"] <= MS_LIMIT,
-                            f"{r['ms_per_step']:.0f} ms mean, longest {r['ms_per_step_max']:.0f} ms"))
+    targets = run_targets(runs, args.step_budget)
 
     def share(r: dict, of: str) -> str:
         if r.get(of) is None:
@@ -408,7 +439,7 @@ def main() -> int:
               f"each robot would finish alone on the map at full speed, turns counted (fleet.planners.bfs.lone_tasks)")
         print_verdicts(targets)
 
-    finish(res, targets, table, args.json)
+    finish(res, targets, table, args.json, args.markdown)
     return 1 if any("error" in r for r in runs) else 0
 
 

@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
     finish,
     peer,
     print_columns,
@@ -305,6 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N = 1,000 and 2,000, den520d and maze only")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     ap.add_argument("--worker", nargs=5, metavar=("MAP", "SCEN", "N", "SECONDS", "SHARE"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -333,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     if not res["instances"]:
         print("bench/oneshot.py: no maps found (../shared/maps/ and $FLEET_PEER_MAPS); skipping")
         return 0
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

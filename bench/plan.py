@@ -60,7 +60,12 @@ from typing import Any
 
 import networkx as nx
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
-from _report import finish, print_columns, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import (  # bench/ is on sys.path when a script in it runs
+    add_markdown,
+    finish,
+    print_columns,
+    print_verdicts,
+)
 
 from fleet.envs.maps import Cell, Warehouse, read_map
 from fleet.envs.scenarios import read_scen
@@ -351,6 +356,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="only warehouse N=50 and N=100")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if not MAPS_DIR.is_dir():
         print(
@@ -366,7 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     except CorrectnessError as exc:
         print(f"CORRECTNESS FAILURE: {exc}", file=sys.stderr)
         return 1
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

@@ -52,7 +52,7 @@ from typing import Any
 import networkx as nx
 import numpy as np
 from _oracle import grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
-from _report import finish, print_verdicts  # bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_verdicts  # bench/ is on sys.path when a script in it runs
 
 from fleet.envs.maps import Cell, Warehouse, load_map, read_map
 from fleet.planners.qlearning import QTable, RouteError, train
@@ -569,6 +569,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=15, help="seeds for the seed map (0..N-1), default 15")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error("--runs must be at least 1")
@@ -583,7 +584,7 @@ def main(argv: list[str] | None = None) -> int:
     except (CorrectnessError, RouteError) as exc:
         print(f"CORRECTNESS FAILURE: {exc}", file=sys.stderr)
         return 1
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":

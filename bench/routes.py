@@ -47,7 +47,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
-from _report import finish, print_verdicts
+from _report import add_markdown, finish, print_verdicts
 
 from fleet.envs.maps import read_map
 from fleet.planners.routes import RouteTable
@@ -106,6 +106,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--baseline", action="store_true", help="also time the dense sweep on warehouse-10-20")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args()
     res: dict = {"issue": ISSUE}
     targets = []
@@ -179,7 +180,7 @@ def main() -> int:
         print()
         print_verdicts(targets)
 
-    finish(res, targets, table_, args.json)
+    finish(res, targets, table_, args.json, args.markdown)
     if failures:
         print(f"correctness failure: {failures} route lengths differ from BFS", file=sys.stderr)
         return 1

@@ -32,8 +32,9 @@ snapshot (its weight files are missing).
 
 WPPL is built outside the project (none of its code is in this repository),
 by ``bench/peers/build_wppl.sh``; point ``--wppl`` or ``FLEET_WPPL`` at the
-source folder it makes (default ``../peers/wppl`` beside the repository).
-Where it is not built the script says how to build it and exits 0.
+source folder it makes (nothing is looked for elsewhere). Where neither is
+given, or it is not built, the script says how to build it, naming the
+variable, and exits 0.
 
 Run from the repository root::
 
@@ -56,14 +57,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from _report import print_columns  # bench/ is on sys.path when a script in it runs
+from _report import missing_peer, peer, print_columns  # bench/ is on sys.path when a script in it runs
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_WPPL = ROOT.parent / "peers" / "wppl"
 STEPS = 1000
 PLAN_TIME_LIMIT = 1  # s per step: the competition's limit (WPPL's own cutoff is 0.95 s, in its configs)
 BYTES_PER_CELL_PAIR = 20  # its distance tables: a float per pair, and 4 orientations x a float per pair
-BUILD = """WPPL is not built at {path} (no {binary}).
+BUILD = """{missing}
 Build it outside the project, into a scratch folder of your choosing (nothing of it is committed):
     bash bench/peers/build_wppl.sh CODE_ARCHIVE_GIT_DIR PEERS_DIR
         (CODE_ARCHIVE_GIT_DIR: a git dir of github.com/MAPF-Competition/Code-Archive, a bare one is fine;
@@ -172,18 +172,21 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("problems", nargs="+", type=Path, help="LoRR 2023 problem files (JSON)")
     ap.add_argument("--steps", type=int, default=STEPS, help=f"steps per run (default {STEPS})")
-    ap.add_argument("--wppl", type=Path, default=Path(os.environ.get("FLEET_WPPL", DEFAULT_WPPL)),
-                    help="WPPL's built source folder (default $FLEET_WPPL, else ../peers/wppl)")
+    ap.add_argument("--wppl", type=Path, default=peer("FLEET_WPPL"),
+                    help="WPPL's built source folder (default $FLEET_WPPL)")
     ap.add_argument("--threads", type=int, default=1, help="OpenMP threads for WPPL (default 1: one core)")
     ap.add_argument("--timeout", type=float, default=3600.0, help="seconds before a run is stopped (default 3600)")
     ap.add_argument("--memory", type=float, default=16.0, help="address-space cap per run, GiB (default 16)")
     ap.add_argument("--out", type=Path, help="keep WPPL's output files in this folder")
     ap.add_argument("--json", action="store_true", help="print the runs as a JSON list")
     args = ap.parse_args()
+    if args.wppl is None:
+        print(BUILD.format(missing=missing_peer("FLEET_WPPL", "WPPL's built source folder (or give --wppl)")))
+        return 0
     wppl = args.wppl.resolve()
     binary = wppl / "build" / "lifelong"
     if not binary.exists():
-        print(BUILD.format(path=wppl, binary=binary))
+        print(BUILD.format(missing=f"WPPL is not built at {wppl} (no {binary}); skipped"))
         return 0
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
