@@ -9,8 +9,10 @@ import io
 import json
 import os
 import platform
+import re
 import shlex
 import sys
+import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
@@ -149,12 +151,23 @@ def _render(blocks: list, command: str, when: str) -> str:
             missed = sum(1 for _, ok, _ in targets if not ok)
             out += ["", f"Targets met: {len(targets) - missed} of {len(targets)}{note}.", ""]
         else:
-            for line in block[1].splitlines():
-                if line.strip():
-                    out += [line.strip().replace("|", "\\|"), ""]
+            for para in re.split(r"\n\s*\n", block[1].strip("\n")):
+                lines = para.splitlines()
+                if any("  " in line.strip() for line in lines):  # laid out in columns: kept as it is
+                    out += ["```text", *lines, "```", ""]
+                else:
+                    out += [x for line in lines if line.strip() for x in (line.strip().replace("|", "\\|"), "")]
     while out and not out[-1]:
         out.pop()
-    return "\n".join(out) + "\n"
+    return _no_machine_paths("\n".join(out) + "\n")
+
+
+def _no_machine_paths(text: str) -> str:
+    """This machine's folders, as a reader elsewhere would write them: the
+    repository as ``.``, the temporary folder as ``$TMPDIR``, home as ``~``."""
+    for folder, name in ((Path.cwd(), "."), (Path(tempfile.gettempdir()), "$TMPDIR"), (Path.home(), "~")):
+        text = text.replace(str(folder.resolve()) + os.sep, name + "/")
+    return text
 
 
 @contextlib.contextmanager
