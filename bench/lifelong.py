@@ -14,7 +14,7 @@ Protocol, per robot count (60, 100, 140, 200) and seed (0 .. ``--seeds`` - 1):
   reaches it gets the next;
 - throughput = tasks finished / steps; ms per step = the scheduler's time
   (``SimResult.ms_per_step``, the env's own step not included); share of
-  free flow = throughput / ``fleet.sim._free_flow(w, robots)`` (robots / the
+  free flow = throughput / ``fleet.sim.free_flow(w, robots)`` (robots / the
   mean BFS distance between distinct endpoints; the issue gives robots / 22.8);
 - collisions come from the env; "deadlocks broken" counts the scheduler's
   jam breaks (more than half the fleet without progress over 20 steps); a run
@@ -66,7 +66,7 @@ from _report import add_markdown, finish, print_results, spread  # bench/ is on 
 from fleet.envs.maps import Warehouse, read_map
 from fleet.planners.qlearning import QTable
 from fleet.planners.validate import PlanError
-from fleet.sim import _free_flow, goal_table, simulate
+from fleet.sim import free_flow, goal_table, simulate
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 MAP_NAME = "kiva-33x46.map"
@@ -148,7 +148,7 @@ def summarise(runs: list[dict[str, Any]], w: Warehouse) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for n in sorted({r["robots"] for r in runs}):
         mine = [r for r in runs if r["robots"] == n]
-        ff = _free_flow(w, n)
+        ff = free_flow(w, n)
         out[str(n)] = {
             "throughput": med([r["throughput"] for r in mine]),
             "ms_per_step": med([r["ms_per_step"] for r in mine]),
@@ -229,7 +229,7 @@ def print_table(res: dict[str, Any]) -> None:
         f"(goal_table, {res['table_seconds']:.2f} s to build); {res['processes']} run(s) at a time on {res['cpus']} "
         "CPUs (with 2 at a time, ms/step includes their contention)"
     )
-    print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim._free_flow); issue's beside it")
+    print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim.free_flow); issue's beside it")
     print("peers: the issue's figures (1000 steps), measured on this machine by its author\n")
     print_results(head, rows, targets(res), res["steps"], STEPS)
 
