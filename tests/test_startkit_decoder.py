@@ -11,19 +11,21 @@ from __future__ import annotations
 
 import copy
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from fleet.envs.lorr import LoRRPool, LoRRTasks, read_problem
+from fleet.envs.lorr import read_problem
 from fleet.envs.maps import parse_map
 from fleet.logs import RecordingError
 from fleet.logs.lorr_output import HEADINGS, check_output, decode_paths
 from fleet.logs.reader import iter_steps
-from fleet.sim import simulate
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "lorr"
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "lorr"
 PROBLEM_2023 = SHARED / "2023" / "warehouse_small_50.json"
 PROBLEM_2026 = SHARED / "2026" / "fulfill-example_2500.json"
 
@@ -96,6 +98,15 @@ def test_bad_files_say_what_is_wrong(out, match):
 
 
 # ------------------------------------------------ fleet's runs, against the MCAP
+def _simulate(problem: Path, folder: Path, *length: str) -> dict:
+    """``fleet simulate --problem`` recording to ``folder/run.mcap`` and writing ``folder/out.json``: the output."""
+    done = subprocess.run([sys.executable, "-m", "fleet", "simulate", "--problem", str(problem), *length,
+                           "--record", str(folder / "run.mcap"), "--lorr-output", str(folder / "out.json")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return json.loads((folder / "out.json").read_text())
+
+
 def _recorded(mcap: Path, k: int, robots: int) -> tuple[list[int], np.ndarray]:
     """The MCAP's steps and ``(steps, robots, 3)`` ``(row, col, Start-Kit heading)``."""
     steps, states = [], []
@@ -118,9 +129,7 @@ def _assert_matches_recording(out: dict, mcap: Path, robots: int) -> None:
 @pytest.mark.skipif(not PROBLEM_2023.exists(), reason=f"{PROBLEM_2023} is absent")
 def test_a_2023_run_decodes_to_its_recording(tmp_path):
     p = read_problem(PROBLEM_2023)
-    simulate(p.warehouse, p.team_size, 40, tasks=LoRRTasks(p), starts=p.start_cells, motion="turn",
-             record=tmp_path / "run.mcap", lorr_output=tmp_path / "out.json")
-    out = json.loads((tmp_path / "out.json").read_text())
+    out = _simulate(PROBLEM_2023, tmp_path, "--steps", "40")
     assert "version" not in out and out["actualPaths"][0].count(",") == 39
     _assert_matches_recording(out, tmp_path / "run.mcap", p.team_size)
     assert check_output(out, p.warehouse) == []
@@ -130,10 +139,7 @@ def test_a_2023_run_decodes_to_its_recording(tmp_path):
 @pytest.mark.skipif(not PROBLEM_2026.exists(), reason=f"{PROBLEM_2026} is absent")
 def test_the_2026_example_decodes_to_its_recording(tmp_path):
     p = read_problem(PROBLEM_2026)
-    simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=tmp_path / "run.mcap",
-                 motion="turn", agent_counter=p.agent_counter, ticks=24, faults=p.fault_model(),
-                 lorr_output=tmp_path / "out.json")
-    out = json.loads((tmp_path / "out.json").read_text())
+    out = _simulate(PROBLEM_2026, tmp_path, "--ticks", "24")
     assert out["agentMaxCounter"] == 3 and out["makespan"] == 24
     _assert_matches_recording(out, tmp_path / "run.mcap", p.team_size)
     assert check_output(out, p.warehouse) == []
@@ -161,10 +167,8 @@ def _tiny_2026(tmp_path: Path) -> Path:
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("tiny")
-    p = read_problem(_tiny_2026(tmp))
-    simulate(p.warehouse, p.team_size, 0, tasks=LoRRPool(p), starts=p.start_cells, record=tmp / "run.mcap",
-             motion="turn", agent_counter=3, ticks=330, faults=p.fault_model(), lorr_output=tmp / "out.json")
-    return json.loads((tmp / "out.json").read_text()), tmp / "run.mcap", p
+    problem = _tiny_2026(tmp)
+    return _simulate(problem, tmp, "--ticks", "330"), tmp / "run.mcap", read_problem(problem)
 
 
 def test_a_long_2026_run_decodes_across_segments(tiny_run):
