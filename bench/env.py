@@ -46,6 +46,8 @@ pogema==1.4.0``, which needs PyPI); if that fails it prints ``POGEMA: not
 available (reason)`` and reports ours beside the published figures only. The
 POGEMA measurement is a small script run in that venv by ``subprocess``,
 after ours, so the two never share the CPU; it prints JSON for this script.
+``bench/peers/build_pogema.sh VENV`` makes such a venv ahead, anywhere
+(then ``export POGEMA_VENV=VENV``).
 
 Needs: numpy and the project (``envs``); ``../shared/maps/`` beside the
 repository (without it the script says so and exits 0).

@@ -24,8 +24,8 @@ Protocol, per instance:
   where the target is a ratio, the first plan (``improve=0``) where it is
   "solved"; every plan is checked by ``fleet.planners.validate.validate_paths``
   and its sum of costs recomputed from the paths;
-- lacam3 (C++, ``$FLEET_LACAM3`` names its binary,
-  if built; its first solution, as the issue quotes it) runs on the same
+- lacam3 (C++, ``$FLEET_LACAM3`` names its binary, built by
+  ``bench/peers/build_lacam3.sh``, where set; its first solution, as the issue quotes it) runs on the same
   ``.scen`` files in the same run, under the same timeout, killed above 4
   GB of resident memory (an address-space cap refuses its threads' stacks);
   the issue's figures are printed beside it.
