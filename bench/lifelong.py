@@ -14,7 +14,7 @@ Protocol, per robot count (60, 100, 140, 200) and seed (0 .. ``--seeds`` - 1):
   reaches it gets the next;
 - throughput = tasks finished / steps; ms per step = the scheduler's time
   (``SimResult.ms_per_step``, the env's own step not included); share of
-  free flow = throughput / ``fleet.sim._free_flow(w, robots)`` (robots / the
+  free flow = throughput / ``fleet.sim.free_flow(w, robots)`` (robots / the
   mean BFS distance between distinct endpoints; the issue gives robots / 22.8);
 - collisions come from the env; "deadlocks broken" counts the scheduler's
   jam breaks (more than half the fleet without progress over 20 steps); a run
@@ -61,12 +61,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
 from fleet.envs.maps import Warehouse, read_map
 from fleet.planners.qlearning import QTable
 from fleet.planners.validate import PlanError
-from fleet.sim import _free_flow, goal_table, simulate
+from fleet.sim import free_flow, goal_table, simulate
 
 MAPS_DIR = Path(__file__).resolve().parents[1].parent / "shared" / "maps"
 MAP_NAME = "kiva-33x46.map"
@@ -148,7 +148,7 @@ def summarise(runs: list[dict[str, Any]], w: Warehouse) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for n in sorted({r["robots"] for r in runs}):
         mine = [r for r in runs if r["robots"] == n]
-        ff = _free_flow(w, n)
+        ff = free_flow(w, n)
         out[str(n)] = {
             "throughput": med([r["throughput"] for r in mine]),
             "ms_per_step": med([r["ms_per_step"] for r in mine]),
@@ -229,7 +229,7 @@ def print_table(res: dict[str, Any]) -> None:
         f"(goal_table, {res['table_seconds']:.2f} s to build); {res['processes']} run(s) at a time on {res['cpus']} "
         "CPUs (with 2 at a time, ms/step includes their contention)"
     )
-    print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim._free_flow); issue's beside it")
+    print("free-flow bound: robots / mean BFS distance between endpoints (fleet.sim.free_flow); issue's beside it")
     print("peers: the issue's figures (1000 steps), measured on this machine by its author\n")
     print_results(head, rows, targets(res), res["steps"], STEPS)
 
@@ -248,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=PROCESSES,
                     help=f"worker processes (default {PROCESSES}; 2 inflates ms/step through contention)")
     ap.add_argument("--json", action="store_true", help="print every figure as one JSON object")
+    add_markdown(ap)
     args = ap.parse_args(argv)
     if args.steps < 1 or args.seeds < 1 or min(args.robots) < 1:
         ap.error("--steps, --seeds and --robots must be positive")
@@ -274,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs": runs,
     }
     res["summary"] = summarise(runs, read_map(path))
-    return finish(res, targets(res), print_table, args.json)
+    return finish(res, targets(res), print_table, args.json, args.markdown)
 
 
 if __name__ == "__main__":
