@@ -90,5 +90,10 @@ nav:
       - fleet.logs: reference/api/logs.md
   - Benchmarks:
       - Benchmark scripts: benchmarks/index.md
+      - "Results: Q-learning": benchmarks/qlearning.md
+      - "Results: one-shot plans": benchmarks/plan.md
+      - "Results: lifelong throughput": benchmarks/lifelong.md
+      - "Results: route tables": benchmarks/routes.md
+      - "Results: environment speed": benchmarks/env.md
       - Rebuilding the peers: peers.md
   - Development: development.md

@@ -16,7 +16,7 @@ import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-__all__ = ["add_markdown", "finish", "machine", "markdown", "missing_peer", "peer", "print_verdicts"]
+__all__ = ["add_markdown", "finish", "machine", "markdown", "missing_peer", "peer", "print_verdicts", "ran"]
 
 Target = tuple[str, bool, str]  # (target, met, figure)
 
@@ -40,6 +40,14 @@ def _block(*block) -> Iterator[None]:
         yield
     finally:
         _muted = False
+
+
+def ran(res: dict, instances: Sequence) -> Iterator[tuple]:
+    """``(instance, its result)`` for every instance in ``res["instances"]``, in ``instances``' order."""
+    for inst in instances:
+        r = res["instances"].get(inst.name)
+        if r is not None:
+            yield inst, r
 
 
 def print_columns(head: Sequence[str], rows: Sequence[Sequence[str]]) -> None:

@@ -40,12 +40,8 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    markdown,
-    print_columns,
-    print_verdicts,
-)
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, markdown, print_columns, print_verdicts
 from instances import TR23_RANDOM, write_instance
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,14 +51,14 @@ TARGET = {200: 6.1, 400: 7.4, 600: 5.9, 800: 3.0}
 _RUN = """
 import json, sys
 import numpy as np
-from fleet.envs.lorr import LoRRTasks, read_problem
+from fleet.config import RunConfig
+from fleet.envs.lorr import read_problem
 from fleet.sim import simulate
 from fleet.planners.bfs import lone_tasks
 p = read_problem(sys.argv[1])
 kw = json.loads(sys.argv[3])
 lone = int(lone_tasks(p.warehouse, p.starts, np.ones(p.team_size, dtype=np.int64), p.tasks, int(sys.argv[2])).sum())
-r = simulate(p.warehouse, p.team_size, int(sys.argv[2]), tasks=LoRRTasks(p), starts=p.start_cells, record=None,
-             motion="turn", **kw)
+r = simulate(RunConfig(problem=sys.argv[1], steps=int(sys.argv[2]), **kw))  # the problem's robots turn
 m = r.metrics
 print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_completed, "per_step": r.throughput,
                   "ms": r.ms_per_step, "p99": m["ms_per_step_p99"], "max": m["ms_per_step_max"],
@@ -74,7 +70,7 @@ print(json.dumps({"robots": r.robots, "steps": r.steps, "tasks": r.tasks_complet
 _RATE = """
 import json, sys, time
 import numpy as np
-from fleet.envs.lorr import LoRRTasks, read_problem
+from fleet.config import RunConfig
 from fleet.sim import simulate
 from fleet.planners.operations import OperationScheduler
 made = []
@@ -86,10 +82,8 @@ class Kept(OperationScheduler):
         self.kept = (args, guide, working)
         super()._improve(t_in, args, guide, working)
 import fleet.planners.operations
-fleet.planners.operations.OperationScheduler = Kept  # what fleet.sim imports when a budget is set
-p = read_problem(sys.argv[1])
-r = simulate(p.warehouse, p.team_size, int(sys.argv[2]), tasks=LoRRTasks(p), starts=p.start_cells, record=None,
-             motion="turn", step_iterations=50)
+fleet.planners.operations.OperationScheduler = Kept  # what fleet.loop imports when a budget is set
+r = simulate(RunConfig(problem=sys.argv[1], steps=int(sys.argv[2]), step_iterations=50))
 s = made[-1]
 args, guide, working = s.kept
 iterations, reps = 2000, int(sys.argv[3])

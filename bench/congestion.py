@@ -58,6 +58,7 @@ from typing import Any
 
 from _report import finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
+from fleet.config import RunConfig
 from fleet.envs.maps import read_map
 from fleet.planners.congestion import CongestionLearner
 from fleet.planners.validate import PlanError
@@ -86,7 +87,8 @@ def setting_name(alpha: float, period: int, memory: float) -> str:
 
 
 def _one(w, table, robots: int, seed: int, steps: int, learner: CongestionLearner | None) -> dict[str, Any]:
-    r = simulate(w, robots, steps, seed=seed, tasks="endpoints", starts="homes", table=table, retable=learner)
+    r = simulate(RunConfig(map=w, robots=robots, steps=steps, seed=seed, tasks="endpoints",
+                           starts="homes"), table=table, retable=learner)
     out = {
         "robots": robots,
         "seed": seed,

@@ -73,12 +73,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    print_columns,
-    print_verdicts,
-)
+
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_columns, print_verdicts
 
 from fleet.envs.warehouse_v0 import parallel_env
 

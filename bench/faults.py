@@ -50,12 +50,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    print_columns,
-    print_verdicts,
-)
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_columns, print_verdicts
 
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT.parent / "shared" / "maps" / "kiva-33x46.map"
@@ -80,26 +76,29 @@ _table: dict = {}
 def _warm_up() -> None:
     """Per worker: the map, the route table, and the compiled kernels (a short
     run with faults), so that no run's ms per step carries numba's compile."""
-    from fleet.envs.faults import FaultModel
+    from fleet.config import RunConfig
     from fleet.envs.maps import load_map
     from fleet.sim import goal_table, simulate
 
     _table["w"] = load_map(str(MAP))
     _table["table"] = goal_table(_table["w"], "endpoints")
-    simulate(_table["w"], 20, 30, seed=0, tasks="endpoints", starts="homes", table=_table["table"],
-             faults=FaultModel(delay_p=0.05, breakdown_mtbf=50.0))
+    simulate(RunConfig(map=_table["w"], robots=20, steps=30, tasks="endpoints", starts="homes", delay_p=0.05,
+                       breakdown_mtbf=50.0), table=_table["table"])
 
 
 def run_one(robots: int, case: str, response: str, seed: int, steps: int) -> dict:
+    from fleet.config import RunConfig
     from fleet.envs.faults import FaultModel
+    from fleet.setup import prepare
     from fleet.sim import simulate
 
     if "w" not in _table:
         _warm_up()
     model = FaultModel(**CASES[case])
     t0 = time.perf_counter()
-    r = simulate(_table["w"], robots, steps, seed=seed, tasks="endpoints", starts="homes", table=_table["table"],
-                 faults=model if model.active else None, fault_response=response)
+    config = RunConfig(map=_table["w"], robots=robots, steps=steps, seed=seed, tasks="endpoints", starts="homes",
+                       fault_response=response)
+    r = simulate(setup=prepare(config, _table["table"]).replace(faults=model if model.active else None))
     f = r.metrics.get("faults", {})
     return {"robots": robots, "case": case, "response": response, "seed": seed, "throughput": r.throughput,
             "ms_per_step": r.ms_per_step, "collisions": r.collisions, "deadlocks": r.deadlocks_broken,

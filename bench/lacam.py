@@ -90,15 +90,9 @@ import networkx as nx
 import numba
 import numpy as np
 from _oracle import OBSTACLES, grid_graph, map_rows  # bench/ is on sys.path when a script in it runs
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    missing_peer,
-    peer,
-    print_columns,
-    print_verdicts,
-    spread,
-)
+
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, missing_peer, peer, print_columns, print_verdicts, spread
 
 from fleet.envs.maps import Warehouse, read_map
 from fleet.envs.scenarios import read_scen

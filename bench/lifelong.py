@@ -63,6 +63,7 @@ from typing import Any
 
 from _report import add_markdown, finish, print_results, spread  # bench/ is on sys.path when a script in it runs
 
+from fleet.config import RunConfig
 from fleet.envs.maps import Warehouse, read_map
 from fleet.planners.qlearning import QTable
 from fleet.planners.validate import PlanError
@@ -112,7 +113,8 @@ def _run(job: tuple[int, int, int]) -> dict[str, Any]:
     robots, seed, steps = job
     w: Warehouse = _worker["warehouse"]
     table: QTable = _worker["table"]
-    r = simulate(w, robots, steps, seed=seed, tasks="endpoints", starts="homes", table=table)
+    r = simulate(RunConfig(map=w, robots=robots, steps=steps, seed=seed, tasks="endpoints",
+                           starts="homes"), table=table)
     return {
         "robots": robots,
         "seed": seed,

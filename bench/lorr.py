@@ -72,14 +72,8 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    missing_peer,
-    peer,
-    print_columns,
-    print_verdicts,
-)
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, missing_peer, peer, print_columns, print_verdicts
 
 ROOT = Path(__file__).resolve().parents[1]
 LORR = ROOT.parent / "shared" / "lorr" / "2023"
@@ -93,7 +87,8 @@ _RUN = """
 import json, resource, sys, time
 t0 = time.perf_counter()
 import numpy as np
-from fleet.envs.lorr import LoRRTasks, read_problem
+from fleet.config import RunConfig
+from fleet.envs.lorr import read_problem
 from fleet.sim import simulate
 from fleet.planners.bfs import lone_tasks
 problem = read_problem(sys.argv[1])
@@ -102,9 +97,8 @@ first = []
 def progress(step, total):
     if step == 1:
         first.append(time.perf_counter() - t0)
-r = simulate(problem.warehouse, problem.team_size, steps, tasks=LoRRTasks(problem),
-             starts=problem.start_cells, record=None, progress=progress, motion=motion,
-             route_memory=sys.argv[4] or None, lorr_output=sys.argv[5] or None, step_budget=budget)
+r = simulate(RunConfig(problem=sys.argv[1], steps=steps, motion=motion, route_memory=sys.argv[4] or None,
+                       lorr_output=sys.argv[5] or None, step_budget=budget), progress=progress)
 bound = None
 if motion == "turn" and problem.strategy in ("roundrobin", "roundrobin-fixed"):  # everybody starts facing east
     bound = int(lone_tasks(problem.warehouse, problem.starts, np.ones(problem.team_size, dtype=np.int64),
@@ -215,7 +209,9 @@ _RUN26 = """
 import json, resource, sys, time
 t0 = time.perf_counter()
 from fleet.envs.faults import FaultModel
-from fleet.envs.lorr import LoRRPool, read_problem
+from fleet.config import RunConfig
+from fleet.envs.lorr import read_problem
+from fleet.setup import prepare
 from fleet.sim import simulate
 problem = read_problem(sys.argv[1])
 ticks, out, sk = int(sys.argv[2]), sys.argv[3], sys.argv[4]
@@ -224,9 +220,8 @@ if sk:  # the Start-Kit's very delays: [start, end) ticks from 0, fleet's ticks 
     faults = FaultModel(delays=tuple((i, s + 1, e - s) for i, iv in enumerate(intervals) for s, e in iv))
 else:
     faults = problem.fault_model()
-r = simulate(problem.warehouse, problem.team_size, 0, tasks=LoRRPool(problem), starts=problem.start_cells,
-             record=None, motion="turn", agent_counter=problem.agent_counter, ticks=ticks, faults=faults,
-             lorr_output=out, route_memory=sys.argv[5] or None)
+config = RunConfig(problem=sys.argv[1], ticks=ticks, lorr_output=out, route_memory=sys.argv[5] or None)
+r = simulate(setup=prepare(config).replace(faults=faults))
 o = json.load(open(out))
 times = [1000 * x for x in o["plannerTimes"]]
 print(json.dumps({"tasks": o["numTaskFinished"], "errors": o["numPlannerErrors"], "calls": len(times),

@@ -56,13 +56,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    peer,
-    print_columns,
-    print_verdicts,
-)
+
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, peer, print_columns, print_verdicts, ran
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPS_DIR = ROOT.parent / "shared" / "maps"
@@ -243,10 +239,7 @@ def run_lacam3(inst: Instance, scen: Path) -> dict[str, Any] | None:
 
 def targets(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
     out = []
-    for inst in INSTANCES:
-        r = res["instances"].get(inst.name)
-        if r is None:
-            continue
+    for inst, r in ran(res, INSTANCES):
         f = r["fleet"]
         ratio = f["sum_of_costs"] / f["lower_bound"] if f.get("solved") and f.get("lower_bound") else None
         figure = (f"{ratio:.4f} x bound" if ratio is not None else f"not solved ({f.get('reason', '')})")

@@ -60,12 +60,9 @@ from typing import Any
 
 import networkx as nx
 from _oracle import grid_graph  # bench/ is on sys.path when a script in it runs
-from _report import (  # bench/ is on sys.path when a script in it runs
-    add_markdown,
-    finish,
-    print_columns,
-    print_verdicts,
-)
+
+# bench/ is on sys.path when a script in it runs
+from _report import add_markdown, finish, print_columns, print_verdicts, ran
 
 from fleet.envs.maps import Cell, Warehouse, read_map
 from fleet.envs.scenarios import read_scen
@@ -236,10 +233,7 @@ def target_text(inst: Instance) -> str:
 def targets(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
     """(name, met, figure) for every target, on the first-plan rows."""
     out = []
-    for inst in INSTANCES:
-        r = res["instances"].get(inst.name)
-        if r is None:
-            continue
+    for inst, r in ran(res, INSTANCES):
         first = r["rows"][0]
         ratio = first["ratio"]
         figure = f"{ratio:.3f} x bound" if first["solved"] else f"not solved ({first['reason']})"

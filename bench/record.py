@@ -39,6 +39,7 @@ from pathlib import Path
 
 from _report import print_verdicts  # bench/ is on sys.path when a script in it runs
 
+from fleet.config import RunConfig
 from fleet.envs.maps import read_map
 from fleet.logs import inspect
 from fleet.planners.validate import validate_paths
@@ -68,8 +69,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def run(record):
         c0, w0 = time.thread_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
-        r = simulate(w, args.robots, args.steps, table=table, validate=False, record=record, starts=starts,
-                     record_process=not args.inline)
+        r = simulate(RunConfig(map=w, robots=args.robots, steps=args.steps, tasks="endpoints", record=record,
+                               starts=starts), table=table, validate=False, record_process=not args.inline)
         w1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         return r, time.thread_time() - c0, (w1.ru_utime + w1.ru_stime) - (w0.ru_utime + w0.ru_stime)
 

@@ -116,6 +116,7 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
 
         import numpy as np
 
+        from fleet.config import RunConfig
         from fleet.envs.maps import read_map
         from fleet.planners.routes import RouteTable
         from fleet.sim import free_flow, simulate
@@ -130,8 +131,8 @@ def _run(name: str, steps: int, seed: int, profile: int, out) -> None:
             if step == 1:
                 first.append(time.perf_counter() - t0)
 
-        r = simulate(w, robots, steps, seed=seed, tasks="endpoints", starts="random", table=table, record=None,
-                     progress=progress)
+        r = simulate(RunConfig(map=w, robots=robots, steps=steps, seed=seed, tasks="endpoints", starts="random",
+                               record=None), table=table, progress=progress)
         wall = time.perf_counter() - t0
         peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
         learned = table.stats["seconds"]

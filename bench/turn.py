@@ -38,21 +38,24 @@ _worker: dict = {}
 
 
 def _init(path: str) -> None:
+    from fleet.config import RunConfig
     from fleet.envs.maps import read_map
     from fleet.sim import goal_table, simulate
 
     w = read_map(path)
     _worker.update(w=w, table=goal_table(w, "endpoints"))
     for motion in ("grid", "turn"):  # warm-up: compile, learn
-        simulate(w, 20, 30, seed=99, tasks="endpoints", starts="homes", table=_worker["table"], motion=motion)
+        simulate(RunConfig(map=w, robots=20, steps=30, seed=99, tasks="endpoints", starts="homes",
+                           motion=motion), table=_worker["table"])
 
 
 def _run(job: tuple[str, int, int, int]) -> dict:
+    from fleet.config import RunConfig
     from fleet.sim import simulate
 
     motion, robots, seed, steps = job
-    r = simulate(_worker["w"], robots, steps, seed=seed, tasks="endpoints", starts="homes", table=_worker["table"],
-                 motion=motion)
+    r = simulate(RunConfig(map=_worker["w"], robots=robots, steps=steps, seed=seed, tasks="endpoints", starts="homes",
+                           motion=motion), table=_worker["table"])
     return {"motion": motion, "seed": seed, "throughput": r.throughput, "ms_per_step": r.ms_per_step,
             "collisions": r.collisions, "deadlocks": r.deadlocks_broken}
 

@@ -9,10 +9,33 @@ byte-order mark at the start is dropped, as editors on Windows write one.
 
 from __future__ import annotations
 
+import contextlib
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["read_json_object", "read_text"]
+__all__ = ["file_errors", "read_json_object", "read_text"]
+
+
+@contextlib.contextmanager
+def file_errors(path: str | Path, what: str, error: type[Exception]) -> Iterator[None]:
+    """Reading the ``what`` file at ``path`` in this block: a missing file, a
+    folder or a file that cannot be read becomes ``error``, naming the file.
+
+    >>> with file_errors("nowhere.mcap", "recording", ValueError):
+    ...     open("nowhere.mcap", "rb")
+    Traceback (most recent call last):
+    ...
+    ValueError: nowhere.mcap: no such recording file
+    """
+    try:
+        yield
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise error(f"{path}: a folder, not a {what} file") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} file ({exc.strerror or exc})") from None
 
 
 def read_text(path: str | Path, what: str, kind: str, error: type[Exception]) -> str:
@@ -27,14 +50,8 @@ def read_text(path: str | Path, what: str, kind: str, error: type[Exception]) ->
     ValueError: nowhere.map: no such map file
     """
     path = Path(path)
-    try:
+    with file_errors(path, what, error):
         raw = path.read_bytes()
-    except FileNotFoundError:
-        raise error(f"{path}: no such {what} file") from None
-    except IsADirectoryError:
-        raise error(f"{path}: a folder, not a {what} file") from None
-    except OSError as exc:
-        raise error(f"{path}: cannot read the {what} file ({exc.strerror or exc})") from None
     try:
         return raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the text
     except UnicodeDecodeError as exc:

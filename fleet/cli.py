@@ -82,6 +82,13 @@ def _subcommand(sub, name: str, summary: str, examples: list[str]) -> argparse.A
                           formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
+def _output_flags(p: argparse.ArgumentParser, json_help: str, progress: bool = False) -> None:
+    """``--json`` (what it prints) and, for long work, ``--quiet`` (no progress bar)."""
+    p.add_argument("--json", action="store_true", help=json_help)
+    if progress:
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def _map_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
     if positional:
         p.add_argument("map", metavar="MAP", help="a built-in map (seed) or a .map file")
@@ -102,8 +109,7 @@ def _train_parser(sub) -> None:
     p.add_argument("--bfs-check", action="store_true",
                    help="prioritised mode: also check every route against BFS for optimal_fraction (slow on big maps)")
     p.add_argument("--out", required=True, metavar="Q.npz", help="where to save the table")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    _output_flags(p, "print a JSON summary", progress=True)
     p.set_defaults(func=train_command)
 
 
@@ -120,7 +126,7 @@ def _route_parser(sub) -> None:
     p.add_argument("--goal", metavar="R,C", help="route to this goal instead of the nearest station")
     p.add_argument("--table", metavar="Q.npz", help="a table saved by fleet train (default: train now)")
     _add_training_args(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
+    _output_flags(p, "print JSON")
     p.set_defaults(func=route_command)
 
 
@@ -136,7 +142,7 @@ def _plan_parser(sub) -> None:
     p.add_argument("--table", metavar="Q.npz", help="a table from fleet train with every goal (default: learn now)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     route_memory_arg(p)
-    p.add_argument("--json", action="store_true", help="print JSON with every path")
+    _output_flags(p, "print JSON with every path")
     p.set_defaults(func=plan_command)
 
 
@@ -153,8 +159,7 @@ def _simulate_parser(sub) -> None:
                     ["fleet simulate --robots 8 --steps 1000 --record runs/seed.mcap",
                      "fleet simulate --problem ../shared/lorr/2026/fulfill-example_2500.json --lorr-output out.json"])
     p.add_argument("--config", metavar="FILE.toml", help="settings from a TOML file (the command line wins)")
-    p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _output_flags(p, "print the result as JSON", progress=True)
     add_arguments(p)
     p.set_defaults(func=simulate_command)
 
@@ -178,8 +183,7 @@ def _sweep_parser(sub) -> None:
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")
     p.add_argument("--out", default=SWEEP_OUT, metavar="DIR",
                    help=f"folder for results.csv, summary.json, throughput.png (default {SWEEP_OUT})")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    _output_flags(p, "print the summary as JSON", progress=True)
     add_arguments(p, exclude=("robots", "seed", "delay_p", "breakdown_mtbf", "problem", "ticks", "record", "heatmap",
                               "lorr_output"))
     p.set_defaults(func=sweep_command)
@@ -190,7 +194,7 @@ def _inspect_parser(sub) -> None:
                     ["fleet inspect runs/seed.mcap", "fleet inspect broken.mcap --recover fixed.mcap"])
     p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")
     p.add_argument("--recover", metavar="FIXED.mcap", help="copy every complete message of a damaged file here")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    _output_flags(p, "print the report as JSON")
     p.set_defaults(func=inspect_command)
 
 

@@ -1,11 +1,13 @@
 """The lifelong simulation loop: the environment, a policy and the observers.
 
-``run(setup, policy, observers)`` steps the environment of a prepared run
+``run(setup, policy, observers)`` steps the world of a prepared run
 (``fleet.setup.Setup``) to its end: each step it asks the policy for the
-robots' actions, steps the environment and hands the outcome to every
-observer: the metrics, the independent validator, the recorder and any
-the caller adds. Whoever planned, the run is validated, measured and
-recorded the same way. ``fleet.simulate`` is the front door.
+robots' actions, steps the world (``fleet.envs.world.World``, the state and
+rules under the PettingZoo env, without the env's observations, which the
+loop does not read) and hands the outcome to every observer: the metrics,
+the independent validator, the recorder and any the caller adds. Whoever
+planned, the run is validated, measured and recorded the same way.
+``fleet.simulate`` is the front door.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD
 from fleet.envs.errors import EnvError, FleetError
-from fleet.envs.warehouse_v0 import parallel_env
+from fleet.envs.world import World, infos_from_arrays
 from fleet.metrics import FleetMetrics
 from fleet.observers import (
     FaultCheckObserver,
@@ -67,7 +70,7 @@ class _Run:
     """One run's moving parts, as ``run`` assembles them."""
 
     setup: Setup
-    env: Any
+    env: World  # the world the robots live in
     source: Any
     scheduler: Any  # a LifelongScheduler or OperationScheduler, or None for an outside policy
     policy: Any  # SchedulerPolicy or ExternalPolicy
@@ -92,39 +95,52 @@ def _scheduler(setup: Setup):
                              motion=setup.motion)
 
 
-def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict, dict]:
-    """The environment reset, the policy ready, the first goals' routes learned."""
+def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
+    """The world reset, the policy ready, the first goals' routes learned."""
     c, w = setup.config, setup.warehouse
     source = setup.source
     if source == "pickpack":
         source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds)
     elif c.order_rate is not None or c.backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {setup.tasks!r}")
-    env = parallel_env(map=w, n_robots=setup.robots, tasks=source, starts=setup.starts, max_cycles=setup.steps,
-                       shelves="block", faults=setup.faults, motion=setup.motion, agent_counter=setup.agent_counter,
-                       max_ticks=setup.ticks)
-    obs, infos = env.reset(seed=c.seed)
-    names = list(env.possible_agents)
+    world = World(w, setup.robots, tasks=source, starts=setup.starts, faults=setup.faults, motion=setup.motion,
+                  agent_counter=setup.agent_counter, shelves="block", max_cycles=setup.steps, max_ticks=setup.ticks)
+    world.reset(seed=c.seed)
+    names = [f"robot_{i}" for i in range(setup.robots)]
+    infos = world_infos(world, names)
     if policy is None:
         scheduler = _scheduler(setup)
         adapter: Any = SchedulerPolicy(w, scheduler, names, c.fault_response, setup.motion, ticks=setup.agent_counter)
-        adapter.faults(env.fault_events, env.state)
-        first = np.unique([w.cell_id(infos[a]["goal"]) for a in names if infos[a]["goal"] is not None])
+        adapter.faults(world.fault_events, world.state)
+        first = np.unique(world.goals[world.goals >= 0])
         setup.table.learn(first)  # learned ahead: the routes to the goals the robots start with
         if scheduler.turn_table is not None:  # and the turn model's routes over headings
             scheduler.turn_table.learn(first)
         scheduler.reset(len(names))  # set up before the first step, which then only plans
     else:
         scheduler = None
-        world = WorldView(w, len(names), setup.motion, c.seed, c.step_seconds)
-        adapter = ExternalPolicy(policy, world, names, c.step_budget)
-        adapter.faults(env.fault_events, env.state)
+        view = WorldView(w, len(names), setup.motion, c.seed, c.step_seconds)
+        adapter = ExternalPolicy(policy, view, names, c.step_budget)
+        adapter.faults(world.fault_events, world.state)
     metrics = FleetMetrics(w, names, c.step_seconds)
-    return _Run(setup, env, source, scheduler, adapter, metrics, names), obs, infos
+    return _Run(setup, world, source, scheduler, adapter, metrics, names), infos
 
 
-def _observers(r: _Run, obs: dict, record: Path | None, record_process: bool, validate: bool,
-               retable: Any) -> list:
+_DOING = {FORWARD: "forward", CLOCKWISE: "clockwise", COUNTER: "counter"}  # an action under way, in infos
+
+
+def world_infos(world: World, names: list[str]) -> dict[str, dict]:
+    """The robots' infos, as the PettingZoo env gives them (without the action
+    masks, which nobody in the loop reads), from the world's arrays."""
+    out = infos_from_arrays(world.warehouse, names, world.info_arrays())
+    if world.agent_counter > 1:
+        for name, a, k in zip(names, world.doing.tolist(), world.counter.tolist(), strict=True):
+            out[name]["doing"] = _DOING[a] if k > 0 else None
+            out[name]["counter"] = k
+    return out
+
+
+def _observers(r: _Run, record: Path | None, record_process: bool, validate: bool, retable: Any) -> list:
     """fleet's own observers of the run: metrics, checks, recording, LoRR output, relearning."""
     setup, w, names = r.setup, r.setup.warehouse, r.names
     out: list = [MetricsObserver(r.metrics)]
@@ -138,7 +154,7 @@ def _observers(r: _Run, obs: dict, record: Path | None, record_process: bool, va
         out.append(RecordingObserver(r.recorder, r.env, w, names, orders, r.metrics,
                                      getattr(r.source, "errands_now", None)))
     if setup.config.lorr_output is not None:
-        r.lorr = _lorr_output(r, obs)
+        r.lorr = _lorr_output(r)
         out.append(LoRRObserver(r.lorr, r.env, names))
     if retable is None and setup.config.learn_congestion and r.scheduler is not None:
         from fleet.planners.congestion import CongestionLearner
@@ -170,7 +186,7 @@ def _recorder(r: _Run, record: Path, record_process: bool):
     return Recorder(record, w, step_seconds=c.step_seconds, metadata=meta)
 
 
-def _lorr_output(r: _Run, obs: dict):
+def _lorr_output(r: _Run):
     """The Start-Kit's output file of the run (``fleet.logs.lorr``)."""
     setup, c = r.setup, r.setup.config
     if setup.motion != "turn":
@@ -182,8 +198,7 @@ def _lorr_output(r: _Run, obs: dict):
 
     anytime = c.step_budget is not None or c.step_iterations is not None
     edition = "2026 LoRR" if getattr(r.source.problem, "edition", 2023) == 2026 else "2023 LoRR"
-    return LoRROutput(c.lorr_output, [obs[a]["cell"] for a in r.names], [obs[a]["heading"] for a in r.names],
-                      setup.agent_counter, 1.0, edition,
+    return LoRROutput(c.lorr_output, list(r.env.rc), r.env.headings.tolist(), setup.agent_counter, 1.0, edition,
                       budget={"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None)
 
 
@@ -202,9 +217,9 @@ def run(setup: Setup, policy: Policy | None = None, observers: Sequence[Any] = (
     steps)`` is called after every step. ``retable(step, waits)`` may return
     a new route table for the scheduler (the learned-congestion hook).
     """
-    r, obs, infos = _start(setup, policy)
-    watchers = _observers(r, obs, record, record_process, validate, retable) + list(observers)
-    first = StepOutcome(0, r.names, [], r.policy.cells_of(obs), {}, infos, {}, 0.0, r.scheduler, r.env.fault_events,
+    r, infos = _start(setup, policy)
+    watchers = _observers(r, record, record_process, validate, retable) + list(observers)
+    first = StepOutcome(0, r.names, [], _cells(r.env), {}, infos, {}, 0.0, r.scheduler, r.env.fault_events,
                         frozenset(), r.policy.closed)
     t0 = time.perf_counter()
     # Everything set up so far (the map, the tables, the env) lives to the end:
@@ -212,7 +227,7 @@ def run(setup: Setup, policy: Policy | None = None, observers: Sequence[Any] = (
     gc.freeze()
     stop = None
     try:
-        _steps(r, watchers, first, obs, infos, progress)
+        _steps(r, watchers, first, infos, progress)
     except BaseException as exc:
         stop = exc
         raise
@@ -221,22 +236,29 @@ def run(setup: Setup, policy: Policy | None = None, observers: Sequence[Any] = (
     return _result(r, time.perf_counter() - t0)
 
 
-def _steps(r: _Run, watchers: list, first: StepOutcome, obs: dict, infos: dict, progress: Any) -> None:
-    """The loop proper: policy, environment, observers, step after step."""
-    env, policy, names, steps = r.env, r.policy, r.names, r.setup.steps
+def _cells(world: World) -> list[tuple[int, int]]:
+    """Every robot's ``(row, col)``, in robot order."""
+    return [(r, c) for r, c in world.rc.tolist()]
+
+
+def _steps(r: _Run, watchers: list, first: StepOutcome, infos: dict, progress: Any) -> None:
+    """The loop proper: policy, world, observers, step after step."""
+    world, policy, names, steps = r.env, r.policy, r.names, r.setup.steps
     for o in watchers:
         o.start(first)
     before, step = first.after, 0
-    while env.agents:
+    while world.alive.any():
         s = time.perf_counter()
-        actions = policy(obs, infos)
+        actions = policy(world, infos)
         planned = time.perf_counter() - s
         old_infos, closed = infos, policy.closed
-        obs, rewards, _, _, infos = env.step(actions)
+        result = world.step(actions)
         step += 1
-        policy.faults(env.fault_events, env.state)
-        outcome = StepOutcome(step, names, before, policy.cells_of(obs), old_infos, infos, rewards, planned,
-                              r.scheduler, env.fault_events, closed, policy.closed)
+        infos = world_infos(world, names)
+        rewards = dict(zip([names[i] for i in result.robots.tolist()], result.rewards.tolist(), strict=True))
+        policy.faults(world.fault_events, world.state)
+        outcome = StepOutcome(step, names, before, _cells(world), old_infos, infos, rewards, planned,
+                              r.scheduler, world.fault_events, closed, policy.closed)
         for o in watchers:
             o.step(outcome)
         before = outcome.after

@@ -49,7 +49,6 @@ from fleet.planners.scheduler import LifelongScheduler
 
 __all__ = ["ExternalPolicy", "Policy", "SchedulerPolicy", "State", "WorldView"]
 
-_DOING_CODE = {None: -1, "forward": FORWARD, "clockwise": CLOCKWISE, "counter": COUNTER}  # infos' "doing"
 
 
 @dataclass(frozen=True)
@@ -92,11 +91,11 @@ class Policy(Protocol):
 
 
 class SchedulerPolicy:
-    """The adapter between PettingZoo and the scheduler: observations and
-    infos to cell ids, goals and work left; the scheduler's next cells to
-    actions (0 up, 1 right, 2 down, 3 left, 4 wait). Robots keep their index
-    in ``names``; a robot with no task (its info's goal is ``None``) has goal
-    -1 and waits where it is unless pushed aside.
+    """The adapter between the world and the scheduler: the world's arrays
+    (``fleet.envs.world.World``) to cell ids, goals and work left; the
+    scheduler's next cells to actions (0 up, 1 right, 2 down, 3 left, 4
+    wait). Robots keep their index in ``names``; a robot with no task has
+    goal -1 and waits where it is unless pushed aside.
 
     In the turn model (``motion="turn"``) the scheduler still plans moves
     from cell to cell, and the adapter turns them into the robots' actions,
@@ -117,6 +116,7 @@ class SchedulerPolicy:
             raise EnvError(f"motion must be 'grid' or 'turn', got {motion!r}")
         self.motion, self.warehouse = motion, warehouse
         self.index, self.scheduler, self.names = warehouse.index, scheduler, names
+        self.position = {a: k for k, a in enumerate(names)}
         self._nbrs = warehouse.neighbors  # action a leads from cell c to neighbors[c, a]
         self.response = fault_response
         self.closed = frozenset()  # cell ids closed now
@@ -135,34 +135,40 @@ class SchedulerPolicy:
         if self.response == "replan" and any(kind in ("delay", "breakdown") for kind, _, _ in events):
             self.scheduler.replan_all()
 
-    def cells_of(self, obs: dict) -> list[tuple[int, int]]:
-        return [(int(obs[a]["cell"][0]), int(obs[a]["cell"][1])) for a in self.names if a in obs]
+    def env_actions(self, env) -> dict[str, int]:
+        """The actions of the robots still in a PettingZoo ``env``'s run
+        (``fleet.envs.warehouse_v0``), by agent name: the same planning, for
+        code that steps the env itself."""
+        live = np.array([self.position[a] for a in env.agents], dtype=np.intp)
+        return dict(zip(env.agents, self(env.world, live=live).tolist(), strict=True))
 
-    def __call__(self, obs: dict, infos: dict) -> dict[str, int]:
+    def __call__(self, world, infos: dict | None = None, live: np.ndarray | None = None) -> np.ndarray:
+        """The actions of robots ``live`` (default: all) for the coming step,
+        from the world's arrays (``fleet.envs.world.World``)."""
         started = time.perf_counter()  # a step budget counts from here
-        names, index = [a for a in self.names if a in obs], self.index
-        rc = np.array([obs[a]["cell"] for a in names], dtype=np.int64).reshape(-1, 2)
-        grc = np.array([obs[a]["goal"] for a in names], dtype=np.int64).reshape(-1, 2)
-        cells = index[rc[:, 0], rc[:, 1]].astype(np.int64)
-        goals = index[grc[:, 0], grc[:, 1]].astype(np.int64)
-        goals[[infos[a]["goal"] is None for a in names]] = -1  # no task: the observation's goal is its own cell
-        busy = np.array([infos[a].get("busy", 0) for a in names], dtype=np.int64)
-        # Delayed or stopped: held where it stands for as long as the env says
+        idx = slice(None) if live is None else live
+        cells = world.cells[idx].astype(np.int64)
+        goals = world.goals[idx].astype(np.int64)  # -1: no task
+        busy = world.busy[idx].astype(np.int64)
+        # Delayed or stopped: held where it stands for as long as the world says
         # (broken for good: for ever), like a robot at work.
-        late = np.array([infos[a].get("delayed", 0) for a in names], dtype=np.int64)
-        stop = np.array([infos[a].get("stopped", 0) for a in names], dtype=np.int64)
-        stop[stop < 0] = FOREVER
+        f = world.faults
+        if f is not None:
+            late = f.delay_left[idx].astype(np.int64)
+            stop = np.minimum(f.stop_left[idx], FOREVER).astype(np.int64)
+        else:
+            late = stop = np.zeros(len(cells), dtype=np.int64)
         frozen = (late > 0) | (stop > 0)
         turn = self.motion == "turn"
         if frozen.any() and self.response == "wait":  # lockstep: nobody moves, the plans wait too
-            return dict.fromkeys(names, TURN_WAIT if turn else 4)
-        heading = np.array([obs[a]["heading"] for a in names], dtype=np.int64) if turn else None
+            return np.full(len(cells), TURN_WAIT if turn else 4, dtype=np.int64)
+        heading = world.headings[idx].astype(np.int64) if turn else None
         ticks = self.ticks
         if ticks > 1:  # the env counts delays in ticks; a robot part way through an action goes on with it
             late = -(-late // ticks)
             stop = np.where(stop >= FOREVER, FOREVER, -(-stop // ticks))
             env_cells, env_heading = cells.copy(), heading.copy()
-            doing = np.array([_DOING_CODE[infos[a].get("doing")] for a in names], dtype=np.int64)
+            doing = np.where(world.counter[idx] > 0, world.doing[idx], -1).astype(np.int64)
             driving = doing == FORWARD
             cells[driving] = self._nbrs[cells[driving], heading[driving]]  # planned from where it will be
             turning = (doing == CLOCKWISE) | (doing == COUNTER)
@@ -177,7 +183,7 @@ class SchedulerPolicy:
                 act = self.scheduler.actions.copy()
                 if ticks > 1:
                     act = self._tick_safe(env_cells, env_heading, driving, act)
-                return dict(zip(names, act.tolist(), strict=True))
+                return act
         elif turn and self.scheduler.motion == "turn":
             nxt = np.asarray(self.scheduler.step(cells, goals, busy, heading), dtype=np.int64)
         else:
@@ -196,7 +202,7 @@ class SchedulerPolicy:
             act = self._turn_actions(cells, nxt, act, heading)
             if ticks > 1:
                 act = self._tick_safe(env_cells, env_heading, driving, act)
-        return dict(zip(names, act.tolist(), strict=True))
+        return act
 
     def _tick_safe(self, cells, heading, driving, act) -> np.ndarray:
         """With actions that take several ticks, a drive may begin only into
@@ -242,9 +248,9 @@ class SchedulerPolicy:
 
 
 class ExternalPolicy:
-    """A ``Policy`` in the loop: the environment's observations turned into
-    its ``State``, its actions checked (one code per robot, each one the
-    motion model has) and handed to the environment."""
+    """A ``Policy`` in the loop: the world's arrays turned into its
+    ``State``, its actions checked (one code per robot, each one the motion
+    model has) and handed to the world."""
 
     scheduler = None  # no reservation scheduler: no planned routes to record
 
@@ -265,28 +271,24 @@ class ExternalPolicy:
             rows, cols = np.nonzero(state()[4])
             self.closed = frozenset(self.index[rows, cols].tolist())
 
-    def cells_of(self, obs: dict) -> list[tuple[int, int]]:
-        return [(int(obs[a]["cell"][0]), int(obs[a]["cell"][1])) for a in self.names if a in obs]
-
-    def state(self, obs: dict, infos: dict) -> State:
-        names = [a for a in self.names if a in obs]
-        cells = np.array([obs[a]["cell"] for a in names], dtype=np.int64).reshape(-1, 2)
-        goals = np.array([infos[a]["goal"] if infos[a]["goal"] is not None else (-1, -1) for a in names],
-                         dtype=np.int64).reshape(-1, 2)
-        headings = np.array([obs[a]["heading"] for a in names], dtype=np.int64) if self.motion == "turn" else None
-        stop = np.array([infos[a].get("stopped", 0) for a in names], dtype=np.int64)
-        stop[stop < 0] = FOREVER
-        busy = np.maximum.reduce([np.array([infos[a].get(k, 0) for a in names], dtype=np.int64)
-                                  for k in ("busy", "delayed")] + [stop])
+    def state(self, world) -> State:
+        """The ``State`` the policy sees, from the world's arrays."""
+        cells = world.rc.astype(np.int64)
+        goals = np.where((world.goals >= 0)[:, None], self.cell_rc[np.maximum(world.goals, 0)], -1).astype(np.int64)
+        headings = world.headings.astype(np.int64) if self.motion == "turn" else None
+        busy = world.busy.astype(np.int64)
+        f = world.faults
+        if f is not None:
+            busy = np.maximum.reduce([busy, f.delay_left.astype(np.int64), np.minimum(f.stop_left, FOREVER)])
         closed = frozenset(tuple(rc) for rc in self.cell_rc[sorted(self.closed)].tolist())
         return State(self.step, cells, goals, headings, busy, closed)
 
-    def __call__(self, obs: dict, infos: dict) -> dict[str, int]:
+    def __call__(self, world, infos: dict | None = None) -> np.ndarray:
         started = time.perf_counter()
         deadline = started + self.budget if self.budget is not None else math.inf
-        state = self.state(obs, infos)
+        state = self.state(world)
         act = np.asarray(self.policy.act(state, deadline))
-        names = [a for a in self.names if a in obs]
+        names = self.names
         if act.shape != (len(names),) or not np.issubdtype(act.dtype, np.integer):
             raise FleetError(f"step {self.step}: the policy's act() returned {act.dtype} of shape {act.shape}; "
                              f"expected {len(names)} whole action codes, one per robot")
@@ -296,4 +298,4 @@ class ExternalPolicy:
             raise FleetError(f"step {self.step}: the policy gave robot {k} ({names[k]}) the action {int(act[k])}; "
                              f"{self.motion} moves take 0..{self.codes - 1}")
         self.step += 1
-        return dict(zip(names, act.tolist(), strict=True))
+        return act

@@ -43,7 +43,7 @@ class RecordingObserver(Observer):
         if sched is not None:
             plans = {i: sched.plan_of(i) for i in sched.replanned} or None
             tail = this_steps(sched.events, o.step)
-        arrays = self.env.info_arrays(self.names)
+        arrays = self.env.info_arrays()
         keys = tuple(arrays)  # one array of rows pickles in a tenth of the time of eight arrays
         packed = np.vstack([arrays["rc"].T] + [arrays[k] for k in keys[1:]])
         return (o.step, keys, packed, len(sched.replanned) if sched is not None else 0, tail, plans,

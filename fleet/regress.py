@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fleet.envs.errors import FleetError
-from fleet.envs.files import read_text
+from fleet.envs.files import read_json_object, read_text
 from fleet.envs.maps import Warehouse, load_map, parse_map
 
 if sys.version_info >= (3, 11):
@@ -221,13 +221,7 @@ _BASELINE_KEYS = ("sum_of_costs", "makespan", "throughput", "lower_bound")
 def load_baseline(path: Path) -> dict:
     """A baseline file: a JSON object of numbers, checked; a ``ScenarioFileError``
     names the file and what is wrong with it."""
-    text = read_text(path, "baseline", "JSON", ScenarioFileError)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioFileError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ScenarioFileError(f"{path}: a baseline is a JSON object of figures, got a JSON {type(data).__name__}")
+    data, _ = read_json_object(path, "baseline", "figures", ScenarioFileError)
     for key, value in data.items():
         if key in _BASELINE_KEYS and (isinstance(value, bool) or not isinstance(value, (int, float))):
             raise ScenarioFileError(f"{path}: {key} must be a number, got {value!r}")

@@ -20,9 +20,9 @@ from fleet.envs.maps import Warehouse
 __all__ = ["AUTO_TUTORIAL_CELLS", "AUTO_TUTORIAL_PAIRS", "bfs_fraction", "learn_routes", "train_table"]
 
 #: ``--mode auto`` trains with the tutorial's loop on maps of up to this many
-#: passable cells and (goal, cell) pairs, and by synchronous sweeps beyond, where
-#: random episodes take seconds to minutes to reach every cell (kiva-33x46 with one
-#: station: 5.8 s in tutorial mode, 0.01 s by sweeps).
+#: passable cells and (goal, cell) pairs, and by prioritised sweeping beyond, where
+#: random episodes take seconds to minutes to reach every cell and sweeps take
+#: hundredths of a second (``bench/qlearning.py`` measures both).
 AUTO_TUTORIAL_CELLS = 400
 AUTO_TUTORIAL_PAIRS = 20_000
 

@@ -12,6 +12,7 @@ recordings: a 3D panel, a plot of throughput and waiting robots, and the event l
 from fleet.logs._types import Event, RecordingError, RobotState
 from fleet.logs.background import BackgroundRecorder
 from fleet.logs.checks import Check, Report, TopicInfo, inspect
+from fleet.logs.lorr_output import check_output, decode_paths
 from fleet.logs.reader import Step, iter_steps, read_metadata, read_warehouse
 from fleet.logs.recorder import Recorder
 from fleet.logs.recovery import recover
@@ -26,6 +27,8 @@ __all__ = [
     "RobotState",
     "Step",
     "TopicInfo",
+    "check_output",
+    "decode_paths",
     "inspect",
     "iter_steps",
     "read_metadata",

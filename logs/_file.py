@@ -2,7 +2,7 @@
 and ``recover`` share.
 
 Every way a file can fail to open says the same thing wherever it is opened:
-no such file, a directory, a file that cannot be read, not an MCAP file (no
+no such file, a folder, a file that cannot be read, not an MCAP file (no
 magic at its start), or one cut off (no magic at its end: ``fleet inspect
 --recover`` reads it back).
 """
@@ -25,6 +25,7 @@ from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from fleet.envs.files import file_errors
 from fleet.envs.maps import Cell, Warehouse
 from fleet.logs._types import FLEET_WIDE, METADATA_NAME, NS, Event, RecordingError, RobotState
 
@@ -49,19 +50,13 @@ _CORRUPT = (McapError, struct.error, ValueError, KeyError, EOFError, zstandard.Z
 def file_ends(path: str | Path) -> tuple[int, bytes, bytes]:
     """``(size, the first bytes, the last bytes)`` of a file, as many as the
     MCAP magic has; a ``RecordingError`` naming the file where it cannot be read."""
-    try:
+    with file_errors(path, "recording", RecordingError):
         size = os.path.getsize(path)
         with open(path, "rb") as fp:
             head = fp.read(len(MAGIC))
             if size >= 2 * len(MAGIC):
                 fp.seek(-len(MAGIC), io.SEEK_END)
             tail = fp.read(len(MAGIC))
-    except FileNotFoundError:
-        raise RecordingError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise RecordingError(f"{path}: is a directory, not an MCAP file") from None
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
     return size, head, tail
 
 

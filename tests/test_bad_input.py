@@ -194,7 +194,7 @@ def test_a_bad_baseline_is_named(tmp_path, capsys, edit):
     baseline = tmp_path / "rotation.baseline.json"
     expected = {
         "string": ('{"sum_of_costs": "12"}', "rotation.baseline.json: sum_of_costs must be a number, got '12'"),
-        "array": ("[1, 2]", "rotation.baseline.json: a baseline is a JSON object of figures, got a JSON list"),
+        "array": ("[1, 2]", "rotation.baseline.json: expected a JSON object of figures, got a list"),
         "binary": (bytes(range(200, 256)),
                    "rotation.baseline.json: line 1: not a JSON text file (byte 0 is not UTF-8)"),
         "toml": ("", "rotation.baseline.toml: a baseline is NAME.baseline.json"),

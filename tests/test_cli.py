@@ -201,7 +201,7 @@ def test_simulate_defaults_and_bad_input(capsys, tmp_path, monkeypatch):
     code, _, err = run(capsys, "simulate", "--map", str(plain), "--record", "none")
     assert code == 2 and "pickpack tasks need packaging stations" in err and "--tasks endpoints" in err
     code, _, err = run(capsys, "inspect", str(tmp_path / "nothing.mcap"))
-    assert code == 2 and "nothing.mcap: no such file" in err
+    assert code == 2 and "nothing.mcap: no such recording file" in err
 
 
 @pytest.mark.parametrize(

@@ -145,7 +145,7 @@ def run_loop(w, n, steps, faults, seed=0, tasks="endpoints", response="robust"):
     live = set(env.agents)
     while env.agents:
         state, old = env.state(), infos
-        actions = policy({a: obs[a] for a in env.agents}, infos)  # the robots still in the run
+        actions = policy.env_actions(env)  # the robots still in the run
         obs, rewards, _, _, infos = env.step(actions)
         policy.faults(env.fault_events, env.state)
         moves = {}
@@ -249,7 +249,7 @@ def test_a_delay_mid_corridor_with_a_queue_behind_and_robots_coming_the_other_wa
     delayed_at = []
     while env.agents:
         old, live = infos, list(env.agents)
-        obs, _, _, _, infos = env.step(policy({a: obs[a] for a in live}, infos))
+        obs, _, _, _, infos = env.step(policy.env_actions(env))
         for a in live:
             cell = tuple(obs[a]["cell"])
             if old[a]["delayed"]:

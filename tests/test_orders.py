@@ -117,7 +117,7 @@ def test_orders_are_taken_oldest_first():
     policy = SchedulerPolicy(e.warehouse, s, list(e.possible_agents))
     obs, infos = e.reset(seed=3)
     while e.agents:
-        obs, _, _, _, infos = e.step(policy(obs, infos))
+        obs, _, _, _, infos = e.step(policy.env_actions(e))
     taken = [o for o in r.orders if o.assigned >= 0]
     assert len(taken) > 20 and [o.id for o in taken] == list(range(len(taken)))  # a prefix, in order
     assert all(o.arrived <= o.assigned <= o.picked <= o.delivered for o in taken if o.delivered >= 0)

@@ -192,7 +192,7 @@ def test_make_reader_alone_fails_on_a_truncated_file(tmp_path):
 # ------------------------------------------------------------ bad input
 def test_reading_bad_files_names_the_file_and_the_problem(tmp_path):
     missing = tmp_path / "none.mcap"
-    with pytest.raises(RecordingError, match=rf"^{missing}: no such file$"):
+    with pytest.raises(RecordingError, match=rf"^{missing}: no such recording file$"):
         inspect(missing)
     text = tmp_path / "run.mcap"
     text.write_text("hello, world\n")

@@ -56,7 +56,7 @@ def run_lifelong(w: Warehouse, robots: int, steps: int, seed: int, starts: str):
     collided = 0
     policy = SchedulerPolicy(w, scheduler, names)
     while env.agents:
-        obs, rewards, _, _, infos = env.step(policy(obs, infos))
+        obs, rewards, _, _, infos = env.step(policy.env_actions(env))
         t = len(trajectory)
         for a in names:
             if rewards[a] > 0:

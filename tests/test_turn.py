@@ -272,7 +272,7 @@ def lone_trip_steps(w, scheduler, start: int, goal: int) -> int:
     policy = SchedulerPolicy(w, scheduler, ["robot_0"], motion="turn")
     steps = 0
     while env.agents:
-        obs, _, _, _, infos = env.step(policy({x: obs[x] for x in env.agents}, infos))
+        obs, _, _, _, infos = env.step(policy.env_actions(env))
         steps += 1
     return steps
 
