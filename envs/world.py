@@ -109,7 +109,7 @@ class Rules:
         return TURN_WAIT if self.motion == "turn" else WAIT
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StepResult:
     """What one ``World.step`` did, one entry per robot that was live when it began.
 
