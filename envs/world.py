@@ -109,7 +109,7 @@ class Rules:
         return TURN_WAIT if self.motion == "turn" else WAIT
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, slots=True)
 class StepResult:
     """What one ``World.step`` did, one entry per robot that was live when it began.
 
@@ -171,6 +171,9 @@ class RobotState:
                    started=np.zeros(n, dtype=bool), tick_actions=no_ticks, tick_commands=no_ticks)
 
 
+_ARRAYS = ("pos", "rc", "heading", "alive", "goal", "phase", "done_tasks", "collided", "busy", "count", "doing")
+
+
 def _view(a: np.ndarray) -> np.ndarray:
     """A read-only view of ``a``."""
     v = a.view()
@@ -215,6 +218,7 @@ class World:
         self._mask = mask  # the grid moves each cell allows (wait always)
         self._rng: np.random.Generator | None = None
         self._s: RobotState | None = None
+        self._ro: dict[str, np.ndarray] = {}  # read-only views of the state's arrays, made at reset
         self._engine = step_ticks if self.agent_counter > 1 else step_moves
 
     # ------------------------------------------------------------ reading
@@ -237,22 +241,22 @@ class World:
     @property
     def cells(self) -> np.ndarray:
         """``(n,)`` each robot's cell id (a crashed robot keeps the cell it left)."""
-        return _view(self._s.pos)
+        return self._ro["pos"]
 
     @property
     def rc(self) -> np.ndarray:
         """``(n, 2)`` int32 each robot's ``(row, col)`` (a crashed robot's: the shelf it drove into)."""
-        return _view(self._s.rc)
+        return self._ro["rc"]
 
     @property
     def headings(self) -> np.ndarray:
         """``(n,)`` each robot's heading, 0 N, 1 E, 2 S, 3 W (all 1 in the grid model)."""
-        return _view(self._s.heading)
+        return self._ro["heading"]
 
     @property
     def alive(self) -> np.ndarray:
         """``(n,)`` bool, the robots still in the run."""
-        return _view(self._s.alive)
+        return self._ro["alive"]
 
     @property
     def live(self) -> np.ndarray:
@@ -262,37 +266,37 @@ class World:
     @property
     def goals(self) -> np.ndarray:
         """``(n,)`` each robot's goal cell id, -1 for none."""
-        return _view(self._s.goal)
+        return self._ro["goal"]
 
     @property
     def phases(self) -> np.ndarray:
         """``(n,)`` each robot's phase, an index into ``fleet.envs.tasks.PHASES``."""
-        return _view(self._s.phase)
+        return self._ro["phase"]
 
     @property
     def tasks_completed(self) -> np.ndarray:
         """``(n,)`` goals each robot reached so far."""
-        return _view(self._s.done_tasks)
+        return self._ro["done_tasks"]
 
     @property
     def collided(self) -> np.ndarray:
         """``(n,)`` bool, the robots whose move failed on a collision in the last step."""
-        return _view(self._s.collided)
+        return self._ro["collided"]
 
     @property
     def busy(self) -> np.ndarray:
         """``(n,)`` steps of work (picking, dropping) each robot has left where it stands."""
-        return _view(self._s.busy)
+        return self._ro["busy"]
 
     @property
     def counter(self) -> np.ndarray:
         """``(n,)`` ticks done of each robot's action under way (``agent_counter`` > 1; else 0)."""
-        return _view(self._s.count)
+        return self._ro["count"]
 
     @property
     def doing(self) -> np.ndarray:
         """``(n,)`` each robot's action under way (``FORWARD``, ``CLOCKWISE``, ``COUNTER``), -1 for none."""
-        return _view(self._s.doing)
+        return self._ro["doing"]
 
     @property
     def frozen(self) -> np.ndarray:
@@ -302,7 +306,7 @@ class World:
     @property
     def closed(self) -> np.ndarray | None:
         """``(n_cells,)`` bool, the cells closed now; None without a fault model."""
-        return _view(self._faults.closed) if self._faults is not None else None
+        return self._ro.get("closed")
 
     @property
     def t(self) -> int:
@@ -346,6 +350,9 @@ class World:
             rng = None if seed is not None or self._faults is None else self._faults.rng
             self._faults = Faults(self.fault_model, n, w.n_cells, seed=seed, rng=rng)
             self.fault_events = self._faults.advance(1, np.arange(n))
+        self._ro = {name: _view(getattr(self._s, name)) for name in _ARRAYS}
+        if self._faults is not None:
+            self._ro["closed"] = _view(self._faults.closed)
 
     def _assign(self, i: int) -> bool:
         """Give robot i its next task; False when the source says it is done."""
@@ -396,12 +403,13 @@ class World:
 
     def _check_actions(self, actions: np.ndarray, live: np.ndarray) -> np.ndarray:
         a = np.asarray(actions)
-        if a.shape != (self.n_robots,) or not (np.issubdtype(a.dtype, np.integer) or a.dtype == bool):
+        if a.shape != (self.n_robots,) or a.dtype.kind not in "iub":
             raise EnvError(f"actions must be {self.n_robots} integers, one per robot, got shape {a.shape} {a.dtype}")
-        bad = (a[live] < 0) | (a[live] >= self.n_actions)
-        if bad.any():
-            i = int(live[bad.argmax()])
-            raise EnvError(f"robot {i}: action {int(a[i])} is outside {ACTION_SPACES[self.motion]}")
+        if a.min() < 0 or a.max() >= self.n_actions:  # somebody's is out: a live robot's?
+            bad = (a[live] < 0) | (a[live] >= self.n_actions)
+            if bad.any():
+                i = int(live[bad.argmax()])
+                raise EnvError(f"robot {i}: action {int(a[i])} is outside {ACTION_SPACES[self.motion]}")
         return a.astype(np.intp)
 
     # The three below are the task bookkeeping the step engines (``fleet.envs.engines``) call.
@@ -447,7 +455,7 @@ class World:
                     terminated[j] = True
         r = self.rules
         last = self._s.t >= r.max_cycles or (r.max_ticks is not None and self._s.ticks >= r.max_ticks)
-        truncated = np.broadcast_to(last & ~terminated, len(live))
+        truncated = last & ~terminated  # (k,): a bool and an array
         self._s.alive[live[terminated | truncated]] = False
         if f is not None and self.agent_counter == 1:  # the faults of the next step, reported now
             self.fault_events = f.advance(self._s.t + 1, np.flatnonzero(self._s.alive))
