@@ -283,14 +283,8 @@ class CongestionLearner:
     Raises:
         FleetError: bad arguments, or waits of the wrong shape.
 
-    Defaults were chosen on kiva-33x46 (RHCR protocol, 1000 steps, seeds 0-2,
-    ``bench/congestion.py``): against the plain table, alpha 4 / 8 / 16 / 24 /
-    32 / 48 / 64 (period 100, memory 0.5) gave +0.4 / +1.4 / +2.0 / +3.4 / +4.2
-    / +3.1 / +2.2 % tasks per step at 200 robots and 0.0 / 0.0 / +0.9 / +1.5 /
-    +1.3 / +1.3 / -0.8 % at 140; with alpha 32, periods 50 and 200 and memories
-    0 and 0.8 stayed within a point of it. On fresh seeds 3-7 the default gave
-    +3.6 % (+2.4 to +4.8) at 200, +1.3 % (+0.1 to +1.6) at 140, and nothing
-    at 60 or 100 (-0.9 to +1.6 %).
+    The defaults were chosen on kiva-33x46 under the RHCR protocol, and
+    ``bench/congestion.py`` measures them against the plain table.
     """
 
     def __init__(self, table: QTable, *, alpha: float = 32.0, period: int = 100, memory: float = 0.5,

@@ -13,22 +13,8 @@ units of half a step.)
 
 The costs are a function of the map's grid only, so they cost nothing to
 compute and need not be saved: ``crisscross`` builds them when a scheduler
-is made. Measured with turning robots, the anytime planner at 0.25 s a
-step, two runs at a time, one core each (``fleet simulate --problem FILE
---step-budget 0.25 [--lanes 1 | --lanes 0] --record none --json``; the
-random-32-32-20 instances, 819 free cells, from ``bench/instances.py``;
-single runs at this density vary by about a fifth):
-
-============================  =====  ==========  =======  ==============
-tasks a step                  steps  with lanes  without  robots / cells
-============================  =====  ==========  =======  ==============
-random-32-32-20, 600 robots   1,000  1.90        1.73     0.73
-warehouse_small_800           600    2.48        1.90     0.63
-random-32-32-20, 400 robots   300    4.65        5.07     0.49
-random-32-32-20, 200 robots   300    4.81        4.98     0.24
-============================  =====  ==========  =======  ==============
-
-(the 600-robot row from ``bench/anytime.py --robots 600 --no-lanes-too``.)
+is made. What the lanes gain at each density is measured by
+``bench/anytime.py`` (``--no-lanes-too`` runs each instance both ways).
 Below about half the floor the lanes cost more detour than they save;
 hence ``DENSE``: schedulers lay lanes by default only where the
 robots fill that share of the free cells.

@@ -117,7 +117,7 @@ def lacam(
         seed: seeds the low-level candidate order and PIBT's tie-breaking;
             one seed gives one plan.
         refine: work to spend after the first solution, in robot-steps (one
-            robot's turn in PIBT, 0.5 to 2 microseconds), continuing as
+            robot's turn in PIBT), continuing as
             LaCAM* (Okumura, IJCAI 2023) towards a cheaper plan; it stops
             early when the plan is proven optimal in LaCAM*'s cost (the sum
             over steps of the robots not resting at their goals) and at the

@@ -171,6 +171,13 @@ _pibt = pibt_for(swap_candidates, settle)
 
 
 @numba.njit(cache=True)
+def _swaps(i, v, q_from, q_to, occ_now):
+    """Robot ``i`` going to ``v`` would exchange cells with the robot there."""
+    j = occ_now[v]
+    return j >= 0 and j != i and q_to[j] == q_from[i]
+
+
+@numba.njit(cache=True)
 def successor(q_from, order, tree, low, space, rule):
     """PIBT's successor of the configuration ``q_from`` (robots in priority
     ``order``) under the constraints of low-level node ``low`` of ``tree``
@@ -187,11 +194,7 @@ def successor(q_from, order, tree, low, space, rule):
     x = low
     while x >= 0 and l_who[x] >= 0:
         i, v = l_who[x], l_where[x]
-        if occ_next[v] >= 0:
-            ok = False
-            break
-        j = occ_now[v]
-        if j >= 0 and j != i and q_to[j] == q_from[i]:
+        if occ_next[v] >= 0 or _swaps(i, v, q_from, q_to, occ_now):
             ok = False
             break
         occ_next[v] = i
@@ -209,11 +212,7 @@ def successor(q_from, order, tree, low, space, rule):
         # owner in occ_next, so two robots with one cell show as a mismatch.
         for i in range(n):
             v = q_to[i]
-            if v < 0 or occ_next[v] != i:
-                ok = False
-                break
-            j = occ_now[v]
-            if j >= 0 and j != i and q_to[j] == q_from[i]:
+            if v < 0 or occ_next[v] != i or _swaps(i, v, q_from, q_to, occ_now):
                 ok = False
                 break
     for i in range(n):

@@ -57,22 +57,19 @@ __all__ = ["LifelongScheduler"]
 # What a robot's plan is (``_kind``): fleet.planners.windowed_plans' kinds.
 _NONE, _PATH, _WORK = NONE, PATH, WORK
 _FAR = 1 << 30  # "no best distance yet"
-#: States a search may expand per step of its window before it gives up (as
-#: before; 20 lost much of the throughput on kiva-33x46 at 200 robots).
+#: States a search may expand per step of its window before it gives up (far
+#: fewer lose throughput on a busy floor: ``bench/lifelong.py``).
 _EXPANSIONS = 100
 #: Searches a step may make, as a share of the fleet: a fleet planned from
-#: scratch is planned over two steps (a quarter cost throughput at 3,000 robots
-#: on warehouse-20-40-10-2-1, where more than that many searches a step are common).
+#: scratch is planned over two steps (a smaller share costs throughput where
+#: thousands of robots need a search at one step: ``bench/scale.py``).
 _BUDGET = 0.5
 # Turning robots leave their plans far more often (a robot that must turn
-# first holds up the robots planned behind it), and with half the fleet's
-# searches a step the robots left without a plan grew to half the fleet on
-# warehouse_small_400 by step 600: 3.94 tasks per step over 1000 steps with
-# 0.5, 4.85 with every robot, 4.83 with three quarters, in about the same time
-# per step. Three quarters, not all: on kiva-33x46 (100 robots) all made
-# turning 2.25 times grid's time per step, three quarters 1.88 times. At
-# 8,000 robots searches for all made the longest step 1.39 s (0.76 s with
-# half): three quarters of the fleet up to _TURN_SEARCHES, half beyond.
+# first holds up the robots planned behind it): with half the fleet's
+# searches a step, the robots left without a plan pile up. Three quarters of
+# the fleet, not all of it, up to _TURN_SEARCHES (searches for all cost
+# nearly as much throughput in time per step as they win), half beyond,
+# where the longest step grows with every search (``bench/lorr.py``).
 _TURN_SEARCHES = 2000
 _TURN_SHARE = 0.75
 #: Replan at once the robots planned through the cell of a robot that is newly

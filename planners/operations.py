@@ -173,12 +173,10 @@ class OperationScheduler(LifelongScheduler):
     def _deadlocked(self, t: int) -> bool:
         """A deadlock is broken only where the fleet stands still: more than
         half of it has not moved for half the stuck window. On a dense floor
-        most robots that make no progress are still moving (at 600 robots on
-        random-32-32-20, 81 to 102 of 600 had not moved for 10 steps when the
-        default test fired), and breaking that churn, every priority drawn
-        afresh, cost 5 to 11 % of the tasks (300 steps at 0.25 s, three
-        instances: 374 / 493 / 512 tasks without the breaks, 351 / 443 / 488
-        with them). Gridlock (800 robots: 623 of 800 still) is broken as before."""
+        most robots that make no progress are still moving, and breaking that
+        churn, every priority drawn afresh, costs tasks (``bench/churn.py``
+        counts the robots that stand still); gridlock, most of the fleet
+        still, is broken as before."""
         still = int(np.count_nonzero(t - self._moved_at >= max(1, self.stuck_window // 2)))
         return still * 2 > len(self._moved_at)
 

@@ -75,8 +75,8 @@ from fleet.planners.qtable import (
 )
 
 # The table and its file live in fleet.planners.qtable; they stay importable from here.
-__all__ = ["Hyperparameters", "QTable", "QTableError", "RouteError", "auto_precision", "goal_ids_of",
-           "read_table_file", "train", "transitions"]
+__all__ = ["Hyperparameters", "QTable", "QTableError", "RouteError", "TutorialDraws", "auto_precision",
+           "goal_ids_of", "read_table_file", "train", "transitions"]
 
 MODES = ("tutorial", "walkers", "sweep")  # the dense modes; "prioritised" is fleet.planners.routes
 _MARGIN = 1e3  # how many float ulps the smallest action gap must span
@@ -143,8 +143,9 @@ def _route_bounds(warehouse: Warehouse, goal_ids: np.ndarray) -> tuple[int, int]
     return max(ecc, 1), max(ecc + int(depth[goal_ids].max()), 1)
 
 
-class _Stream:
-    """Seeded random numbers drawn in blocks (one numpy call per 4096 draws)."""
+class TutorialDraws:
+    """The seeded draws tutorial mode consumes, in blocks (one numpy call per
+    4096 draws): uniform floats, random actions, random indices."""
 
     def __init__(self, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
@@ -175,7 +176,7 @@ def _train_tutorial(
     n_goals = len(goals)
     nxt = transitions(w).tolist()
     q = [[[0.0] * 4 for _ in range(n)] for _ in range(n_goals)]
-    rnd = _Stream(hp.seed)
+    rnd = TutorialDraws(hp.seed)
     lr, gamma, eps = hp.learning_rate, hp.discount, hp.epsilon
     step_r, goal_r, crash_r = STEP_REWARD, GOAL_REWARD, CRASH_REWARD
     episodes = steps = 0
@@ -291,7 +292,7 @@ def _train_sweep(
 
     Works on an action-major copy ``qa[goal, action, cell]`` so that the max
     over actions is three elementwise maxima, not a reduction over a
-    length-4 axis (20x faster here); the table is returned as ``q[goal, cell, action]``.
+    length-4 axis (much faster); the table is returned as ``q[goal, cell, action]``.
     """
     n = w.n_cells
     g = len(goal_ids)

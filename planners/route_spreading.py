@@ -84,9 +84,8 @@ def scatter(
         max_passes: passes at most.
         weight: how many steps of detour one meeting is worth; 0 ranks
             routes by meetings first and length second, as lacam3 does.
-            Measured with ``bench/oneshot.py``'s instances (10,000 robots on
-            warehouse-20-40-10-2-2): 3 gives as good a first plan as 0 in
-            less time.
+            The default 3 gives as good a first plan as 0 in less time on
+            ``bench/oneshot.py``'s largest instances.
 
     Returns:
         ``keys`` (int64, ``robot * n_cells + cell``, -1 for an empty slot)

@@ -168,7 +168,7 @@ class RouteTable:
         # The whole cap at once: np.empty only reserves address space, pages are
         # committed as slices are written, so resident memory still grows with
         # the goals held, and no step ever copies the pool to grow it (doubling
-        # 600 MB took a whole second of one step at 8,000 robots).
+        # hundreds of megabytes stalls a step of a large fleet).
         try:
             self._pool = np.empty((self.max_slots, n), dtype=self.dtype)
         except MemoryError:  # an address-space limit below the cap: grow as needed

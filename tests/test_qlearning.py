@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from fleet.envs.errors import FleetError, MapError
 from fleet.envs.generate import kiva_text
 from fleet.envs.maps import load_map, parse_map, read_map
-from fleet.planners.qlearning import QTable, QTableError, RouteError, auto_precision, train
+from fleet.planners.qlearning import QTable, QTableError, RouteError, TutorialDraws, auto_precision, train
 from tests.oracle import bfs_table, greedy_lengths, passable_cells
 from tests.test_generate import layouts
 
@@ -56,25 +56,6 @@ def test_defaults_are_the_tutorials():
     assert table.stats["episodes"] == 1000 and table.q.shape == (1, 57, 4)
 
 
-class _Draws:
-    """The seeded draws tutorial mode consumes (its random source, not its algorithm)."""
-
-    def __init__(self, seed: int) -> None:
-        self.rng = np.random.default_rng(seed)
-        self.u: list[float] = []
-        self.a: list[int] = []
-
-    def uniform(self) -> float:
-        if not self.u:
-            self.u = self.rng.random(4096).tolist()
-        return self.u.pop()
-
-    def action(self) -> int:
-        if not self.a:
-            self.a = self.rng.integers(0, 4, 4096).tolist()
-        return self.a.pop()
-
-
 def _tutorial_loop(seed: int, episodes: int = 1000) -> np.ndarray:
     """The tutorial's code, transcribed (numpy arrays, its helper functions)."""
     environment_rows, environment_columns = 11, 11
@@ -87,7 +68,7 @@ def _tutorial_loop(seed: int, episodes: int = 1000) -> np.ndarray:
         for column_index in aisles[row_index]:
             rewards[row_index, column_index] = -1.0
     starts = [(r, c) for r in range(11) for c in range(11) if rewards[r, c] == -1.0]  # row-major, as the ids
-    draws = _Draws(seed)
+    draws = TutorialDraws(seed)
 
     def is_terminal_state(r, c):
         return rewards[r, c] != -1.0
