@@ -123,7 +123,7 @@ def _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def swap_candidates(i, q_from, space, rule):
     """Robot ``i``'s cells to try, best first: its neighbours and its own cell
     by cost-to-go, ties broken at random; reversed when it must make way for a
@@ -156,7 +156,7 @@ def swap_candidates(i, q_from, space, rule):
             cand[i, a], cand[i, k_n - 1 - a] = cand[i, k_n - 1 - a], cand[i, a]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def settle(i, q_from, space, rule):
     """``i`` got its first choice: if it was making way for a swap, pull the
     partner into the cell it leaves."""

@@ -91,11 +91,13 @@ def pibt_for(candidates, settle):
     ``no_settle`` does nothing). The recursion of the paper runs on an
     explicit stack, each robot resuming at its ``kpos``.
 
-    The function is compiled into each kernel that calls it, whose own cache
+    The function is inlined into each kernel that calls it, whose own cache
     holds it (a function made here has no cache of its own: numba would key
-    it on this file alone and could load a stale copy of ``candidates``)."""
+    it on this file alone and could load a stale copy of ``candidates``);
+    ``candidates`` and ``settle`` are best inlined too (``inline="always"``),
+    so that the rule's arrays are not passed robot by robot."""
 
-    @numba.njit
+    @numba.njit(inline="always")
     def pibt_robot(i0, q_from, space, rule):
         q_to, occ_now, occ_next, cand, ncand, kpos, stack = space
         sp = 0
@@ -155,12 +157,12 @@ def pibt_for(candidates, settle):
     return pibt_robot
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def no_settle(i, q_from, space, rule):
     """Nothing to do once a robot has its cell (a ``settle`` for ``pibt_for``)."""
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _candidates(i, cells, space, rule):
     """Robot ``i``'s candidates into ``space.cand[i]``: the preferred cell
     first, then the others by cost-to-go plus ``tie``. With ``heads`` (the
