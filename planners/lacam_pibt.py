@@ -123,7 +123,7 @@ def _swap_partner(i, q_from, q_to, cand, nb, deg, occ_now, goals, pool, rows):
     return -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def swap_candidates(i, q_from, space, rule):
     """Robot ``i``'s cells to try, best first: its neighbours and its own cell
     by cost-to-go, ties broken at random; reversed when it must make way for a
@@ -156,7 +156,7 @@ def swap_candidates(i, q_from, space, rule):
             cand[i, a], cand[i, k_n - 1 - a] = cand[i, k_n - 1 - a], cand[i, a]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def settle(i, q_from, space, rule):
     """``i`` got its first choice: if it was making way for a swap, pull the
     partner into the cell it leaves."""
@@ -168,6 +168,13 @@ def settle(i, q_from, space, rule):
 
 
 _pibt = pibt_for(swap_candidates, settle)
+
+
+@numba.njit(cache=True)
+def _swaps(i, v, q_from, q_to, occ_now):
+    """Robot ``i`` going to ``v`` would exchange cells with the robot there."""
+    j = occ_now[v]
+    return j >= 0 and j != i and q_to[j] == q_from[i]
 
 
 @numba.njit(cache=True)
@@ -187,11 +194,7 @@ def successor(q_from, order, tree, low, space, rule):
     x = low
     while x >= 0 and l_who[x] >= 0:
         i, v = l_who[x], l_where[x]
-        if occ_next[v] >= 0:
-            ok = False
-            break
-        j = occ_now[v]
-        if j >= 0 and j != i and q_to[j] == q_from[i]:
+        if occ_next[v] >= 0 or _swaps(i, v, q_from, q_to, occ_now):
             ok = False
             break
         occ_next[v] = i
@@ -209,11 +212,7 @@ def successor(q_from, order, tree, low, space, rule):
         # owner in occ_next, so two robots with one cell show as a mismatch.
         for i in range(n):
             v = q_to[i]
-            if v < 0 or occ_next[v] != i:
-                ok = False
-                break
-            j = occ_now[v]
-            if j >= 0 and j != i and q_to[j] == q_from[i]:
+            if v < 0 or occ_next[v] != i or _swaps(i, v, q_from, q_to, occ_now):
                 ok = False
                 break
     for i in range(n):
