@@ -17,7 +17,7 @@ by default 0 .. 2):
   estimate each period) are learned by undiscounted Q-learning and the
   scheduler routes by the new table from the next step on;
 - both arms run the same seeds in the same process, one run at a time; the
-  plain table is learned once (``fleet.sim.goal_table(w, "endpoints")``, all
+  plain table is learned once (``fleet.sim.goal_table(w, "endpoints", dense=True)``, all
   480 endpoints) and shared by every run;
 - throughput = tasks finished / steps; the figures are medians over the seeds
   with min..max, the ratio of the medians, and the paired ratio (congestion /
@@ -116,7 +116,7 @@ def run_all(robots: list[int], seeds: list[int], steps: int, settings: list[Sett
     """Every (robots, seed): the plain arm, then each setting's congestion arm."""
     w = read_map(MAPS_DIR / MAP_NAME)
     t0 = time.perf_counter()
-    table = goal_table(w, "endpoints")
+    table = goal_table(w, "endpoints", dense=True)  # the dense table CongestionLearner learns again from
     table_seconds = time.perf_counter() - t0
     plain: list[dict[str, Any]] = []
     learned: dict[str, list[dict[str, Any]]] = {setting_name(*s): [] for s in settings}

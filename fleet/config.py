@@ -142,6 +142,9 @@ class RunConfig:
         (str, int), metavar="SIZE")
     learn_congestion: bool = _setting(False, "planner", "keep learning the shared Q-table from where robots wait, "
                                       "so routes avoid hot spots", (bool,))
+    window: int = _setting(32, "planner", "the lifelong scheduler's planning horizon, steps (default 32)", (int,))
+    replan: int = _setting(16, "planner", "the lifelong scheduler replans every robot at least this often, steps "
+                           "(default 16)", (int,))
     step_budget: float | None = _setting(
         None, "planner", "plan with the anytime planner (EPIBT over short operations, guided by the windowed plans, "
         "then windowed LNS), giving each step this much wall time in all; the JSON result holds every step's "
@@ -149,9 +152,6 @@ class RunConfig:
     step_iterations: int | None = _setting(
         None, "planner", "the anytime planner with N LNS neighbourhoods a step instead of a time budget: the same "
         "seed gives the same run, bit for bit (0: EPIBT alone)", (int,), metavar="N")
-    window: int = _setting(32, "planner", "the lifelong scheduler's planning horizon, steps (default 32)", (int,))
-    replan: int = _setting(16, "planner", "the lifelong scheduler replans every robot at least this often, steps "
-                           "(default 16)", (int,))
     lanes: float | None = _setting(
         None, "planner", "with the anytime planner: crisscross lanes (every row and column one way, alternately), a "
         "move against its lane costing STEPS more; 0 for none (default: lanes of 1 where the robots fill 55 %% of "

@@ -56,8 +56,9 @@ class Progress:
 
 
 #: The commands whose first run compiles numba kernels, and the kernels whose cache says whether it will.
-COMPILING = {"simulate": ("lifelong", "_plan_robots"), "sweep": ("lifelong", "_plan_robots"),
-              "regress": ("lifelong", "_plan_robots"), "plan": ("lacam", "_search"), "train": ("routes", "_sweep")}
+COMPILING = {"simulate": ("windowed_plans", "plan_robots"), "sweep": ("windowed_plans", "plan_robots"),
+             "regress": ("windowed_plans", "plan_robots"), "plan": ("lacam", "search_kernel"),
+             "train": ("sweeping", "sweep")}
 
 
 def say_if_compiling(command: str) -> None:

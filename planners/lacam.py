@@ -511,5 +511,8 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
             n_open += 1
 
 
+#: The search kernel, by a public name: the command line asks its cache whether a first plan compiles.
+search_kernel = _search
+
 # The search carries compiled copies of the kernels it calls: rebuild it when they change (numba issue 6845).
 kernel_cache.refresh(__name__, globals(), [lacam_graph, lacam_pibt, pibt, route_spreading, xorshift])

@@ -204,7 +204,7 @@ def test_reading_bad_files_names_the_file_and_the_problem(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(RecordingError, match=r"empty.mcap: not an MCAP file \(it is empty\)$"):
         inspect(empty)
-    with pytest.raises(RecordingError, match=r"is a directory"):
+    with pytest.raises(RecordingError, match=r"a folder, not a recording file"):
         inspect(tmp_path)
     good = write_run(tmp_path / "good.mcap")
     with pytest.raises(RecordingError, match=r"would overwrite the file being recovered"):
