@@ -1,4 +1,4 @@
-"""League of Robot Runners (LoRR) problems, both editions: the reader and their task sources.
+"""League of Robot Runners (LoRR) problems, every edition: the reader and their task sources.
 
 A LoRR problem is a JSON file naming a MovingAI map, an agents file and a
 tasks file (paths relative to the JSON file), with ``teamSize`` and
@@ -6,12 +6,13 @@ tasks file (paths relative to the JSON file), with ``teamSize`` and
 lines of one linear cell index ``row * width + col`` each (a robot's start);
 the tasks file is a count line ``m`` and ``m`` lines of a task: one index in
 the 2023 edition, one or more separated by commas (the task's errands, done
-in order) in the 2026 one. Lines starting with ``#`` are skipped, as the
+in order) in the 2024 and 2026 ones. Lines starting with ``#`` are skipped, as the
 Start-Kit's reader skips them. ``read_problem`` turns linear indices into the
 project's cell ids at this edge; nothing past it sees a linear index.
 
 The edition is told by the JSON: a problem with ``agentCounter``,
-``agentSize``, ``delayConfig`` or a ``version`` naming 2026 is a 2026 one.
+``agentSize``, ``delayConfig`` or a ``version`` naming 2026 is a 2026 one; a
+``version`` naming 2024 (the 2024 Test Round's ``"2024 LoRR"``) a 2024 one.
 
 2023 (``taskAssignmentStrategy``; ``LoRRTasks``), from its
 ``Input_Output_Format.md`` and, where it is silent, the Start-Kit's code (tag
@@ -47,7 +48,12 @@ forward drive or a turn takes (the env's ``agent_counter``); ``agentSize``
 takes as 1 (a smaller square only allows more); ``delayConfig`` the random
 delays (``DelayConfig``, and ``Problem.fault_model`` for the env).
 
-Both editions' robots turn (the Start-Kit's ``MAPF_T`` model: forward, turn
+2024 (the same task pool, from its ``Input_Output_Format.md`` and the
+Start-Kit v2.1.2's ``TaskManager``): ``numTasksReveal`` times ``teamSize``
+tasks are open at a time, one action a step (no ticks, no delays); the 2026
+keys are refused.
+
+Every edition's robots turn (the Start-Kit's ``MAPF_T`` model: forward, turn
 either way, wait); ``fleet simulate --problem`` runs them so unless told
 ``--motion grid``.
 
@@ -122,13 +128,12 @@ def read_problem(path: str | Path) -> Problem:
     def at(key: str) -> str:
         return f"{path}: line {_key_line(text, key)}"
 
-    edition = 2026 if any(k in data for k in _KEYS_2026) or (
-        isinstance(data.get("version"), str) and "2026" in data["version"]) else 2023
+    edition = _edition(data, at)
     files = _named_files(data, path, text, at)
     team_size = _required(data, "teamSize", int, "an integer", path, text)
     if team_size < 1:
         raise EnvError(f"{at('teamSize')}: teamSize must be at least 1, got {team_size}")
-    strategy, reveal, extra = _rules_2023(data, at) if edition == 2023 else _rules_2026(data, at)
+    strategy, reveal, extra = {2023: _rules_2023, 2024: _rules_2024, 2026: _rules_2026}[edition](data, at)
     try:
         warehouse = read_map(files["mapFile"])
     except FleetError as exc:
@@ -140,7 +145,7 @@ def read_problem(path: str | Path) -> Problem:
                        f"({at('teamSize')})")
     starts = _cell_ids(warehouse, agents, agent_lines, files["agentFile"], "start")[:team_size]
     _distinct(warehouse, starts, agent_lines, files["agentFile"])
-    tasks, task_lines, m, m_line = read_indices(files["taskFile"], "tasks", "task", several=edition == 2026)
+    tasks, task_lines, m, m_line = read_indices(files["taskFile"], "tasks", "task", several=edition != 2023)
     if m == 0:
         raise EnvError(f"{files['taskFile']}: line {m_line}: no tasks (the count is 0)")
     task_ids = _cell_ids(warehouse, tasks, task_lines, files["taskFile"], "task")
@@ -162,13 +167,40 @@ def _named_files(data: dict, path: Path, text: str, at: Callable[[str], str]) ->
     return files
 
 
+def _edition(data: dict, at: Callable[[str], str]) -> int:
+    """The problem's edition: 2026 with a 2026 key or version, 2024 with a 2024 version, else 2023."""
+    version = data.get("version") if isinstance(data.get("version"), str) else ""
+    if "2024" in version:
+        extra = [k for k in _KEYS_2026 if k in data]
+        if extra:
+            raise EnvError(f"{at(extra[0])}: {extra[0]} is a 2026 key, but the problem's version is {version!r}")
+        return 2024
+    if any(k in data for k in _KEYS_2026) or "2026" in version:
+        return 2026
+    return 2023
+
+
+def _rules_2024(data: dict, at: Callable[[str], str]) -> tuple[str, float, dict]:
+    """A 2024 problem's ``("pool", numTasksReveal, the Problem's 2024 fields)``, checked."""
+    return "pool", _pool_size(data, at), {"edition": 2024}
+
+
+def _pool_size(data: dict, at: Callable[[str], str]) -> float:
+    """``numTasksReveal`` of a task-pool edition: a number above 0 (open tasks per robot)."""
+    reveal = data.get("numTasksReveal", 1)
+    if isinstance(reveal, bool) or not isinstance(reveal, (int, float)) or not 0 < reveal < 1e6:
+        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal must be a number above 0 (tasks in the pool "
+                       f"per robot), got {reveal!r}")
+    return float(reveal)
+
+
 def _rules_2023(data: dict, at: Callable[[str], str]) -> tuple[str, int, dict]:
     """A 2023 problem's ``(strategy, numTasksReveal, {})``, checked."""
     reveal = data.get("numTasksReveal", 1)
     if isinstance(reveal, float) and not reveal.is_integer():
-        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal {reveal!r} is fractional, the 2026 edition's "
-                       "task-pool multiplier, but the problem has none of the 2026 keys "
-                       f"({', '.join(_KEYS_2026)})")
+        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal {reveal!r} is fractional, the task-pool "
+                       "multiplier of the 2024 and 2026 editions, but the problem names neither (a \"version\" of "
+                       f"\"2024 LoRR\", or one of the 2026 keys {', '.join(_KEYS_2026)})")
     if isinstance(reveal, bool) or not isinstance(reveal, int) or reveal < 1:
         raise EnvError(f"{at('numTasksReveal')}: numTasksReveal must be an integer of at least 1, "
                        f"got {reveal!r}")
@@ -181,10 +213,7 @@ def _rules_2023(data: dict, at: Callable[[str], str]) -> tuple[str, int, dict]:
 
 def _rules_2026(data: dict, at: Callable[[str], str]) -> tuple[str, float, dict]:
     """A 2026 problem's ``("pool", numTasksReveal, the Problem's 2026 fields)``, checked."""
-    reveal = data.get("numTasksReveal", 1)
-    if isinstance(reveal, bool) or not isinstance(reveal, (int, float)) or not 0 < reveal < 1e6:
-        raise EnvError(f"{at('numTasksReveal')}: numTasksReveal must be a number above 0 (tasks in the pool "
-                       f"per robot), got {reveal!r}")
+    reveal = _pool_size(data, at)
     counter = data.get("agentCounter", 10)
     if isinstance(counter, bool) or not isinstance(counter, int) or not 1 <= counter <= 1000:
         raise EnvError(f"{at('agentCounter')}: agentCounter must be an integer from 1 to 1000 (ticks per "
@@ -193,7 +222,7 @@ def _rules_2026(data: dict, at: Callable[[str], str]) -> tuple[str, float, dict]
     if isinstance(size, bool) or not isinstance(size, (int, float)) or not 0 < size <= 1:
         raise EnvError(f"{at('agentSize')}: agentSize must be a number above 0 and at most 1 (the side of a "
                        f"robot's safety square, in cells), got {size!r}")
-    return "pool", float(reveal), {"edition": 2026, "agent_counter": counter, "agent_size": float(size),
+    return "pool", reveal, {"edition": 2026, "agent_counter": counter, "agent_size": float(size),
                                    "delay": _delay_config(data.get("delayConfig"), at("delayConfig"))}
 
 

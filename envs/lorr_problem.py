@@ -89,8 +89,8 @@ strategy='greedy', tasks_reveal=1)
         errands = errands.astype(np.int64)
         errands.setflags(write=False)
         object.__setattr__(self, "errands", errands)
-        if self.edition not in (2023, 2026):
-            raise EnvError(f"edition must be 2023 or 2026, got {self.edition!r}")
+        if self.edition not in (2023, 2024, 2026):
+            raise EnvError(f"edition must be 2023, 2024 or 2026, got {self.edition!r}")
         if self.strategy not in (STRATEGIES if self.edition == 2023 else ("pool",)):
             raise EnvError(f"strategy must be one of {', '.join(STRATEGIES)} (2023) or 'pool' (2026), "
                            f"got {self.strategy!r} for a {self.edition} problem")
@@ -141,6 +141,7 @@ strategy='greedy', tasks_reveal=1)
         return self.warehouse.cells_of(self.starts)
 
     def __repr__(self) -> str:
-        more = f", edition=2026, agent_counter={self.agent_counter}" if self.edition == 2026 else ""
+        more = {2023: "", 2024: ", edition=2024",
+                2026: f", edition=2026, agent_counter={self.agent_counter}"}[self.edition]
         return (f"Problem(source={str(self.source)!r}, map={self.warehouse!r}, team_size={self.team_size}, "
                 f"tasks={self.n_tasks}, strategy={self.strategy!r}, tasks_reveal={self.tasks_reveal}{more})")

@@ -161,7 +161,7 @@ class LoRRTasks:
 
 # ------------------------------------------------------- 2026 task pool
 class LoRRPool:
-    """The task pool of a LoRR 2026 problem, and fleet's dispatcher for it.
+    """The task pool of a LoRR 2024 or 2026 problem, and fleet's dispatcher for it.
 
     The rules (the 2026 ``Input_Output_Format.md`` and the Start-Kit v3.1.0's
     ``TaskManager``): ``int(numTasksReveal * teamSize)`` tasks are revealed
@@ -200,8 +200,8 @@ class LoRRPool:
     lifelong = True
 
     def __init__(self, problem: Problem) -> None:
-        if not isinstance(problem, Problem) or problem.edition != 2026:
-            raise EnvError(f"LoRRPool needs a LoRR 2026 Problem (from read_problem), got {problem!r}")
+        if not isinstance(problem, Problem) or problem.edition not in (2024, 2026):
+            raise EnvError(f"LoRRPool needs a LoRR 2024 or 2026 Problem (from read_problem), got {problem!r}")
         self.problem = problem
         rc = problem.warehouse.cells[problem.tasks].astype(np.int64)
         steps = np.abs(np.diff(rc, axis=0)).sum(axis=1)

@@ -87,7 +87,7 @@ class RunConfig:
     stations: str | None = _setting(None, "map", "add packaging stations at these cells", (str,),
                                     metavar="R,C;R,C")
     problem: str | None = _setting(
-        None, "map", "a League of Robot Runners problem (2023 or 2026 edition): its map, robots, starts, tasks, "
+        None, "map", "a League of Robot Runners problem (2023, 2024 or 2026 edition): its map, robots, starts, tasks, "
         "ticks per action and delays", (str, PurePath), metavar="FILE.json")
     # -- fleet
     robots: int | None = _setting(None, "fleet", "fleet size (default 4; with a problem, its team size)", (int,))

@@ -197,7 +197,7 @@ def _lorr_output(r: _Run):
     from fleet.logs.lorr import LoRROutput
 
     anytime = c.step_budget is not None or c.step_iterations is not None
-    edition = "2026 LoRR" if getattr(r.source.problem, "edition", 2023) == 2026 else "2023 LoRR"
+    edition = f"{getattr(r.source.problem, 'edition', 2023)} LoRR"
     return LoRROutput(c.lorr_output, list(r.env.rc), r.env.headings.tolist(), setup.agent_counter, 1.0, edition,
                       budget={"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None)
 
@@ -304,7 +304,7 @@ def _result(r: _Run, seconds: float) -> SimResult:
             "lns_neighbourhoods_per_step": sched.stats["lns_tried"] / max(1, metrics.steps)}
         summary["planner_ms"] = [round(1000.0 * v, 3) for v in metrics.planner_step_seconds]
         summary["guidance"] = {"lanes": sched.lane_cost}  # what a move against its lane cost (0: none)
-    if getattr(getattr(r.source, "problem", None), "edition", None) == 2026:  # the task pool: tasks of several errands
+    if getattr(getattr(r.source, "problem", None), "edition", None) in (2024, 2026):  # a pool of multi-errand tasks
         summary["pool"] = {"tasks_finished": r.source.finished, "errands": len(r.source.events),
                            "ticks": r.env.ticks, "ticks_per_action": setup.agent_counter}
     if r.env.fault_model is not None:

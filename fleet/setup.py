@@ -100,7 +100,7 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
     if problem is not None:
         from fleet.envs.lorr import LoRRPool, LoRRTasks
 
-        source: Any = LoRRPool(problem) if problem.edition == 2026 else LoRRTasks(problem)
+        source: Any = LoRRPool(problem) if problem.edition in (2024, 2026) else LoRRTasks(problem)
         starts: Any = problem.start_cells
     else:
         source, starts = tasks, config.starts or DEFAULTS["starts"]

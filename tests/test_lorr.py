@@ -136,8 +136,8 @@ ERRORS = [
     ("strategy number", _with(taskAssignmentStrategy=1), r"unknown taskAssignmentStrategy 1"),
     ("reveal zero", _with(numTasksReveal=0), r"line 6: numTasksReveal must be an integer of at least 1, got 0"),
     ("reveal text", _with(numTasksReveal="1"), r"numTasksReveal must be an integer of at least 1, got '1'"),
-    ("reveal fraction", _with(numTasksReveal=1.5), r"line 6: numTasksReveal 1\.5 is fractional, the 2026 "
-     r"edition's task-pool multiplier, but the problem has none of the 2026 keys"),
+    ("reveal fraction", _with(numTasksReveal=1.5), r"line 6: numTasksReveal 1\.5 is fractional, the task-pool "
+     r"multiplier of the 2024 and 2026 editions, but the problem names neither"),
     ("2026 reveal", _with(agentCounter=3, numTasksReveal=0), r"line 6: numTasksReveal must be a number above 0"),
     ("2026 counter", _with(agentCounter=0), r"line 8: agentCounter must be an integer from 1 to 1000 .*got 0"),
     ("2026 size", _with(agentSize=1.5), r"line 8: agentSize must be a number above 0 and at most 1.*got 1\.5"),

@@ -213,7 +213,7 @@ def test_pool_reveals_in_file_order_and_finishes_on_the_last_errand():
 
 
 def test_pool_checks_its_problem():
-    with pytest.raises(EnvError, match="LoRRPool needs a LoRR 2026 Problem"):
+    with pytest.raises(EnvError, match="LoRRPool needs a LoRR 2024 or 2026 Problem"):
         LoRRPool(Problem(parse_map("..."), np.array([0]), np.array([1]), "greedy", 1, 1, Path("p.json")))
 
 

@@ -1,0 +1,84 @@
+"""The League of Robot Runners 2024 edition: its problems read, run and checked.
+
+A 2024 problem (``"version": "2024 LoRR"``) is a pool of multi-errand tasks,
+``numTasksReveal`` times ``teamSize`` of them open at a time, robots turning
+with one action a step. The checks read the recording back with the mcap
+reader, an oracle that shares no code with the task pool.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import fleet
+from fleet.cli import main
+from fleet.envs.errors import EnvError
+from fleet.envs.lorr import read_problem
+from fleet.logs import iter_steps
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "lorr" / "2024-test"
+TEST_ROUND = {"city.domain/paris_1_256_250.json": 250, "game.domain/brc202d_500.json": 500,
+              "random.domain/random_32_32_20_100.json": 100, "warehouse.domain/sortation_large_2000.json": 2000,
+              "warehouse.domain/warehouse_large_5000.json": 5000}
+MAP = "type octile\nheight 4\nwidth 8\nmap\n........\n.@@..@@.\n........\n........\n"
+TASKS = [[3, 24], [16, 5, 30], [12], [1, 26], [7, 17], [25, 2]]
+
+
+def _tiny(folder: Path, **more) -> Path:
+    (folder / "maps").mkdir(exist_ok=True)
+    (folder / "maps" / "m.map").write_text(MAP)
+    (folder / "a.agents").write_text("# version for LoRR 2024\n3\n0\n7\n31\n")
+    (folder / "t.tasks").write_text(f"# version for LoRR 2024\n{len(TASKS)}\n"
+                                    + "".join(",".join(map(str, t)) + "\n" for t in TASKS))
+    data = {"mapFile": "maps/m.map", "agentFile": "a.agents", "teamSize": 3, "taskFile": "t.tasks",
+            "numTasksReveal": 1.5, "version": "2024 LoRR", **more}
+    (folder / "p.json").write_text(json.dumps(data, indent=4))
+    return folder / "p.json"
+
+
+@pytest.mark.parametrize(("name", "team"), TEST_ROUND.items())
+def test_the_test_round_problems_read_as_2024_pools(name, team):
+    if not SHARED.exists():
+        pytest.skip(f"{SHARED} is absent (the LoRR problems live in ../shared/lorr)")
+    p = read_problem(SHARED / name)
+    assert (p.edition, p.strategy, p.tasks_reveal, p.team_size, p.agent_counter) == (2024, "pool", 1.5, team, 1)
+    assert p.delay is None and len(p.errands) - 1 < len(p.tasks)  # tasks of several errands
+
+
+def test_a_2024_problem_with_a_2026_key_is_refused_naming_it(tmp_path):
+    with pytest.raises(EnvError, match=r"p.json: line \d+: agentCounter is a 2026 key, but the problem's version is "
+                                       r"'2024 LoRR'"):
+        read_problem(_tiny(tmp_path, agentCounter=3))
+
+
+def test_a_2024_run_keeps_its_pool_full_and_reaches_each_errand_on_its_cell(tmp_path):
+    """int(1.5 * 3) = 4 tasks are open at a time; every errand the pool says a
+    robot reached is the cell the recording shows that robot on at that step."""
+    path = _tiny(tmp_path)
+    record = tmp_path / "run.mcap"
+    problem = read_problem(path)
+    seen = []
+
+    class Pool(fleet.Observer):
+        def step(self, outcome):
+            seen.append(len(source.open) + int((source.task_of >= 0).sum()))  # open and assigned
+
+    setup = fleet.prepare(fleet.RunConfig(problem=str(path), steps=120, record=str(record)))
+    source = setup.source
+    result = fleet.simulate(setup=setup, observers=[Pool()])
+    assert result.collisions == 0 and source.finished >= 10
+    assert set(seen) == {4}
+    cells = {s.step: {r.id: (r.row, r.col) for r in s.robots} for s in iter_steps(record)}
+    tasks = {k: problem.task_cells(line) for k, _, line in source.reveal_log}
+    for step, robot, task, done in source.events:
+        cell = problem.warehouse.cell(int(tasks[task][done - 1]))
+        assert cells[step][f"robot_{robot}"] == cell, (step, robot, task, done)
+
+
+def test_fleet_simulate_reads_a_2024_problem(tmp_path, capsys):
+    assert main(["simulate", "--problem", str(_tiny(tmp_path)), "--steps", "60", "--record", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "(LoRR 2024, pool tasks)" in out and "collisions       0" in out
