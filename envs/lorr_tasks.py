@@ -174,10 +174,12 @@ class LoRRPool:
     task once assigned stays with its robot.
 
     ``dispatch`` (the environment hands it the idle robots once per step)
-    assigns open tasks: every idle robot and open task pair is ranked by
-    the robot's Manhattan distance to the task's first errand plus the
-    Manhattan length of the errand chain (short tasks close by first), and
-    pairs are taken best first, one task per robot. ``events`` logs
+    assigns open tasks: by the ``assigner`` given (``pairs(robot cells,
+    first errands, chain lengths)``, as ``fleet.planners.assignment``'s
+    assigners have it), or else every idle robot and open task pair is
+    ranked by the robot's Manhattan distance to the task's first errand
+    plus the Manhattan length of the errand chain (short tasks close by
+    first), and pairs are taken best first, one task per robot. ``events`` logs
     ``(tick, robot, task id, errands done)`` as the Start-Kit's output does.
 
     >>> from pathlib import Path
@@ -199,7 +201,8 @@ class LoRRPool:
 
     lifelong = True
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, assigner=None) -> None:
+        self.assigner = assigner  # anything with pairs(robot_rc, task_rc, chain) (fleet.planners.assignment)
         if not isinstance(problem, Problem) or problem.edition not in (2024, 2026):
             raise EnvError(f"LoRRPool needs a LoRR 2024 or 2026 Problem (from read_problem), got {problem!r}")
         self.problem = problem
@@ -263,28 +266,41 @@ class LoRRPool:
         return -1, IDLE
 
     def dispatch(self, robots: list[int], cells: list[int], rng: np.random.Generator) -> dict[int, tuple[int, int]]:
-        """Open tasks for idle robots, the pairs of least Manhattan cost first (see the class)."""
+        """Open tasks for idle robots: the assigner's pairs, or the pairs of
+        least Manhattan cost first (see the class)."""
         if not robots or not self.open:
             return {}
         tasks = np.fromiter(self.open, dtype=np.int64, count=len(self.open))
         lines = np.array([self.reveal_log[t][2] for t in tasks.tolist()], dtype=np.int64)
         at = self._cells[np.asarray(cells, dtype=np.intp)].astype(np.int64)
-        cost = np.abs(at[:, None, :] - self._first_rc[lines][None, :, :]).sum(axis=2) + self._chain[lines][None, :]
+        if self.assigner is not None:
+            taken = self.assigner.pairs(at, self._first_rc[lines], self._chain[lines])
+        else:
+            taken = self._nearest_first(at, lines)
         out: dict[int, tuple[int, int]] = {}
-        order = np.argsort(cost, axis=None, kind="stable")
-        took_r = np.zeros(len(robots), dtype=bool)
-        took_t = np.zeros(len(tasks), dtype=bool)
-        for flat in order.tolist():
-            r, t = divmod(flat, len(tasks))
-            if took_r[r] or took_t[t]:
-                continue
-            took_r[r] = took_t[t] = True
+        for r, t in taken:
             robot, task = robots[r], int(tasks[t])
             del self.open[task]
             self.task_of[robot], self.errand[robot] = task, 0
             self.schedule_log.append((self.now, robot, task))
             out[robot] = (self._errand_cell(robot), TO_PICK)
-            if len(out) == min(len(robots), len(tasks)):
+        return out
+
+    def _nearest_first(self, at: np.ndarray, lines: np.ndarray) -> list[tuple[int, int]]:
+        """Every robot-task pair ranked by Manhattan cost, taken best first, one task per robot."""
+        cost = np.abs(at[:, None, :] - self._first_rc[lines][None, :, :]).sum(axis=2) + self._chain[lines][None, :]
+        order = np.argsort(cost, axis=None, kind="stable")
+        n, m = cost.shape
+        took_r = np.zeros(n, dtype=bool)
+        took_t = np.zeros(m, dtype=bool)
+        out = []
+        for flat in order.tolist():
+            r, t = divmod(flat, m)
+            if took_r[r] or took_t[t]:
+                continue
+            took_r[r] = took_t[t] = True
+            out.append((r, t))
+            if len(out) == min(n, m):
                 break
         return out
 

@@ -107,6 +107,11 @@ class RunConfig:
     # -- tasks
     tasks: str | None = _setting(None, "tasks", "task model (default pickpack; with a problem, its tasks)", (str,),
                                  choices=("pickpack", "endpoints"))
+    assign: str | None = _setting(
+        None, "tasks", "which robot takes which open task of a task-pool problem (LoRR 2024 and 2026): greedy, the "
+        "pairs of least cost first (robot to first errand plus the errand chain), or matching, the least total "
+        "cost over each robot's nearest tasks (default: the problem's own dispatcher, nearest first)", (str,),
+        choices=("greedy", "matching"))
     pick_time: float = _setting(PICK_TIME, "tasks", f"pickpack: seconds a robot spends picking at the endpoint "
                                 f"(default {PICK_TIME:g})", _NUMBER, metavar="S")
     drop_time: float = _setting(DROP_TIME, "tasks", f"pickpack: seconds a robot spends at the packaging station "

@@ -97,10 +97,13 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
         ticks = steps * agent_counter if agent_counter > 1 else None
     check_stations(warehouse, tasks)
     faults = fault_model(config, warehouse, problem)
+    if config.assign is not None and (problem is None or problem.edition == 2023):
+        raise FleetError(f"--assign {config.assign}: assignment applies to the task pools of LoRR 2024 and 2026 "
+                         "problems (give one with --problem); 2023 problems and pickpack orders keep their own")
     if problem is not None:
-        from fleet.envs.lorr import LoRRPool, LoRRTasks
+        from fleet.envs.lorr import LoRRTasks
 
-        source: Any = LoRRPool(problem) if problem.edition in (2024, 2026) else LoRRTasks(problem)
+        source: Any = _pool(problem, config.assign) if problem.edition in (2024, 2026) else LoRRTasks(problem)
         starts: Any = problem.start_cells
     else:
         source, starts = tasks, config.starts or DEFAULTS["starts"]
@@ -110,6 +113,14 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
         table = goal_table(warehouse, tasks, config.route_memory, dense=config.learn_congestion, motion=motion)
     return Setup(config, warehouse, problem, robots, steps, tasks, source, starts, motion, agent_counter, ticks,
                  faults, table)
+
+
+def _pool(problem: Any, assign: str | None):
+    """A task-pool problem's task source, with the assigner ``assign`` names (None: the pool's own)."""
+    from fleet.envs.lorr import LoRRPool
+    from fleet.planners.assignment import make_assigner
+
+    return LoRRPool(problem, make_assigner(assign) if assign is not None else None)
 
 
 def check_stations(warehouse: Warehouse, tasks: str) -> None:
