@@ -201,8 +201,11 @@ class LoRRPool:
 
     lifelong = True
 
-    def __init__(self, problem: Problem, assigner=None) -> None:
+    def __init__(self, problem: Problem, assigner=None, reassign: bool = False) -> None:
         self.assigner = assigner  # anything with pairs(robot_rc, task_rc, chain) (fleet.planners.assignment)
+        #: hand a robot's task back to the pool, and the robot a new one, while it has not reached the task's
+        #: first errand (the 2024 rules allow it); the environment then offers every robot to ``dispatch``
+        self.reassigns = bool(reassign)
         if not isinstance(problem, Problem) or problem.edition not in (2024, 2026):
             raise EnvError(f"LoRRPool needs a LoRR 2024 or 2026 Problem (from read_problem), got {problem!r}")
         self.problem = problem
@@ -268,8 +271,11 @@ class LoRRPool:
     def dispatch(self, robots: list[int], cells: list[int], rng: np.random.Generator) -> dict[int, tuple[int, int]]:
         """Open tasks for idle robots: the assigner's pairs, or the pairs of
         least Manhattan cost first (see the class)."""
+        had: dict[int, int] = {}
+        if self.reassigns:
+            robots, cells, had = self._free_again(robots, cells)
         if not robots or not self.open:
-            return {}
+            return {r: (-1, IDLE) for r in had}
         tasks = np.fromiter(self.open, dtype=np.int64, count=len(self.open))
         lines = np.array([self.reveal_log[t][2] for t in tasks.tolist()], dtype=np.int64)
         at = self._cells[np.asarray(cells, dtype=np.intp)].astype(np.int64)
@@ -282,9 +288,30 @@ class LoRRPool:
             robot, task = robots[r], int(tasks[t])
             del self.open[task]
             self.task_of[robot], self.errand[robot] = task, 0
-            self.schedule_log.append((self.now, robot, task))
+            if had.get(robot) != task:  # a robot given back the task it had: no new schedule
+                self.schedule_log.append((self.now, robot, task))
             out[robot] = (self._errand_cell(robot), TO_PICK)
+        for robot in had:  # its task went back to the pool and no other came: idle
+            out.setdefault(robot, (-1, IDLE))
         return out
+
+    def _free_again(self, robots: list[int], cells: list[int]) -> tuple[list[int], list[int], dict[int, int]]:
+        """The robots among ``robots`` that are idle or have not opened their
+        task (reached its first errand), and the tasks the latter had: those
+        go back to the pool, in the order they were revealed."""
+        keep_r, keep_c, back = [], [], {}
+        for robot, cell in zip(robots, cells, strict=True):
+            task = int(self.task_of[robot])
+            if task >= 0 and self.errand[robot] > 0:
+                continue  # opened: it stays with its robot
+            if task >= 0:
+                back[robot] = task
+                self.task_of[robot] = -1
+            keep_r.append(robot)
+            keep_c.append(cell)
+        if back:
+            self.open = dict.fromkeys(sorted([*self.open, *back.values()]))
+        return keep_r, keep_c, back
 
     def _nearest_first(self, at: np.ndarray, lines: np.ndarray) -> list[tuple[int, int]]:
         """Every robot-task pair ranked by Manhattan cost, taken best first, one task per robot."""

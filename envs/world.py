@@ -365,10 +365,11 @@ class World:
         return True
 
     def _give_orders(self, idx: np.ndarray) -> None:
-        """Let a dispatching source hand work to the idle robots among ``idx``."""
+        """Let a dispatching source hand work to the idle robots among ``idx``
+        (every robot among them, for a source that may reassign tasks)."""
         if self._dispatch is None:
             return
-        idle = idx[self._s.phase[idx] == IDLE]
+        idle = idx if getattr(self.tasks, "reassigns", False) else idx[self._s.phase[idx] == IDLE]
         if idle.size:
             for i, (goal, phase) in self._dispatch(idle.tolist(), self._s.pos[idle].tolist(), self._rng).items():
                 self._s.goal[i], self._s.phase[i] = int(goal), int(phase)

@@ -120,7 +120,10 @@ def _pool(problem: Any, assign: str | None):
     from fleet.envs.lorr import LoRRPool
     from fleet.planners.assignment import make_assigner
 
-    return LoRRPool(problem, make_assigner(assign) if assign is not None else None)
+    if assign is None:
+        return LoRRPool(problem)
+    # The 2024 rules let a task change robots until its first errand is reached; 2026's keep it with its robot.
+    return LoRRPool(problem, make_assigner(assign), reassign=problem.edition == 2024)
 
 
 def check_stations(warehouse: Warehouse, tasks: str) -> None:

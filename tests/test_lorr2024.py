@@ -82,3 +82,35 @@ def test_fleet_simulate_reads_a_2024_problem(tmp_path, capsys):
     assert main(["simulate", "--problem", str(_tiny(tmp_path)), "--steps", "60", "--record", "none"]) == 0
     out = capsys.readouterr().out
     assert "(LoRR 2024, pool tasks)" in out and "collisions       0" in out
+
+
+@pytest.mark.parametrize("assign", ["greedy", "matching"])
+def test_reassignment_moves_only_tasks_not_yet_opened(tmp_path, assign):
+    """With an assigner on a 2024 problem, a task may change robots until its
+    first errand is reached, never after; every errand is reached by the
+    robot the task was last given to; the pool stays full."""
+    path = _tiny(tmp_path)
+    setup = fleet.prepare(fleet.RunConfig(problem=str(path), steps=150, assign=assign))
+    pool = setup.source
+    assert pool.reassigns
+    result = fleet.simulate(setup=setup)
+    assert result.collisions == 0 and pool.finished >= 10
+    holder: dict[int, int] = {}
+    timeline = sorted([(t, 0, r, task) for t, r, task in pool.schedule_log]
+                      + [(t, 1, r, task) for t, r, task, _ in pool.events])
+    opened: set[int] = set()
+    moved = 0
+    for _, kind, robot, task in timeline:
+        if kind == 0:  # a schedule
+            assert task not in opened, f"task {task} was given to robot {robot} after it was opened"
+            moved += task in holder and holder[task] != robot
+            holder[task] = robot
+        else:  # an errand reached
+            assert holder.get(task) == robot
+            opened.add(task)
+    assert moved > 0  # reassignment happened
+
+
+def test_assign_is_for_task_pools_only():
+    with pytest.raises(fleet.envs.errors.FleetError, match="--assign greedy: assignment applies to the task pools"):
+        fleet.prepare(fleet.RunConfig(assign="greedy"))
