@@ -275,6 +275,7 @@ class LoRRPool:
         if self.reassigns:
             robots, cells, had = self._free_again(robots, cells)
         if not robots or not self.open:
+            self.schedule_log.extend((self.now, r, -1) for r in had)
             return {r: (-1, IDLE) for r in had}
         tasks = np.fromiter(self.open, dtype=np.int64, count=len(self.open))
         lines = np.array([self.reveal_log[t][2] for t in tasks.tolist()], dtype=np.int64)
@@ -292,7 +293,9 @@ class LoRRPool:
                 self.schedule_log.append((self.now, robot, task))
             out[robot] = (self._errand_cell(robot), TO_PICK)
         for robot in had:  # its task went back to the pool and no other came: idle
-            out.setdefault(robot, (-1, IDLE))
+            if robot not in out:
+                out[robot] = (-1, IDLE)
+                self.schedule_log.append((self.now, robot, -1))
         return out
 
     def _free_again(self, robots: list[int], cells: list[int]) -> tuple[list[int], list[int], dict[int, int]]:

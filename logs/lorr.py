@@ -151,6 +151,8 @@ class LoRROutput:
         times = [round(s, 6) for s in self.planner_times]
         if self.version.startswith("2023"):
             data = self._edition_2023(actual, asked, start, int(tasks_finished), errs, times, events, tasks, schedule)
+        elif self.version.startswith("2024"):
+            data = self._edition_2024(actual, asked, start, int(tasks_finished), errs, times, events, tasks, schedule)
         else:
             data = self._edition_2026(actual, asked, start, int(tasks_finished), errs, times, events, tasks,
                                       delays, schedule)
@@ -234,4 +236,39 @@ class LoRROutput:
             "errors": [[e[0], e[1], e[2], "vertex conflict"] for e in errs],
             "events": [[e for _, _, e in sorted(evs, key=lambda x: (x[0], x[1]))] for evs in per_robot],
             "tasks": [[task, int(cells[task][0]), int(cells[task][1])] for _, task in order],
+        }
+
+    def _edition_2024(self, actual, asked, start, finished, errs, times, events, tasks, schedule) -> dict:
+        """The 2024 Start-Kit's layout (v2.1.2, ``saveResults``), for a 2024
+        problem: one action a step, ``actualPaths`` and ``plannerPaths`` as
+        comma-separated letters; ``actualSchedule`` and ``plannerSchedule``
+        per robot ``"step:task id,..."`` (fleet's schedules are all valid, so
+        the two are the same; ``-1``: no task); ``events`` ``[step, robot,
+        task id, errands done]``; ``tasks`` ``[task id, step revealed, [row1,
+        col1, ...]]``; ``makespan`` the most robot-steps one robot spent with
+        a task; ``errors`` ``[robot, -1, step, message]``."""
+        n = len(self.starts)
+        per_robot: list[list[str]] = [[] for _ in range(n)]
+        for tick, robot, task in schedule:
+            per_robot[int(robot)].append(f"{int(tick)}:{int(task)}")
+        schedules = [",".join(s) for s in per_robot]
+        return {
+            "actionModel": "MAPF_T",
+            "version": self.version,
+            "teamSize": n,
+            "numTaskFinished": finished,
+            "makespan": int(self.busy_ticks.max()) if n else 0,
+            "numPlannerErrors": len(errs),
+            "numScheduleErrors": 0,
+            "numEntryTimeouts": sum(1 for t in times if t > self.time_limit),
+            "start": start,
+            "actualPaths": [",".join(LETTERS[a] for a in col) for col in actual.T.tolist()],
+            "plannerPaths": [",".join(LETTERS[a] for a in col) for col in asked.T.tolist()],
+            "plannerTimes": times,
+            "errors": [[e[0], e[1], e[2], e[3]] for e in errs],
+            "actualSchedule": schedules,
+            "plannerSchedule": schedules,
+            "scheduleErrors": [],
+            "events": [[int(t), int(r), int(k), int(d)] for t, r, k, d in events],
+            "tasks": [[int(k), int(t), [int(v) for rc in cells for v in rc]] for k, t, cells in tasks],
         }

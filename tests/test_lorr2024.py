@@ -114,3 +114,34 @@ def test_reassignment_moves_only_tasks_not_yet_opened(tmp_path, assign):
 def test_assign_is_for_task_pools_only():
     with pytest.raises(fleet.envs.errors.FleetError, match="--assign greedy: assignment applies to the task pools"):
         fleet.prepare(fleet.RunConfig(assign="greedy"))
+
+
+def test_the_2024_output_replays_to_the_recorded_run(tmp_path):
+    """``--lorr-output`` of a 2024 problem: the Start-Kit v2.1.2's keys; its
+    ``actualPaths`` replayed by the MAPF_T rules (written out here, from the
+    kit's action model) give the cells the recording shows, and every event's
+    errand is the cell its robot stands on at that step."""
+    path, out, record = _tiny(tmp_path), tmp_path / "out.json", tmp_path / "run.mcap"
+    fleet.simulate(fleet.RunConfig(problem=str(path), steps=80, assign="matching", lorr_output=str(out),
+                                   record=str(record)))
+    data = json.loads(out.read_text())
+    assert list(data)[:9] == ["actionModel", "version", "teamSize", "numTaskFinished", "makespan",
+                              "numPlannerErrors", "numScheduleErrors", "numEntryTimeouts", "start"]
+    assert data["version"] == "2024 LoRR" and data["numPlannerErrors"] == 0 and data["scheduleErrors"] == []
+    moves = {"E": (0, 1), "S": (1, 0), "W": (0, -1), "N": (-1, 0)}
+    turn_right = {"E": "S", "S": "W", "W": "N", "N": "E"}
+    turn_left = {v: k for k, v in turn_right.items()}
+    steps = {s.step: {r.id: (r.row, r.col) for r in s.robots} for s in iter_steps(record)}
+    for k, ((row, col, facing), letters) in enumerate(zip(data["start"], data["actualPaths"], strict=True)):
+        for t, a in enumerate(letters.split(","), start=1):
+            if a == "F":
+                row, col = row + moves[facing][0], col + moves[facing][1]
+            elif a == "R":
+                facing = turn_right[facing]
+            elif a == "C":
+                facing = turn_left[facing]
+            assert steps[t][f"robot_{k}"] == (row, col), (k, t, a)
+    cells = {task: errands for task, _, errands in data["tasks"]}
+    for t, robot, task, done in data["events"]:
+        assert steps[t][f"robot_{robot}"] == tuple(cells[task][2 * done - 2: 2 * done])
+    assert data["numTaskFinished"] == sum(1 for _, _, task, done in data["events"] if 2 * done == len(cells[task]))
