@@ -91,7 +91,7 @@ class GreedyAssigner:
 
     name = "greedy"
 
-    def __init__(self, k: int = 16, dense_pairs: int = 20_000_000) -> None:
+    def __init__(self, k: int = 16, dense_pairs: int = 2_000_000) -> None:
         self.k, self.dense_pairs = int(k), int(dense_pairs)
 
     def pairs(self, robot_rc: np.ndarray, task_rc: np.ndarray, chain: np.ndarray) -> list[tuple[int, int]]:
