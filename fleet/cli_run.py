@@ -114,7 +114,8 @@ def _order_lines(m: dict) -> list[str]:
     if "orders_delivered" not in m:
         return []
     out = [f"  orders           {m['orders_delivered']} delivered ({m['orders_per_hour']:.0f} per hour), "
-           f"{m['orders_arrived']} arrived, {m['orders_waiting']} waiting at the end"]
+           f"{m['orders_arrived']} arrived, {m['orders_waiting']} waiting at the end; robots drove empty to a "
+           f"pick {m['driving_empty_share']:.0%} of the time"]
     if m["order_cycle_time_median_s"] is not None:
         out.append(f"  order cycle time median {m['order_cycle_time_median_s']:.0f} s, 95th percentile "
                    f"{m['order_cycle_time_p95_s']:.0f} s (arrival to delivery)")

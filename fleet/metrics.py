@@ -53,6 +53,7 @@ class FleetMetrics:
         n = len(self.names)
         self.steps = 0
         self.moving = np.zeros(n, dtype=np.int64)
+        self.driving_empty = np.zeros(n, dtype=np.int64)  # moves on the way to a pick (pickpack orders)
         self.waiting = np.zeros(n, dtype=np.int64)
         self.idle = np.zeros(n, dtype=np.int64)
         self.working = np.zeros(n, dtype=np.int64)
@@ -88,6 +89,8 @@ class FleetMetrics:
             info = infos[name]
             if before[k] != after[k]:
                 self.moving[k] += 1
+                if info.get("phase") in ("to_pick", "picking"):  # on its way to the pick, or there now
+                    self.driving_empty[k] += 1
             elif info.get("busy", 0) > 0:
                 self.working[k] += 1
             elif is_waiting(before[k], after[k], info):
@@ -120,6 +123,8 @@ class FleetMetrics:
         span = max(self.steps, 1) * self.step_seconds
         self.orders = {
             "orders_arrived": len(orders),
+            # the share of robot time spent driving empty to a pick (the order's cost before it is carried)
+            "driving_empty_share": float(self.driving_empty.sum() / (max(self.steps, 1) * max(len(self.names), 1))),
             "orders_delivered": int(cycles.size),
             "orders_waiting": int(waiting),
             "orders_per_hour": cycles.size / span * 3600.0,

@@ -90,3 +90,21 @@ def test_the_heatmap_marks_stations_and_homes_and_its_colour_bar_is_the_maps_hei
     assert abs(ax.get_position().height - cax.get_position().height) < 1e-9
     assert [t.get_text() for t in ax.get_legend().get_texts()] == ["packaging station", "robot home"]
     plt.close(fig)
+
+
+def test_the_share_of_driving_empty_is_what_the_recording_shows(tmp_path):
+    """Robot-steps that moved on the way to a pick (phase to_pick, or picking on
+    arrival), counted from the MCAP recording read back: an oracle that shares
+    no code with the metrics."""
+    from fleet.logs import iter_steps
+
+    path = tmp_path / "run.mcap"
+    r = simulate(RunConfig(robots=5, steps=150, seed=2, order_rate=900.0, record=str(path)))
+    steps = list(iter_steps(path))
+    moved_empty = 0
+    for prev, now in zip(steps, steps[1:]):
+        where = {b.id: (b.row, b.col) for b in prev.robots}
+        moved_empty += sum(1 for b in now.robots if (b.row, b.col) != where[b.id] and b.phase in ("to_pick", "picking"))
+    assert moved_empty > 0
+    assert r.metrics["driving_empty_share"] == pytest.approx(moved_empty / (150 * 5))
+    assert 0 < r.metrics["driving_empty_share"] < r.metrics["robot_shares"]["moving"]
