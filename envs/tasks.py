@@ -207,7 +207,11 @@ class PickPackTasks:
         order_rate: float | None = None,
         backlog: int | None = None,
         step_seconds: float = 1.0,
+        assigner=None,
     ) -> None:
+        #: anything with ``pairs(robot_rc, task_rc, chain)`` (``fleet.planners.assignment``): it chooses which
+        #: idle robot takes which waiting order; None: the oldest order first, to the idle robot nearest its pick
+        self.assigner = assigner
         for name, v in (("pick_steps", pick_steps), ("drop_steps", drop_steps)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
                 raise EnvError(f"{name} must be an integer >= 0, got {v!r}")
@@ -295,6 +299,8 @@ class PickPackTasks:
     def dispatch(self, robots: list[int], cells: list[int], rng: np.random.Generator) -> dict[int, tuple[int, int]]:
         out: dict[int, tuple[int, int]] = {}
         free = [(r, c) for r, c in zip(robots, cells, strict=True) if self._phase[r] == IDLE]
+        if self.assigner is not None:
+            return self._assigned(free) if free and self._next_waiting < len(self._waiting) else out
         while free and self._next_waiting < len(self._waiting):
             order = self.orders[self._waiting[self._next_waiting]]
             depth = self._warehouse.reach([order.pick])  # BFS distance from the pick to every cell
@@ -304,6 +310,22 @@ class PickPackTasks:
             robot, _ = free.pop(k)
             out[robot] = self._give(robot, order)
         return out
+
+
+    def _assigned(self, free: list[tuple[int, int]]) -> dict[int, tuple[int, int]]:
+        """The assigner's pairs of idle robots and waiting orders: a pair's cost is
+        the drive to the pick plus the pick's distance to its nearest station."""
+        cells = self._warehouse.cells
+        pending = self._waiting[self._next_waiting:]
+        picks = np.array([self.orders[i].pick for i in pending], dtype=np.int64)
+        robot_rc = cells[np.array([c for _, c in free], dtype=np.int64)].astype(np.int64)
+        chain = self._depth[:, picks].min(axis=0).astype(np.int64)
+        taken = self.assigner.pairs(robot_rc, cells[picks].astype(np.int64), chain)
+        chosen = [t for _, t in taken]
+        gone = set(chosen)
+        rest = [i for j, i in enumerate(pending) if j not in gone]
+        self._waiting[self._next_waiting:] = [pending[t] for t in chosen] + rest  # taken first, in their order
+        return {free[r][0]: self._give(free[r][0], self.orders[pending[t]]) for r, t in taken}
 
 
 class EndpointTasks:

@@ -108,9 +108,11 @@ class RunConfig:
     tasks: str | None = _setting(None, "tasks", "task model (default pickpack; with a problem, its tasks)", (str,),
                                  choices=("pickpack", "endpoints"))
     assign: str | None = _setting(
-        None, "tasks", "which robot takes which open task of a task-pool problem (LoRR 2024 and 2026): greedy, the "
-        "pairs of least cost first (robot to first errand plus the errand chain), or matching, the least total "
-        "cost over each robot's nearest tasks (default: the problem's own dispatcher, nearest first)", (str,),
+        None, "tasks", "which robot takes which open task (the task pools of LoRR 2024 and 2026 problems; pickpack "
+        "orders waiting with an order rate or a backlog): greedy, the pairs of least cost first (robot to the task's "
+        "first errand or pick, plus the rest of its trip), or matching, the least total cost over each robot's "
+        "nearest tasks (default: the problem's own dispatcher, nearest first; for orders, the oldest first to the "
+        "nearest robot)", (str,),
         choices=("greedy", "matching"))
     pick_time: float = _setting(PICK_TIME, "tasks", f"pickpack: seconds a robot spends picking at the endpoint "
                                 f"(default {PICK_TIME:g})", _NUMBER, metavar="S")

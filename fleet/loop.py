@@ -100,7 +100,7 @@ def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
     c, w = setup.config, setup.warehouse
     source = setup.source
     if source == "pickpack":
-        source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds)
+        source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds, c.assign)
     elif c.order_rate is not None or c.backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {setup.tasks!r}")
     world = World(w, setup.robots, tasks=source, starts=setup.starts, faults=setup.faults, motion=setup.motion,

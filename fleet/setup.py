@@ -97,9 +97,8 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
         ticks = steps * agent_counter if agent_counter > 1 else None
     check_stations(warehouse, tasks)
     faults = fault_model(config, warehouse, problem)
-    if config.assign is not None and (problem is None or problem.edition == 2023):
-        raise FleetError(f"--assign {config.assign}: assignment applies to the task pools of LoRR 2024 and 2026 "
-                         "problems (give one with --problem); 2023 problems and pickpack orders keep their own")
+    if config.assign is not None:
+        _check_assign(config, problem, tasks)
     if problem is not None:
         from fleet.envs.lorr import LoRRTasks
 
@@ -124,6 +123,19 @@ def _pool(problem: Any, assign: str | None):
         return LoRRPool(problem)
     # The 2024 rules let a task change robots until its first errand is reached; 2026's keep it with its robot.
     return LoRRPool(problem, make_assigner(assign), reassign=problem.edition == 2024)
+
+
+def _check_assign(config: RunConfig, problem: Any, tasks: str) -> None:
+    """``--assign`` needs something to choose: a task pool, or pickpack orders that wait."""
+    if problem is not None and problem.edition == 2023:
+        raise FleetError(f"--assign {config.assign}: a 2023 problem hands out its tasks by its "
+                         "taskAssignmentStrategy; assignment applies to the task pools of 2024 and 2026 problems")
+    if problem is None and tasks != "pickpack":
+        raise FleetError(f"--assign {config.assign}: assignment applies to pickpack orders and to the task pools of "
+                         f"LoRR 2024 and 2026 problems, not to {tasks} tasks")
+    if problem is None and config.order_rate is None and config.backlog is None:
+        raise FleetError(f"--assign {config.assign}: with an endless backlog every free robot takes a new order at "
+                         "once, so there is nothing to choose: give --order-rate or --backlog")
 
 
 def check_stations(warehouse: Warehouse, tasks: str) -> None:
@@ -205,13 +217,19 @@ def order_source(
     order_rate: float | None = None,
     backlog: int | None = None,
     step_seconds: float = 1.0,
+    assign: str | None = None,
 ) -> PickPackTasks:
     """The ``pickpack`` task source for times in seconds (rounded up to whole
-    steps of ``step_seconds``) and an order stream (orders per hour)."""
+    steps of ``step_seconds``) and an order stream (orders per hour);
+    ``assign`` names the assigner of waiting orders to idle robots
+    (``fleet.planners.assignment``; None: the oldest order to the nearest robot)."""
     def steps_of(value: float, name: str) -> int:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise EnvError(f"{name} must be a number of seconds >= 0, got {value!r}")
         return math.ceil(value / step_seconds - 1e-9)
 
+    from fleet.planners.assignment import make_assigner
+
     return PickPackTasks(pick_steps=steps_of(pick_time, "pick_time"), drop_steps=steps_of(drop_time, "drop_time"),
-                         order_rate=order_rate, backlog=backlog, step_seconds=step_seconds)
+                         order_rate=order_rate, backlog=backlog, step_seconds=step_seconds,
+                         assigner=make_assigner(assign) if assign is not None else None)

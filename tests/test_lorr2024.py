@@ -111,9 +111,11 @@ def test_reassignment_moves_only_tasks_not_yet_opened(tmp_path, assign):
     assert moved > 0  # reassignment happened
 
 
-def test_assign_is_for_task_pools_only():
-    with pytest.raises(fleet.envs.errors.FleetError, match="--assign greedy: assignment applies to the task pools"):
+def test_assign_needs_something_to_choose():
+    with pytest.raises(fleet.envs.errors.FleetError, match="--assign greedy: with an endless backlog"):
         fleet.prepare(fleet.RunConfig(assign="greedy"))
+    with pytest.raises(fleet.envs.errors.FleetError, match="not to endpoints tasks"):
+        fleet.prepare(fleet.RunConfig(assign="matching", tasks="endpoints"))
 
 
 def test_the_2024_output_replays_to_the_recorded_run(tmp_path):

@@ -102,7 +102,7 @@ def test_the_share_of_driving_empty_is_what_the_recording_shows(tmp_path):
     r = simulate(RunConfig(robots=5, steps=150, seed=2, order_rate=900.0, record=str(path)))
     steps = list(iter_steps(path))
     moved_empty = 0
-    for prev, now in zip(steps, steps[1:]):
+    for prev, now in zip(steps, steps[1:], strict=False):
         where = {b.id: (b.row, b.col) for b in prev.robots}
         moved_empty += sum(1 for b in now.robots if (b.row, b.col) != where[b.id] and b.phase in ("to_pick", "picking"))
     assert moved_empty > 0

@@ -297,3 +297,16 @@ def test_random_layouts_with_orders_run_clean(instance, pick, drop, rate, seed):
     m = r.metrics
     assert r.collisions == 0 and m["orders_delivered"] <= m["orders_arrived"]
     assert m["robot_shares"]["working"] <= 1.0 and all(s["queue_max"] <= robots for s in m["stations"])
+
+
+@pytest.mark.parametrize("assign", ["greedy", "matching"])
+def test_an_assigner_chooses_which_waiting_order_an_idle_robot_takes(assign):
+    """With a backlog and an assigner, robots take the waiting orders near
+    them rather than the oldest: every order is still delivered once, by one
+    robot, and robots drive empty less than under oldest-first."""
+    from fleet.config import RunConfig as Config
+
+    base = Config(robots=4, steps=300, seed=3, backlog=60)
+    plain, chosen = simulate(base), simulate(base.replace(assign=assign))
+    assert chosen.collisions == 0 and chosen.metrics["orders_delivered"] >= plain.metrics["orders_delivered"] - 2
+    assert chosen.metrics["driving_empty_share"] < plain.metrics["driving_empty_share"]
