@@ -201,8 +201,11 @@ class LoRRPool:
 
     lifelong = True
 
-    def __init__(self, problem: Problem, assigner=None, reassign: bool = False) -> None:
+    def __init__(self, problem: Problem, assigner=None, reassign: bool = False, distance=None) -> None:
         self.assigner = assigner  # anything with pairs(robot_rc, task_rc, chain) (fleet.planners.assignment)
+        #: ``distance(src ids, dst ids)`` route lengths (``fleet.planners.assignment.RouteCosts.distances``):
+        #: the errand chains the assigner is given are then the route table's, not Manhattan
+        self.distance = distance
         #: hand a robot's task back to the pool, and the robot a new one, while it has not reached the task's
         #: first errand (the 2024 rules allow it); the environment then offers every robot to ``dispatch``
         self.reassigns = bool(reassign)
@@ -281,7 +284,8 @@ class LoRRPool:
         lines = np.array([self.reveal_log[t][2] for t in tasks.tolist()], dtype=np.int64)
         at = self._cells[np.asarray(cells, dtype=np.intp)].astype(np.int64)
         if self.assigner is not None:
-            taken = self.assigner.pairs(at, self._first_rc[lines], self._chain[lines])
+            chain = self._chain[lines] if self.distance is None else self._routed_chain(lines)
+            taken = self.assigner.pairs(at, self._first_rc[lines], chain)
         else:
             taken = self._nearest_first(at, lines)
         out: dict[int, tuple[int, int]] = {}
@@ -296,6 +300,22 @@ class LoRRPool:
             if robot not in out:
                 out[robot] = (-1, IDLE)
                 self.schedule_log.append((self.now, robot, -1))
+        return out
+
+    def _routed_chain(self, lines: np.ndarray) -> np.ndarray:
+        """The errand chains of the tasks of file ``lines`` by ``distance``: each
+        leg costed from the row of the errand it starts at (a route reversed
+        has the same length), the rows the robots will drive to first."""
+        e = self.problem.errands
+        starts, stops = e[lines], e[lines + 1] - 1  # each task's legs: errands starts..stops-1 to the next
+        legs = stops - starts
+        if not legs.any():
+            return np.zeros(len(lines), dtype=np.int64)
+        first = np.repeat(starts, legs) + (np.arange(legs.sum()) - np.repeat(np.cumsum(legs) - legs, legs))
+        cells = self.problem.tasks
+        d = self.distance(cells[first + 1], cells[first])
+        out = np.zeros(len(lines), dtype=np.int64)
+        np.add.at(out, np.repeat(np.arange(len(lines)), legs), d)
         return out
 
     def _free_again(self, robots: list[int], cells: list[int]) -> tuple[list[int], list[int], dict[int, int]]:

@@ -26,6 +26,7 @@ states every rule.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -212,6 +213,9 @@ class World:
         self._faults: Faults | None = None
         #: the ``(kind, robot or cell id, steps)`` fault events of the coming step (``Faults.advance``)
         self.fault_events: list[tuple[str, int, int]] = []
+        #: wall seconds the task source's ``dispatch`` took at the end of the last step (or at reset): the
+        #: assignment the next step's planning starts from (part of that step's time in the LoRR rules)
+        self.dispatch_seconds = 0.0
         self._starts = check_starts(w, self.n_robots, starts)
         mask = np.ones((w.n_cells, 5), dtype=np.int8)
         mask[:, :4] = (w.neighbors != w.shelf) & (w.neighbors != np.arange(w.n_cells)[:, None])
@@ -367,12 +371,15 @@ class World:
     def _give_orders(self, idx: np.ndarray) -> None:
         """Let a dispatching source hand work to the idle robots among ``idx``
         (every robot among them, for a source that may reassign tasks)."""
+        self.dispatch_seconds = 0.0
         if self._dispatch is None:
             return
+        t0 = time.perf_counter()
         idle = idx if getattr(self.tasks, "reassigns", False) else idx[self._s.phase[idx] == IDLE]
         if idle.size:
             for i, (goal, phase) in self._dispatch(idle.tolist(), self._s.pos[idle].tolist(), self._rng).items():
                 self._s.goal[i], self._s.phase[i] = int(goal), int(phase)
+        self.dispatch_seconds = time.perf_counter() - t0
 
     # --------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:

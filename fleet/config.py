@@ -110,10 +110,11 @@ class RunConfig:
     assign: str | None = _setting(
         None, "tasks", "which robot takes which open task (the task pools of LoRR 2024 and 2026 problems; pickpack "
         "orders waiting with an order rate or a backlog): greedy, the pairs of least cost first (robot to the task's "
-        "first errand or pick, plus the rest of its trip), or matching, the least total cost over each robot's "
-        "nearest tasks (default: the problem's own dispatcher, nearest first; for orders, the oldest first to the "
-        "nearest robot)", (str,),
-        choices=("greedy", "matching"))
+        "first errand or pick, plus the rest of its trip, by the shared route table), matching, the least total "
+        "cost over each robot's nearest tasks, or roundrobin, robots in number order take tasks oldest first "
+        "(default: the problem's own dispatcher, nearest first by Manhattan distance, or a 2023 problem's "
+        "taskAssignmentStrategy; for orders, the oldest first to the nearest robot)", (str,),
+        choices=("greedy", "matching", "roundrobin"))
     pick_time: float = _setting(PICK_TIME, "tasks", f"pickpack: seconds a robot spends picking at the endpoint "
                                 f"(default {PICK_TIME:g})", _NUMBER, metavar="S")
     drop_time: float = _setting(DROP_TIME, "tasks", f"pickpack: seconds a robot spends at the packaging station "

@@ -100,7 +100,8 @@ def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
     c, w = setup.config, setup.warehouse
     source = setup.source
     if source == "pickpack":
-        source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds, c.assign)
+        source = order_source(c.pick_time, c.drop_time, c.order_rate, c.backlog, c.step_seconds, c.assign,
+                              setup.table)
     elif c.order_rate is not None or c.backlog is not None:
         raise EnvError(f"an order rate or backlog needs tasks='pickpack', not {setup.tasks!r}")
     world = World(w, setup.robots, tasks=source, starts=setup.starts, faults=setup.faults, motion=setup.motion,
@@ -250,7 +251,9 @@ def _steps(r: _Run, watchers: list, first: StepOutcome, infos: dict, progress: A
     while world.alive.any():
         s = time.perf_counter()
         actions = policy(world, infos)
-        planned = time.perf_counter() - s
+        # the task assignment made at the end of the last step belongs to this step's planning (LoRR's
+        # entry schedules, then plans, within one time limit)
+        planned = time.perf_counter() - s + world.dispatch_seconds
         old_infos, closed = infos, policy.closed
         result = world.step(actions)
         step += 1

@@ -171,6 +171,8 @@ class FleetMetrics:
             "ms_per_step_max": 1000.0 * max(self.planner_step_seconds, default=0.0),
             "ms_per_step_p99": 1000.0 * float(np.percentile(self.planner_step_seconds, 99))
             if self.planner_step_seconds else 0.0,
+            # over the League of Robot Runners' planTimeLimit (the Start-Kit's default, 1 s): a forced wait there
+            "steps_over_1s": int(sum(t > 1.0 for t in self.planner_step_seconds)),
             "congestion": self.waits.tolist(),
         }
 

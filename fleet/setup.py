@@ -99,37 +99,46 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
     faults = fault_model(config, warehouse, problem)
     if config.assign is not None:
         _check_assign(config, problem, tasks)
-    if problem is not None:
-        from fleet.envs.lorr import LoRRTasks
-
-        source: Any = _pool(problem, config.assign) if problem.edition in (2024, 2026) else LoRRTasks(problem)
-        starts: Any = problem.start_cells
-    else:
-        source, starts = tasks, config.starts or DEFAULTS["starts"]
     if table is False:
         table = None
     elif table is None:
         table = goal_table(warehouse, tasks, config.route_memory, dense=config.learn_congestion, motion=motion)
+    if problem is not None:
+        from fleet.envs.lorr import LoRRTasks
+
+        source: Any = (_pool(problem, config.assign, table) if problem.edition in (2024, 2026)
+                       else LoRRTasks(problem))
+        starts: Any = problem.start_cells
+    else:
+        source, starts = tasks, config.starts or DEFAULTS["starts"]
     return Setup(config, warehouse, problem, robots, steps, tasks, source, starts, motion, agent_counter, ticks,
                  faults, table)
 
 
-def _pool(problem: Any, assign: str | None):
-    """A task-pool problem's task source, with the assigner ``assign`` names (None: the pool's own)."""
+def _pool(problem: Any, assign: str | None, table: Any = None):
+    """A task-pool problem's task source, with the assigner ``assign`` names
+    (None: the pool's own), costing pairs and errand chains by ``table``
+    (the shared route table; None: Manhattan)."""
     from fleet.envs.lorr import LoRRPool
-    from fleet.planners.assignment import make_assigner
+    from fleet.planners.assignment import RouteCosts, make_assigner
 
     if assign is None:
         return LoRRPool(problem)
+    costs = RouteCosts(table) if table is not None and assign != "roundrobin" else None
     # The 2024 rules let a task change robots until its first errand is reached; 2026's keep it with its robot.
-    return LoRRPool(problem, make_assigner(assign), reassign=problem.edition == 2024)
+    # (Round robin does not look at distances: given again each step, it would only shuffle the tasks.)
+    return LoRRPool(problem, make_assigner(assign, costs), reassign=problem.edition == 2024 and assign != "roundrobin",
+                    distance=costs.distances if costs is not None else None)
 
 
 def _check_assign(config: RunConfig, problem: Any, tasks: str) -> None:
     """``--assign`` needs something to choose: a task pool, or pickpack orders that wait."""
     if problem is not None and problem.edition == 2023:
+        if config.assign == "roundrobin" and problem.strategy.startswith("roundrobin"):
+            return  # what the file says already
         raise FleetError(f"--assign {config.assign}: a 2023 problem hands out its tasks by its "
-                         "taskAssignmentStrategy; assignment applies to the task pools of 2024 and 2026 problems")
+                         f"taskAssignmentStrategy ({problem.strategy}); assignment applies to the task pools of 2024 "
+                         "and 2026 problems")
     if problem is None and tasks != "pickpack":
         raise FleetError(f"--assign {config.assign}: assignment applies to pickpack orders and to the task pools of "
                          f"LoRR 2024 and 2026 problems, not to {tasks} tasks")
@@ -218,18 +227,22 @@ def order_source(
     backlog: int | None = None,
     step_seconds: float = 1.0,
     assign: str | None = None,
+    table: Any = None,
 ) -> PickPackTasks:
     """The ``pickpack`` task source for times in seconds (rounded up to whole
     steps of ``step_seconds``) and an order stream (orders per hour);
     ``assign`` names the assigner of waiting orders to idle robots
-    (``fleet.planners.assignment``; None: the oldest order to the nearest robot)."""
+    (``fleet.planners.assignment``; None: the oldest order to the nearest
+    robot), costing the drive to a pick by ``table``, the shared route table
+    (None: Manhattan)."""
     def steps_of(value: float, name: str) -> int:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
             raise EnvError(f"{name} must be a number of seconds >= 0, got {value!r}")
         return math.ceil(value / step_seconds - 1e-9)
 
-    from fleet.planners.assignment import make_assigner
+    from fleet.planners.assignment import RouteCosts, make_assigner
 
+    costs = RouteCosts(table) if table is not None and assign not in (None, "roundrobin") else None
     return PickPackTasks(pick_steps=steps_of(pick_time, "pick_time"), drop_steps=steps_of(drop_time, "drop_time"),
                          order_rate=order_rate, backlog=backlog, step_seconds=step_seconds,
-                         assigner=make_assigner(assign) if assign is not None else None)
+                         assigner=make_assigner(assign, costs) if assign is not None else None)

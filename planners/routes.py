@@ -324,6 +324,15 @@ class RouteTable:
         slots = np.fromiter((lru[g] for g in ids.tolist()), dtype=np.int32, count=ids.size)
         return self._pool, slots
 
+    def held_slots(self, goal_ids: Sequence[int] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(pool, slots)`` as ``rows`` gives them, for the goals held now, and
+        ``-1`` for the others: nothing is learned and no goal is moved up the
+        recency order (a look, as the task assigner takes one each step)."""
+        lru = self._lru
+        slots = np.fromiter((lru.get(g, -1) for g in np.asarray(goal_ids, dtype=np.int64).tolist()),
+                            dtype=np.int64, count=len(goal_ids))
+        return self._pool, slots
+
     def cost(self, goal_id: int) -> np.ndarray:
         """``(n_states,)`` route lengths to one goal id, from each cell (or, in
         the turn model, each ``cell * 4 + heading``); read-only, valid until

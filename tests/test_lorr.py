@@ -423,3 +423,21 @@ def test_warehouse_small_10_in_the_env():
         assert {a: info["goal"] for a, info in infos.items()} == expected
     assert e.tasks.task_ids().tolist() == list(range(10))
     _quiet(parallel_api_test, _env(p, max_cycles=300), num_cycles=300)
+
+
+def test_assign_roundrobin_is_what_a_roundrobin_file_does_and_nothing_else_applies(tmp_path):
+    """``--assign roundrobin`` on a 2023 round-robin problem is that problem's own
+    run; any assigner on a greedy-strategy file, or greedy on either, is refused
+    naming the file's strategy."""
+    import fleet
+
+    rr = write_problem(tmp_path, name="rr")
+    greedy = write_problem(tmp_path, name="g", taskAssignmentStrategy="greedy")
+    own = fleet.simulate(fleet.RunConfig(problem=str(rr), steps=40)).metrics
+    chosen = fleet.simulate(fleet.RunConfig(problem=str(rr), steps=40, assign="roundrobin")).metrics
+    timing = ("ms_per_step", "ms_per_step_max", "ms_per_step_p99", "steps_over_1s")
+    assert {k: v for k, v in own.items() if k not in timing} == {k: v for k, v in chosen.items() if k not in timing}
+    assert own["tasks_completed"] > 0
+    for path, assign, strategy in ((greedy, "roundrobin", "greedy"), (rr, "greedy", "roundrobin")):
+        with pytest.raises(fleet.envs.errors.FleetError, match=rf"--assign {assign}: .*\({strategy}\)"):
+            fleet.prepare(fleet.RunConfig(problem=str(path), assign=assign))

@@ -42,7 +42,7 @@ def test_metrics_agree_with_the_run(tasks):
     assert np.array(m["congestion"]).sum() == pytest.approx(waits)
     assert m["task_time_median"] >= 1 and m["task_time_p95"] >= m["task_time_median"]
     again = simulate(RunConfig(map="seed", robots=5, steps=200, tasks=tasks, starts="random", seed=3)).metrics
-    timing = ("ms_per_step", "ms_per_step_max", "ms_per_step_p99")
+    timing = ("ms_per_step", "ms_per_step_max", "ms_per_step_p99", "steps_over_1s")
     assert {k: v for k, v in again.items() if k not in timing} == {k: v for k, v in m.items() if k not in timing}
 
 

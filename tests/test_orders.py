@@ -255,7 +255,7 @@ def test_same_seed_same_order_run():
                            order_rate=600.0)).metrics
     c = simulate(RunConfig(map="seed", robots=4, steps=150, tasks="pickpack", starts="random", seed=10,
                            order_rate=600.0)).metrics
-    for key in ("ms_per_step", "ms_per_step_max", "ms_per_step_p99"):
+    for key in ("ms_per_step", "ms_per_step_max", "ms_per_step_p99", "steps_over_1s"):
         a.pop(key), b.pop(key), c.pop(key)
     assert a == b and a != c
 
