@@ -11,6 +11,13 @@ problem is run with it too (``--simulationTime S``), or ``--startkit-outputs
 DIR`` reads outputs it already wrote (``DIR/NAME.json``). Without either the
 baseline column says how to get it.
 
+The same binary is the validator: built with ``startkit2024.patch`` it
+replays fleet's ``--lorr-output`` (its ``actualPaths`` and
+``actualSchedule``) through the kit's own simulator and task manager, and
+every field the kit writes must be the file's own but ``plannerTimes``
+(column "kit's replay"). The steps over 1 s count the task assignment
+with the planning, as the kit's time limit does.
+
     python bench/lorr2024.py                                  # all five, --assign matching
     python bench/lorr2024.py --problems random_32_32_20_100 paris_1_256_250 --assign greedy matching
     python bench/lorr2024.py --startkit-outputs OUT_DIR --json
@@ -54,20 +61,54 @@ def problems() -> dict[str, dict[str, Any]]:
     return out
 
 
-def run_fleet(p: dict, assign: str, timeout: float) -> dict:
-    cmd = [sys.executable, "-m", "fleet", "simulate", "--problem", str(p["file"]), "--steps", str(p["steps"]),
-           "--record", "none", "--json", "--quiet", "--assign", assign]
-    t0 = time.perf_counter()
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return {"error": f"over the {timeout:.0f} s timeout"}
-    if proc.returncode != 0:
-        return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
-    r = json.loads(proc.stdout)
-    m = r["metrics"]
-    return {"tasks": m["pool"]["tasks_finished"], "collisions": r["collisions"], "ms": r["ms_per_step"],
-            "max_ms": m["ms_per_step_max"], "wall": time.perf_counter() - t0}
+def run_fleet(p: dict, assign: str, timeout: float, binary: Path | None) -> dict:
+    """fleet on ``p`` with ``--assign assign`` (``default``: none), its output checked by the kit if it can."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "fleet.json"
+        cmd = [sys.executable, "-m", "fleet", "simulate", "--problem", str(p["file"]), "--steps", str(p["steps"]),
+               "--record", "none", "--json", "--quiet", "--lorr-output", str(out)]
+        if assign != "default":
+            cmd += ["--assign", assign]
+        t0 = time.perf_counter()
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"error": f"over the {timeout:.0f} s timeout"}
+        if proc.returncode != 0:
+            return {"error": (proc.stderr.strip().splitlines() or ["failed"])[-1]}
+        r = json.loads(proc.stdout)
+        m = r["metrics"]
+        return {"tasks": m["pool"]["tasks_finished"], "collisions": r["collisions"], "ms": r["ms_per_step"],
+                "max_ms": m["ms_per_step_max"], "over": m["steps_over_1s"], "wall": time.perf_counter() - t0,
+                "check": kit_check(binary, p, out, timeout)}
+
+
+def replays(binary: Path | None) -> bool:
+    """True if ``binary`` is the kit built with bench/peers/startkit2024.patch (it replays outputs)."""
+    if binary is None:
+        return False
+    proc = subprocess.run([str(binary), "--help"], capture_output=True, text=True, timeout=60)
+    return "evaluationFile" in proc.stdout
+
+
+def kit_check(binary: Path | None, p: dict, out: Path, timeout: float) -> dict:
+    """The 2024 Start-Kit's own simulator and task manager run on fleet's output
+    ``out`` (its paths and schedules): every field they write must be the
+    file's own, but ``plannerTimes`` (the replay's)."""
+    if not replays(binary):
+        return {"error": "no replay: build the kit with bench/peers/build_startkit2024.sh (it applies "
+                         "startkit2024.patch) and set FLEET_STARTKIT2024"}
+    again = out.with_name("kit.json")
+    cmd = [str(binary), "-i", str(p["file"]), "-o", str(again), "-s", str(p["steps"]), "-m", "true", "-e", str(out),
+           "-l", str(out.with_name("kit.log"))]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=binary.parent)
+    if proc.returncode != 0 or not again.exists():
+        return {"error": f"the kit's replay failed: {(proc.stderr.strip().splitlines() or ['no output'])[-1]}"}
+    mine, kit = json.loads(out.read_text()), json.loads(again.read_text())
+    fields = sorted(set(mine) | set(kit))
+    differ = [k for k in fields if k != "plannerTimes" and mine.get(k) != kit.get(k)]
+    return {"fields": len(fields) - 1, "differ": differ, "kit_tasks": int(kit.get("numTaskFinished", -1)),
+            "schedule_errors": int(kit.get("numScheduleErrors", -1)), "errors": len(kit.get("errors", []))}
 
 
 def run_kit(binary: Path | None, outputs: Path | None, name: str, p: dict, timeout: float) -> dict:
@@ -99,8 +140,14 @@ def targets(res: dict) -> list[tuple[str, bool, str]]:
             out.append((f"{name} ({assign}): >= best known {best}", f["tasks"] >= best,
                         f"{f['tasks']} ({f['tasks'] / best:.0%})"))
             out.append((f"{name} ({assign}): no collision, no step over {LIMIT_S:g} s",
-                        f["collisions"] == 0 and f["max_ms"] <= 1000 * LIMIT_S,
-                        f"{f['collisions']} collisions, longest step {f['max_ms']:.0f} ms"))
+                        f["collisions"] == 0 and f["over"] == 0,
+                        f"{f['collisions']} collisions, {f['over']} steps over (longest {f['max_ms']:.0f} ms)"))
+            c = f["check"]
+            out.append((f"{name} ({assign}): the Start-Kit's replay writes every field the same",
+                        "error" not in c and not c["differ"],
+                        c.get("error") or (f"{c['fields']} fields the same" if not c["differ"]
+                                           else f"differ: {', '.join(c['differ'])} (kit: {c['kit_tasks']} "
+                                                f"tasks, {c['schedule_errors']} schedule errors)")))
             if kit:
                 out.append((f"{name} ({assign}): >= {TARGET_VS_KIT:g} x the Start-Kit's", f["tasks"] >= 1.5 * kit,
                             f"{f['tasks'] / kit:.2f} x ({kit})"))
@@ -109,18 +156,21 @@ def targets(res: dict) -> list[tuple[str, bool, str]]:
 
 def print_table(res: dict) -> None:
     head = ["problem", "steps", "assign", "tasks", "best known (share)", "Start-Kit 2024 default (ratio)",
-            "collisions", "ms/step", "longest ms"]
+            "collisions", "ms/step", "steps over 1 s", "kit's replay"]
     rows = []
     for name, r in res["problems"].items():
         kit = r["startkit"]
         for assign, f in r["fleet"].items():
             if "error" in f:
-                rows.append([name, str(r["steps"]), assign, f["error"], str(r["best"]), "", "", "", ""])
+                rows.append([name, str(r["steps"]), assign, f["error"], str(r["best"]), "", "", "", "", ""])
                 continue
             kit_text = (f"{kit['tasks']} ({f['tasks'] / kit['tasks']:.2f} x)" if kit.get("tasks")
                         else kit.get("error", ""))
+            c = f["check"]
+            check = "n/a" if "error" in c else "same" if not c["differ"] else "DIFFERS"
             rows.append([name, str(r["steps"]), assign, str(f["tasks"]), f"{r['best']} ({f['tasks'] / r['best']:.0%})",
-                         kit_text, str(f["collisions"]), f"{f['ms']:.1f}", f"{f['max_ms']:.0f}"])
+                         kit_text, str(f["collisions"]), f"{f['ms']:.1f}",
+                         f"{f['over']} (longest {f['max_ms']:.0f} ms)", check])
     print_columns(head, rows)
     print()
     print_verdicts([(t["target"], t["met"], t["figure"]) for t in res["targets"]])
@@ -129,7 +179,9 @@ def print_table(res: dict) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", nargs="+", help="problem names (default: all five)")
-    ap.add_argument("--assign", nargs="+", default=["matching"], choices=("greedy", "matching"))
+    ap.add_argument("--assign", nargs="+", default=["matching"],
+                    choices=("default", "greedy", "matching", "roundrobin"),
+                    help="assigners to run (default: matching; 'default': the pool's own dispatcher)")
     ap.add_argument("--startkit-outputs", type=Path, help="a folder of the Start-Kit's outputs, NAME.json")
     ap.add_argument("--timeout", type=float, default=7200.0, help="seconds per run (default 7200)")
     ap.add_argument("--json", action="store_true")
@@ -149,7 +201,7 @@ def main() -> int:
     for name in names:
         p = found[name]
         print(f"{name}: {p['steps']} steps ...", file=sys.stderr, flush=True)
-        fleet = {a: run_fleet(p, a, args.timeout) for a in args.assign}
+        fleet = {a: run_fleet(p, a, args.timeout, binary) for a in args.assign}
         kit = run_kit(binary, args.startkit_outputs, name, p, args.timeout)
         res["problems"][name] = {"steps": p["steps"], "best": p["best"], "fleet": fleet, "startkit": kit}
     return finish(res, targets(res), print_table, args.json, args.markdown)

@@ -249,8 +249,12 @@ class LoRROutput:
         a task; ``errors`` ``[robot, -1, step, message]``."""
         n = len(self.starts)
         per_robot: list[list[str]] = [[] for _ in range(n)]
+        # fleet assigns at the end of step t, on the state after its move: the Start-Kit's entry does that at
+        # its call for t, and the kit logs the schedule at t + 1, the step it takes effect (after that move)
+        # (fleet's assignment after the last step never takes effect: the kit makes none)
         for tick, robot, task in schedule:
-            per_robot[int(robot)].append(f"{int(tick)}:{int(task)}")
+            if int(tick) < len(actual):
+                per_robot[int(robot)].append(f"{int(tick) + 1}:{int(task)}")
         schedules = [",".join(s) for s in per_robot]
         return {
             "actionModel": "MAPF_T",

@@ -147,3 +147,87 @@ def test_the_2024_output_replays_to_the_recorded_run(tmp_path):
     for t, robot, task, done in data["events"]:
         assert steps[t][f"robot_{robot}"] == tuple(cells[task][2 * done - 2: 2 * done])
     assert data["numTaskFinished"] == sum(1 for _, _, task, done in data["events"] if 2 * done == len(cells[task]))
+
+
+def _kit_task_manager(data: dict, problem_path: Path) -> dict:
+    """The 2024 Start-Kit's task manager (v2.1.2, ``TaskManager::update_tasks``),
+    written from its source for this test and sharing nothing with fleet:
+    after step t's move, (a) the schedule changes logged at t are validated
+    (the task open, not given twice, an opened task never taken from its
+    robot) and applied, (b) each robot on its task's next errand reaches it,
+    (c) the pool is filled again to ``int(numTasksReveal * teamSize)`` from
+    the task file, wrapping around. Returns the events, tasks and tasks
+    finished the kit would write for ``data``'s paths and schedules."""
+    spec = json.loads(problem_path.read_text())
+    width = int(problem_path.parent.joinpath(spec["mapFile"]).read_text().split("width")[1].split()[0])
+    lines = [x for x in problem_path.parent.joinpath(spec["taskFile"]).read_text().splitlines()
+             if x.strip() and not x.startswith("#")][1:]
+    errands = [[int(v) for v in x.split(",")] for x in lines]
+    n = data["teamSize"]
+    size = int(spec["numTasksReveal"] * n)
+    moves = {"E": (0, 1), "S": (1, 0), "W": (0, -1), "N": (-1, 0)}
+    right = {"E": "S", "S": "W", "W": "N", "N": "E"}
+    left = {v: k for k, v in right.items()}
+    where = [[r, c, h] for r, c, h in data["start"]]
+    paths = [p.split(",") for p in data["actualPaths"]]
+    changes: dict[int, list[tuple[int, int]]] = {}
+    for robot, text in enumerate(data["actualSchedule"]):
+        for item in filter(None, text.split(",")):
+            t, task = map(int, item.split(":"))
+            changes.setdefault(t, []).append((robot, task))
+    ongoing: dict[int, list] = {}  # task id -> [cells, errands done]
+    tasks, events, finished, revealed = [], [], 0, 0
+    holder = [-1] * n
+
+    def reveal(t):
+        nonlocal revealed
+        while len(ongoing) < size:
+            cells = errands[revealed % len(errands)]
+            ongoing[revealed] = [cells, 0]
+            tasks.append([revealed, t, [v for c in cells for v in divmod(c, width)]])
+            revealed += 1
+
+    reveal(0)
+    for t in range(1, len(paths[0]) + 1):
+        for robot, (r, c, h) in enumerate(where):
+            a = paths[robot][t - 1]
+            if a == "F":
+                where[robot] = [r + moves[h][0], c + moves[h][1], h]
+            elif a in "RC":
+                where[robot][2] = (right if a == "R" else left)[h]
+        proposed = list(holder)
+        for robot, task in changes.get(t, []):
+            proposed[robot] = task
+        given = [x for x in proposed if x != -1]
+        assert all(x in ongoing for x in given), f"step {t}: a task not open is scheduled"
+        assert len(given) == len(set(given)), f"step {t}: a task is given to two robots"
+        for robot, old in enumerate(holder):
+            assert old == -1 or ongoing[old][1] == 0 or proposed[robot] == old, f"step {t}: robot {robot}'s task moved"
+        holder = proposed
+        for robot, task in enumerate(holder):
+            if task == -1:
+                continue
+            cells, done = ongoing[task]
+            if where[robot][0] * width + where[robot][1] == cells[done]:
+                ongoing[task][1] = done = done + 1
+                events.append([t, robot, task, done])
+                if done == len(cells):
+                    del ongoing[task]
+                    holder[robot] = -1
+                    finished += 1
+        reveal(t)
+    return {"events": events, "tasks": tasks, "numTaskFinished": finished}
+
+
+@pytest.mark.parametrize("assign", [None, "greedy", "matching", "roundrobin"])
+def test_the_2024_output_is_what_the_kits_task_manager_makes_of_it(tmp_path, assign):
+    """The schedules of a 2024 output, replayed by the kit's task manager
+    (``_kit_task_manager``) with its paths, give the file's own events, tasks
+    and tasks finished: every schedule is logged at the step it takes effect,
+    and none is one the kit would refuse."""
+    path, out = _tiny(tmp_path), tmp_path / "out.json"
+    fleet.simulate(fleet.RunConfig(problem=str(path), steps=120, assign=assign, lorr_output=str(out)))
+    data = json.loads(out.read_text())
+    kit = _kit_task_manager(data, path)
+    assert data["numTaskFinished"] >= 10
+    assert {k: data[k] for k in kit} == kit
