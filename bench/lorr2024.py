@@ -14,8 +14,9 @@ baseline column says how to get it.
 The same binary is the validator: built with ``startkit2024.patch`` it
 replays fleet's ``--lorr-output`` (its ``actualPaths`` and
 ``actualSchedule``) through the kit's own simulator and task manager, and
-every field the kit writes must be the file's own but ``plannerTimes``
-(column "kit's replay"). The steps over 1 s count the task assignment
+every field the kit writes must be the file's own but the timing,
+``plannerTimes`` and ``numEntryTimeouts`` (column "kit's replay"; the
+steps over the limit are a target of their own). The steps over 1 s count the task assignment
 with the planning, as the kit's time limit does.
 
     python bench/lorr2024.py                                  # all five, --assign matching
@@ -94,7 +95,7 @@ def replays(binary: Path | None) -> bool:
 def kit_check(binary: Path | None, p: dict, out: Path, timeout: float) -> dict:
     """The 2024 Start-Kit's own simulator and task manager run on fleet's output
     ``out`` (its paths and schedules): every field they write must be the
-    file's own, but ``plannerTimes`` (the replay's)."""
+    file's own, but ``plannerTimes`` and ``numEntryTimeouts`` (the replay's timing)."""
     if not replays(binary):
         return {"error": "no replay: build the kit with bench/peers/build_startkit2024.sh (it applies "
                          "startkit2024.patch) and set FLEET_STARTKIT2024"}
@@ -106,8 +107,10 @@ def kit_check(binary: Path | None, p: dict, out: Path, timeout: float) -> dict:
         return {"error": f"the kit's replay failed: {(proc.stderr.strip().splitlines() or ['no output'])[-1]}"}
     mine, kit = json.loads(out.read_text()), json.loads(again.read_text())
     fields = sorted(set(mine) | set(kit))
-    differ = [k for k in fields if k != "plannerTimes" and mine.get(k) != kit.get(k)]
-    return {"fields": len(fields) - 1, "differ": differ, "kit_tasks": int(kit.get("numTaskFinished", -1)),
+    # the planner's own timing: its times, and the steps over the limit (fleet counts them, the instant replay has none)
+    timing = ("plannerTimes", "numEntryTimeouts")
+    differ = [k for k in fields if k not in timing and mine.get(k) != kit.get(k)]
+    return {"fields": len(fields) - len(timing), "differ": differ, "kit_tasks": int(kit.get("numTaskFinished", -1)),
             "schedule_errors": int(kit.get("numScheduleErrors", -1)), "errors": len(kit.get("errors", []))}
 
 

@@ -159,6 +159,14 @@ class LoRRTasks:
         return [(task_id, self._cells[line]) for task_id, line in self._queue[robot]]
 
 
+#: Up to this many pairs of robots holding a task they have not opened and
+#: open tasks, every such robot is offered again at each dispatch (2024 rules);
+#: beyond, only those a newly opened task might suit better (``LoRRPool._free_again``).
+REOFFER_PAIRS = 2_000_000
+#: Beyond ``REOFFER_PAIRS``, each newly opened task tempts at most this many of its nearest robots.
+TEMPTED = 4
+
+
 # ------------------------------------------------------- 2026 task pool
 class LoRRPool:
     """The task pool of a LoRR 2024 or 2026 problem, and fleet's dispatcher for it.
@@ -201,11 +209,12 @@ class LoRRPool:
 
     lifelong = True
 
-    def __init__(self, problem: Problem, assigner=None, reassign: bool = False, distance=None) -> None:
+    def __init__(self, problem: Problem, assigner=None, reassign: bool = False, costs=None) -> None:
         self.assigner = assigner  # anything with pairs(robot_rc, task_rc, chain) (fleet.planners.assignment)
-        #: ``distance(src ids, dst ids)`` route lengths (``fleet.planners.assignment.RouteCosts.distances``):
-        #: the errand chains the assigner is given are then the route table's, not Manhattan
-        self.distance = distance
+        #: route lengths, as ``fleet.planners.assignment.RouteCosts`` gives them (``distances(src ids, dst ids,
+        #: learn=False)``, and ``last_held``: which pairs of the last call came from the table): the errand
+        #: chains the assigner is given are then the route table's, not Manhattan
+        self.costs = costs
         #: hand a robot's task back to the pool, and the robot a new one, while it has not reached the task's
         #: first errand (the 2024 rules allow it); the environment then offers every robot to ``dispatch``
         self.reassigns = bool(reassign)
@@ -219,6 +228,7 @@ class LoRRPool:
         self._chain = csum[e[1:] - 1] - csum[e[:-1]]  # Manhattan length of each task's errand chain
         self._first_rc = rc[e[:-1]]
         self._n_errands = np.diff(e)  # errands of each task of the file
+        self._chain_known = np.full(len(self._n_errands), -1, dtype=np.int64)  # chains costed by the table
 
     def reset(self, warehouse: Warehouse, n_robots: int, rng: np.random.Generator) -> None:
         """Start again: reveal the first ``int(numTasksReveal * n_robots)`` tasks."""
@@ -237,6 +247,7 @@ class LoRRPool:
         self.task_of = np.full(n_robots, -1, dtype=np.int64)
         self.errand = np.zeros(n_robots, dtype=np.int64)  # errands done of the robot's task
         self._cells = warehouse.cells
+        self._fresh: list[int] = []  # tasks opened to the robots (revealed, or given back) since the last dispatch
         self._reveal(self.size)
 
     def _reveal(self, k: int) -> None:
@@ -245,6 +256,7 @@ class LoRRPool:
             task = len(self.reveal_log)
             self.reveal_log.append((task, self.now, task % m))
             self.open[task] = None
+            self._fresh.append(task)
 
     def tick(self, t: int, rng: np.random.Generator) -> None:
         """Tick (or step) ``t`` is under way: the clock of ``events``."""
@@ -281,10 +293,10 @@ class LoRRPool:
             self.schedule_log.extend((self.now, r, -1) for r in had)
             return {r: (-1, IDLE) for r in had}
         tasks = np.fromiter(self.open, dtype=np.int64, count=len(self.open))
-        lines = np.array([self.reveal_log[t][2] for t in tasks.tolist()], dtype=np.int64)
+        lines = tasks % self.problem.n_tasks  # task id k is the file's line k % m (``_reveal``)
         at = self._cells[np.asarray(cells, dtype=np.intp)].astype(np.int64)
         if self.assigner is not None:
-            chain = self._chain[lines] if self.distance is None else self._routed_chain(lines)
+            chain = self._chain[lines] if self.costs is None else self._routed_chain(lines)
             taken = self.assigner.pairs(at, self._first_rc[lines], chain)
         else:
             taken = self._nearest_first(at, lines)
@@ -300,41 +312,98 @@ class LoRRPool:
             if robot not in out:
                 out[robot] = (-1, IDLE)
                 self.schedule_log.append((self.now, robot, -1))
+        self._fresh = [t for t in had.values() if t in self.open]  # given back and not taken again: new next step
         return out
 
     def _routed_chain(self, lines: np.ndarray) -> np.ndarray:
-        """The errand chains of the tasks of file ``lines`` by ``distance``: each
+        """The errand chains of the tasks of file ``lines`` by ``costs``: each
         leg costed from the row of the errand it starts at (a route reversed
-        has the same length), the rows the robots will drive to first."""
+        has the same length), the rows the robots will drive to first. A
+        chain costed wholly from the table is kept, and not costed again."""
+        out = self._chain_known[lines]
+        todo = np.flatnonzero(out < 0)
+        if todo.size == 0:
+            return out
         e = self.problem.errands
-        starts, stops = e[lines], e[lines + 1] - 1  # each task's legs: errands starts..stops-1 to the next
+        starts, stops = e[lines[todo]], e[lines[todo] + 1] - 1  # legs: errands starts..stops-1 to the next
         legs = stops - starts
         if not legs.any():
-            return np.zeros(len(lines), dtype=np.int64)
+            out[todo] = 0
+            return out
         first = np.repeat(starts, legs) + (np.arange(legs.sum()) - np.repeat(np.cumsum(legs) - legs, legs))
         cells = self.problem.tasks
-        d = self.distance(cells[first + 1], cells[first])
-        out = np.zeros(len(lines), dtype=np.int64)
-        np.add.at(out, np.repeat(np.arange(len(lines)), legs), d)
+        d = self.costs.distances(cells[first + 1], cells[first], learn=False)
+        of = np.repeat(np.arange(todo.size), legs)
+        got = np.zeros(todo.size, dtype=np.int64)
+        np.add.at(got, of, d)
+        guessed = np.zeros(todo.size, dtype=np.int64)
+        np.add.at(guessed, of, ~self.costs.last_held)
+        out[todo] = got
+        exact = guessed == 0
+        self._chain_known[lines[todo][exact]] = got[exact]
         return out
 
     def _free_again(self, robots: list[int], cells: list[int]) -> tuple[list[int], list[int], dict[int, int]]:
-        """The robots among ``robots`` that are idle or have not opened their
-        task (reached its first errand), and the tasks the latter had: those
-        go back to the pool, in the order they were revealed."""
-        keep_r, keep_c, back = [], [], {}
-        for robot, cell in zip(robots, cells, strict=True):
-            task = int(self.task_of[robot])
-            if task >= 0 and self.errand[robot] > 0:
-                continue  # opened: it stays with its robot
-            if task >= 0:
-                back[robot] = task
-                self.task_of[robot] = -1
-            keep_r.append(robot)
-            keep_c.append(cell)
+        """The robots among ``robots`` that are idle, or have not opened their
+        task (reached its first errand) and might do better with a task opened
+        since the last dispatch, and the tasks the latter had: those go back
+        to the pool, in the order they were revealed.
+
+        Every such robot is offered while they and the open tasks make at
+        most ``REOFFER_PAIRS`` pairs. Beyond, incremental: a robot with a task
+        is offered again only if it is one of the ``TEMPTED`` nearest to a task
+        opened since the last dispatch and that task lies nearer, by Manhattan
+        distance plus its chain (a lower bound of its cost), than its own task
+        by the costs the assigner is given (``distance``; Manhattan without it). The tasks
+        given back and not taken again are new for the next dispatch, so a
+        chain of better swaps runs on over the steps."""
+        fresh = [t for t in self._fresh if t in self.open]
+        who = np.asarray(robots, dtype=np.int64)
+        where = np.asarray(cells, dtype=np.int64)
+        task = self.task_of[who]
+        holding = (task >= 0) & (self.errand[who] == 0)
+        if holding.sum() * (len(self.open) + holding.sum()) > REOFFER_PAIRS:
+            holding[holding] = self._tempted(who[holding], where[holding], fresh)
+        offer = (task < 0) | holding
+        back = dict(zip(who[holding].tolist(), task[holding].tolist(), strict=True))
+        self.task_of[who[holding]] = -1
         if back:
             self.open = dict.fromkeys(sorted([*self.open, *back.values()]))
-        return keep_r, keep_c, back
+        return who[offer].tolist(), where[offer].tolist(), back
+
+    def _tempted(self, robots: np.ndarray, cells: np.ndarray, fresh: list[int]) -> np.ndarray:
+        """``(len(robots),)`` bool: the robots holding a task (standing on
+        ``cells``) that some task of ``fresh`` might suit better than their
+        own: of each fresh task's ``TEMPTED`` nearest holders (Manhattan), those
+        for which it is nearer than their own."""
+        if not fresh:
+            return np.zeros(len(robots), dtype=bool)
+        at = self._cells[cells].astype(np.int64)
+        m = self.problem.n_tasks
+        own = self.task_of[robots] % m
+        new = np.asarray(fresh, dtype=np.int64) % m
+        if self.costs is None:
+            now = np.abs(at - self._first_rc[own]).sum(axis=1) + self._chain[own]
+        else:
+            first = self.problem.tasks[self.problem.errands[own]]
+            now = self.costs.distances(cells, first, learn=False) + self._routed_chain(own)
+        tempted = np.zeros(len(robots), dtype=bool)
+        near = min(TEMPTED, len(robots))
+        search = getattr(self.assigner, "nearest", None)  # (points, queries, k) -> indices, as a k-d tree gives
+        if search is not None:
+            k = search(at, self._first_rc[new], near)
+            d = np.abs(self._first_rc[new][:, None, :] - at[k]).sum(axis=2) + self._chain[new][:, None]
+            tempted[k[d < now[k]]] = True
+            return tempted
+        rows, cols = at[:, 0].astype(np.int32), at[:, 1].astype(np.int32)
+        for lo in range(0, len(new), 64):  # (64 tasks x robots) at a time
+            part = new[lo:lo + 64]
+            first = self._first_rc[part].astype(np.int32)
+            d = np.abs(first[:, :1] - rows) + np.abs(first[:, 1:] - cols) + self._chain[part, None].astype(np.int32)
+            k = np.argpartition(d, near - 1, axis=1)[:, :near]  # each new task's nearest holders
+            gain = np.take_along_axis(d, k, axis=1) < now[k]
+            tempted[k[gain]] = True
+        return tempted
 
     def _nearest_first(self, at: np.ndarray, lines: np.ndarray) -> list[tuple[int, int]]:
         """Every robot-task pair ranked by Manhattan cost, taken best first, one task per robot."""

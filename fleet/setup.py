@@ -128,7 +128,7 @@ def _pool(problem: Any, assign: str | None, table: Any = None):
     # The 2024 rules let a task change robots until its first errand is reached; 2026's keep it with its robot.
     # (Round robin does not look at distances: given again each step, it would only shuffle the tasks.)
     return LoRRPool(problem, make_assigner(assign, costs), reassign=problem.edition == 2024 and assign != "roundrobin",
-                    distance=costs.distances if costs is not None else None)
+                    costs=costs)
 
 
 def _check_assign(config: RunConfig, problem: Any, tasks: str) -> None:

@@ -255,6 +255,10 @@ class LoRROutput:
         for tick, robot, task in schedule:
             if int(tick) < len(actual):
                 per_robot[int(robot)].append(f"{int(tick) + 1}:{int(task)}")
+        if len(actual):  # the kit's first schedule logs every robot, those given nothing as -1
+            for entries in per_robot:
+                if not entries or not entries[0].startswith("1:"):
+                    entries.insert(0, "1:-1")
         schedules = [",".join(s) for s in per_robot]
         return {
             "actionModel": "MAPF_T",

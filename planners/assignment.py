@@ -39,6 +39,7 @@ candidates are then costed by the table.
 
 from __future__ import annotations
 
+import time
 from typing import Protocol, runtime_checkable
 
 import numba
@@ -48,7 +49,7 @@ from fleet.envs.errors import FleetError
 from fleet.planners import kernel_cache
 
 __all__ = ["ASSIGNERS", "Assigner", "GreedyAssigner", "MatchingAssigner", "RoundRobinAssigner", "RouteCosts",
-           "make_assigner"]
+           "make_assigner", "nearest"]
 
 
 @runtime_checkable
@@ -80,7 +81,9 @@ class RouteCosts:
     A route reversed is a route of the same length (grid moves and, in the
     turn model, forward moves and turns alike), so ``distances(b, a)`` is
     also the length from ``a`` to ``b``: the task sources cost an errand
-    chain that way, from the rows of the errands the robots drive to.
+    chain that way, from the rows of the errands the robots drive to, and
+    with ``learn=False``, so that the rows a step learns are the ones its
+    pairs want most.
 
     Args:
         table: a ``fleet.planners.tables.RouteSource`` (``RouteTable``, or the
@@ -89,7 +92,7 @@ class RouteCosts:
             call may learn; 0: only the rows held.
     """
 
-    def __init__(self, table, learn_states: int = 600_000) -> None:
+    def __init__(self, table, learn_states: int = 300_000) -> None:
         self.table = table
         self.warehouse = table.warehouse
         self.group = int(getattr(table, "group", 1))
@@ -97,10 +100,11 @@ class RouteCosts:
         self.learn_rows = max(1, int(learn_states) // n_states) if learn_states > 0 else 0
         self.far = 4 * n_states + 4  # the cost of a pair with no route: dearer than any route
         self.ratio = 1.0
-        #: ``pairs`` costed, ``from_table`` of them, ``learned`` rows learned for costs
-        self.stats = {"pairs": 0, "from_table": 0, "learned": 0}
+        self.last_held = np.zeros(0, dtype=bool)  # which pairs of the last call came from the table
+        #: ``pairs`` costed, ``from_table`` of them, ``learned`` rows learned for costs in ``learn_seconds``
+        self.stats = {"pairs": 0, "from_table": 0, "learned": 0, "learn_seconds": 0.0}
 
-    def _slots(self, goals: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _slots(self, goals: np.ndarray, wanted: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
         """``(pool, slots)`` of the distinct ``goals`` (``-1``: not held), having
         learned up to ``learn_rows`` of the missing ones, most ``wanted`` first."""
         table = self.table
@@ -112,25 +116,29 @@ class RouteCosts:
                 return np.zeros((1, 1), dtype=np.int32), np.full(len(goals), -1, dtype=np.int64)
         pool, slots = table.held_slots(goals)
         missing = np.flatnonzero(slots < 0)
-        if missing.size and self.learn_rows:
+        if missing.size and self.learn_rows and learn:
             pick = missing[np.argsort(-wanted[missing], kind="stable")[: self.learn_rows]]
+            t0 = time.perf_counter()
             table.rows(goals[pick])
+            self.stats["learn_seconds"] += time.perf_counter() - t0
             self.stats["learned"] += int(pick.size)
             pool, slots = table.held_slots(goals)
         return pool, slots
 
-    def distances(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
-        """``(n,)`` int64 route lengths from cell ids ``src`` to cell ids ``dst`` (paired)."""
+    def distances(self, src: np.ndarray, dst: np.ndarray, learn: bool = True) -> np.ndarray:
+        """``(n,)`` int64 route lengths from cell ids ``src`` to cell ids ``dst``
+        (paired); ``learn``: False to look at the rows held only."""
         src, dst = np.asarray(src, dtype=np.int64), np.asarray(dst, dtype=np.int64)
         cells = self.warehouse.cells.astype(np.int64)
         manhattan = np.abs(cells[src] - cells[dst]).sum(axis=1)
         if src.size == 0:
+            self.last_held = np.zeros(0, dtype=bool)
             return manhattan
         goals, first, inverse, wanted = np.unique(dst, return_index=True, return_inverse=True, return_counts=True)
         order = np.argsort(first, kind="stable")  # ties among the most wanted: the first asked for first
         rank = np.empty_like(order)
         rank[order] = np.arange(order.size)
-        pool, slots = self._slots(goals, wanted * (order.size + 1) - rank)
+        pool, slots = self._slots(goals, wanted * (order.size + 1) - rank, learn)
         pair_slot = slots[inverse.ravel()]
         held = pair_slot >= 0
         out = np.empty(src.size, dtype=np.int64)
@@ -144,6 +152,7 @@ class RouteCosts:
             if fine.sum() >= 4:
                 self.ratio = float(got[fine].sum() / manhattan[held][fine].sum())
         out[~held] = np.ceil(manhattan[~held] * self.ratio).astype(np.int64)
+        self.last_held = held
         self.stats["pairs"] += int(src.size)
         self.stats["from_table"] += int(held.sum())
         return out
@@ -159,14 +168,22 @@ def _candidates(robot_rc: np.ndarray, task_rc: np.ndarray, chain: np.ndarray, k:
     """Each robot's ``k`` nearest tasks by Manhattan distance to the first
     errand: ``(robot index, task index, cost)`` arrays, ``k`` a robot, the
     cost the table's with ``costs``."""
-    from scipy.spatial import cKDTree
-
-    k = min(k, len(task_rc))
-    _, near = cKDTree(task_rc).query(robot_rc, k=k, p=1)
-    near = np.asarray(near, dtype=np.int64).reshape(len(robot_rc), k)
+    near = nearest(task_rc, robot_rc, k)
+    k = near.shape[1]
     rows = np.repeat(np.arange(len(robot_rc), dtype=np.int64), k)
     cols = near.ravel()
     return rows, cols, _cost(robot_rc, task_rc, chain, rows, cols, costs)
+
+
+def nearest(points_rc: np.ndarray, queries_rc: np.ndarray, k: int) -> np.ndarray:
+    """``(len(queries_rc), min(k, len(points_rc)))`` int64: the indices of each
+    query's ``k`` nearest points, by Manhattan distance (a k-d tree): what the
+    task pools ask to find the robots a newly opened task might suit."""
+    from scipy.spatial import cKDTree
+
+    k = min(k, len(points_rc))
+    _, near = cKDTree(points_rc).query(queries_rc, k=k, p=1)
+    return np.asarray(near, dtype=np.int64).reshape(len(queries_rc), k)
 
 
 def _cost(robot_rc: np.ndarray, task_rc: np.ndarray, chain: np.ndarray, rows: np.ndarray, cols: np.ndarray,
@@ -213,8 +230,9 @@ class GreedyAssigner:
     """
 
     name = "greedy"
+    nearest = staticmethod(nearest)
 
-    def __init__(self, k: int = 16, dense_pairs: int = 2_000_000, costs: RouteCosts | None = None) -> None:
+    def __init__(self, k: int = 16, dense_pairs: int = 200_000, costs: RouteCosts | None = None) -> None:
         self.k, self.dense_pairs, self.costs = int(k), int(dense_pairs), costs
 
     def pairs(self, robot_rc: np.ndarray, task_rc: np.ndarray, chain: np.ndarray) -> list[tuple[int, int]]:
@@ -249,6 +267,7 @@ class MatchingAssigner:
     """
 
     name = "matching"
+    nearest = staticmethod(nearest)
 
     def __init__(self, k: int = 16, costs: RouteCosts | None = None) -> None:
         self.k, self.costs = int(k), costs

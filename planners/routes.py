@@ -174,6 +174,7 @@ class RouteTable:
         except MemoryError:  # an address-space limit below the cap: grow as needed
             self._pool = np.empty((min(self.max_slots, 16), n), dtype=self.dtype)
         self._lru: OrderedDict[int, int] = OrderedDict()  # goal id -> slot, least recently used first
+        self._slot_of = np.full(w.n_cells, -1, dtype=np.int64)  # the same, as an array (-1: not held)
         self._free: list[int] = []  # slots given back (evicted, dropped)
         self._fresh = 0  # slots from here on were never used
         self._declared = None if goals is None else self._ids(goals)
@@ -217,6 +218,7 @@ class RouteTable:
         self._free.extend(self._lru.values())
         self.stats["dropped"] = self.stats.get("dropped", 0) + len(self._lru)
         self._lru.clear()
+        self._slot_of[:] = -1
         return True
 
     # ------------------------------------------------------------ learning
@@ -262,6 +264,7 @@ class RouteTable:
                 else:  # pragma: no cover - rows() checks the batch fits first
                     raise RouteMemoryError("every held goal is in use")
                 self._free.append(self._lru.pop(goal))
+                self._slot_of[goal] = -1
                 self.stats["evicted"] += 1
         return self._free.pop()
 
@@ -284,6 +287,7 @@ class RouteTable:
                 slot = self._slot(keep)
                 self._pool[slot] = out[k]
                 self._lru[g] = slot
+                self._slot_of[g] = slot
             self.stats["learned"] += len(batch)
             if progress is not None:
                 progress(done + start + len(batch), total)
@@ -328,10 +332,7 @@ class RouteTable:
         """``(pool, slots)`` as ``rows`` gives them, for the goals held now, and
         ``-1`` for the others: nothing is learned and no goal is moved up the
         recency order (a look, as the task assigner takes one each step)."""
-        lru = self._lru
-        slots = np.fromiter((lru.get(g, -1) for g in np.asarray(goal_ids, dtype=np.int64).tolist()),
-                            dtype=np.int64, count=len(goal_ids))
-        return self._pool, slots
+        return self._pool, self._slot_of[np.asarray(goal_ids, dtype=np.int64)]
 
     def cost(self, goal_id: int) -> np.ndarray:
         """``(n_states,)`` route lengths to one goal id, from each cell (or, in
@@ -470,6 +471,7 @@ class RouteTable:
             slot = table._slot(set())
             table._pool[slot] = lengths[k]
             table._lru[g] = slot
+            table._slot_of[g] = slot
         return table
 
 

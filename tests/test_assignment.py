@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import itertools
 
+import networkx as nx
 import numpy as np
 import pytest
-
-import networkx as nx
 
 from fleet.envs.maps import parse_map
 from fleet.planners.assignment import (
@@ -167,3 +166,20 @@ def test_with_route_costs_the_assigner_sends_the_robot_nearer_by_route():
     for cls in (GreedyAssigner, MatchingAssigner):
         assert cls().pairs(robots, tasks, chain) == [(0, 0)]  # Manhattan 2 against 4
         assert cls(costs=costs).pairs(robots, tasks, chain) == [(1, 0)]  # routes 14 against 4
+
+
+def test_held_slots_follow_learning_eviction_and_closures():
+    """``RouteTable.held_slots``: the slots ``rows`` uses for the goals held,
+    -1 for the evicted and, after a closure drops every row, for all."""
+    w = parse_map(COMB)
+    table = RouteTable(w, memory=3 * w.n_cells * 2)  # three rows of uint16
+    goals = np.array([w.cell_id(c) for c in [(6, 0), (6, 2), (6, 4), (6, 6)]])
+    table.rows(goals[:3])
+    table.rows(goals[3:])  # evicts the least recently used, goals[0]
+    pool, slots = table.held_slots(goals)
+    assert slots[0] == -1 and (slots[1:] >= 0).all()
+    _, again = table.rows(goals[1:])
+    assert again.tolist() == slots[1:].tolist()
+    assert (pool[slots[1:]] == np.stack([table.cost(int(g)) for g in goals[1:]])).all()
+    table.set_closed([w.cell_id((0, 5))])
+    assert (table.held_slots(goals)[1] == -1).all()

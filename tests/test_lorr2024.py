@@ -219,15 +219,21 @@ def _kit_task_manager(data: dict, problem_path: Path) -> dict:
     return {"events": events, "tasks": tasks, "numTaskFinished": finished}
 
 
-@pytest.mark.parametrize("assign", [None, "greedy", "matching", "roundrobin"])
-def test_the_2024_output_is_what_the_kits_task_manager_makes_of_it(tmp_path, assign):
+@pytest.mark.parametrize(("assign", "reveal"), [(None, 1.5), ("greedy", 1.5), ("matching", 1.5), ("roundrobin", 1.5),
+                                                ("matching", 0.5)])
+def test_the_2024_output_is_what_the_kits_task_manager_makes_of_it(tmp_path, assign, reveal):
     """The schedules of a 2024 output, replayed by the kit's task manager
     (``_kit_task_manager``) with its paths, give the file's own events, tasks
     and tasks finished: every schedule is logged at the step it takes effect,
-    and none is one the kit would refuse."""
-    path, out = _tiny(tmp_path), tmp_path / "out.json"
+    and none is one the kit would refuse. With fewer tasks than robots (0.5 a
+    robot: one task for three) the robots given nothing first are logged
+    ``1:-1``, as the kit logs them."""
+    path, out = _tiny(tmp_path, numTasksReveal=reveal), tmp_path / "out.json"
     fleet.simulate(fleet.RunConfig(problem=str(path), steps=120, assign=assign, lorr_output=str(out)))
     data = json.loads(out.read_text())
     kit = _kit_task_manager(data, path)
-    assert data["numTaskFinished"] >= 10
+    assert all(s.startswith("1:") for s in data["actualSchedule"])  # the kit logs every robot's first schedule
+    assert data["numTaskFinished"] >= (10 if reveal > 1 else 3)
     assert {k: data[k] for k in kit} == kit
+    if reveal < 1:
+        assert sum(s.startswith("1:-1") for s in data["actualSchedule"]) == 2
