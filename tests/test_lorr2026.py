@@ -428,3 +428,23 @@ def test_a_2023_run_writes_the_2023_start_kit_layout(tmp_path):
             if step == t + 1:
                 assert now[robot] == cells[task]
     assert len(finished) == out["numTaskFinished"] > 5
+
+
+@pytest.mark.parametrize("assign", ["greedy", "matching"])
+def test_the_2026_dispatcher_can_be_an_assigner_and_keeps_tasks_with_their_robots(tmp_path, assign):
+    """``--assign`` on a 2026 problem: the pool's assignment is the assigner's,
+    costed by the route table, and the 2026 rule holds (a task once given stays
+    with its robot: one schedule per task); the output still replays."""
+    import fleet
+
+    path = _write_tiny(tmp_path, p_delay=0.0)
+    setup = fleet.prepare(fleet.RunConfig(problem=str(path), ticks=301, assign=assign,
+                                          lorr_output=str(tmp_path / "out.json")))
+    pool = setup.source
+    assert pool.assigner.name == assign and pool.assigner.costs is not None and not pool.reassigns
+    r = fleet.simulate(setup=setup)
+    given = [task for _, _, task in pool.schedule_log if task >= 0]
+    assert len(given) == len(set(given)) and r.collisions == 0 and pool.finished > 5
+    assert pool.assigner.costs.stats["from_table"] > 0
+    out = json.loads((tmp_path / "out.json").read_text())
+    check_output(out, TINY_MAP, {t[0]: TINY_TASKS[t[0] % 4] for t in out["tasks"]})
