@@ -79,6 +79,7 @@ class _Run:
     recorder: Any = None
     lorr: Any = None
     retable: Any = None  # the route relearner, if any
+    first_seconds: float = 0.0  # learning the first goals' routes, before the loop: part of the first step
 
 
 def _scheduler(setup: Setup):
@@ -114,17 +115,21 @@ def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
         adapter: Any = SchedulerPolicy(w, scheduler, names, c.fault_response, setup.motion, ticks=setup.agent_counter)
         adapter.faults(world.fault_events, world.state)
         first = np.unique(world.goals[world.goals >= 0])
+        t0 = time.perf_counter()
         setup.table.learn(first)  # learned ahead: the routes to the goals the robots start with
         if scheduler.turn_table is not None:  # and the turn model's routes over headings
             scheduler.turn_table.learn(first)
         scheduler.reset(len(names))  # set up before the first step, which then only plans
+        # the first tasks are known only at the first step (LoRR reveals them after the preprocessing):
+        # learning their routes is that step's planning
+        first_seconds = time.perf_counter() - t0
     else:
-        scheduler = None
+        scheduler, first_seconds = None, 0.0
         view = WorldView(w, len(names), setup.motion, c.seed, c.step_seconds)
         adapter = ExternalPolicy(policy, view, names, c.step_budget)
         adapter.faults(world.fault_events, world.state)
     metrics = FleetMetrics(w, names, c.step_seconds)
-    return _Run(setup, world, source, scheduler, adapter, metrics, names), infos
+    return _Run(setup, world, source, scheduler, adapter, metrics, names, first_seconds=first_seconds), infos
 
 
 _DOING = {FORWARD: "forward", CLOCKWISE: "clockwise", COUNTER: "counter"}  # an action under way, in infos
@@ -253,7 +258,7 @@ def _steps(r: _Run, watchers: list, first: StepOutcome, infos: dict, progress: A
         actions = policy(world, infos)
         # the task assignment made at the end of the last step belongs to this step's planning (LoRR's
         # entry schedules, then plans, within one time limit)
-        planned = time.perf_counter() - s + world.dispatch_seconds
+        planned = time.perf_counter() - s + world.dispatch_seconds + (r.first_seconds if step == 0 else 0.0)
         old_infos, closed = infos, policy.closed
         result = world.step(actions)
         step += 1

@@ -141,28 +141,40 @@ def certify_slice(nxt, goals, value, length, mark) -> bool:
     return True
 
 
-@numba.njit(cache=True)
-def learn_batch(nxt, indptr, pred, goals, out, big, group) -> int:
+@numba.njit(cache=True, parallel=True)
+def learn_batch(nxt, indptr, pred, goals, out, big, group) -> int:  # pragma: no cover - compiled
     """Learn and certify each goal's slice into ``out[k]`` (goal cell ``g`` is
-    held by the states ``g * group .. g * group + group - 1``); returns the
-    index of the first goal whose certificate fails, or -1."""
+    held by the states ``g * group .. g * group + group - 1``), the goals
+    shared among the cores (each slice is learned alone, so the result does
+    not depend on how many there are); returns the index of the first goal
+    whose certificate fails, ``-2 - k`` for the first goal ``k`` with a route
+    longer than ``big`` steps, or -1."""
     n = nxt.shape[0]
-    value = np.empty(n, dtype=np.int64)
-    queue = np.empty(n, dtype=np.int32)
-    length = np.empty(n, dtype=np.int64)
-    mark = np.empty(n, dtype=np.uint8)
-    held = np.empty(group, dtype=np.int64)
-    for k in range(goals.shape[0]):
+    m = goals.shape[0]
+    status = np.zeros(m, dtype=np.int64)  # 0 learned, 1 certificate failed, 2 too long
+    for k in numba.prange(m):
+        value = np.empty(n, dtype=np.int64)
+        queue = np.empty(n, dtype=np.int32)
+        length = np.empty(n, dtype=np.int64)
+        mark = np.empty(n, dtype=np.uint8)
+        held = np.empty(group, dtype=np.int64)
         for h in range(group):
             held[h] = goals[k] * group + h
         sweep(indptr, pred, held, value, queue)
         if not certify_slice(nxt, held, value, length, mark):
-            return k
+            status[k] = 1
+            continue
         row = out[k]
         for s in range(n):
             if length[s] >= big:
-                return -2 - k  # longer than the storage type holds
+                status[k] = 2
+                break
             row[s] = big if length[s] < 0 else length[s]
+    for k in range(m):
+        if status[k] == 1:
+            return k
+        if status[k] == 2:
+            return -2 - k
     return -1
 
 
