@@ -148,6 +148,10 @@ class RunConfig:
         None, "planner", "cap on the memory of the learned routes, e.g. 512M or 2G (default 1G, 2G for turning "
         "robots); beyond it the least recently used goal's routes are dropped and learned again when needed",
         (str, int), metavar="SIZE")
+    learn_states: int | None = _setting(
+        None, "planner", "route learning a step, in states (cells, or cells times 4 headings for turning robots): a "
+        "robot whose goal's routes do not fit waits a step for them, so no step stalls learning a thousand goals at "
+        "once (default: no cap; 10,000,000 with a LoRR 2024 problem, whose steps have 1 s each)", (int,), metavar="N")
     learn_congestion: bool = _setting(False, "planner", "keep learning the shared Q-table from where robots wait, "
                                       "so routes avoid hot spots", (bool,))
     window: int = _setting(32, "planner", "the lifelong scheduler's planning horizon, steps (default 32)", (int,))

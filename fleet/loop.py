@@ -96,6 +96,10 @@ def _scheduler(setup: Setup):
                              motion=setup.motion)
 
 
+#: Route learning a step with a 2024 problem (``RunConfig.learn_states``): about half its 1 s on two cores.
+LEARN_STATES_2024 = 10_000_000
+
+
 def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
     """The world reset, the policy ready, the first goals' routes learned."""
     c, w = setup.config, setup.warehouse
@@ -112,13 +116,18 @@ def _start(setup: Setup, policy: Policy | None) -> tuple[_Run, dict]:
     infos = world_infos(world, names)
     if policy is None:
         scheduler = _scheduler(setup)
-        adapter: Any = SchedulerPolicy(w, scheduler, names, c.fault_response, setup.motion, ticks=setup.agent_counter)
+        learn = c.learn_states
+        if learn is None and getattr(setup.problem, "edition", None) == 2024:
+            learn = LEARN_STATES_2024
+        adapter: Any = SchedulerPolicy(w, scheduler, names, c.fault_response, setup.motion, ticks=setup.agent_counter,
+                                       learn_states=learn)
         adapter.faults(world.fault_events, world.state)
         first = np.unique(world.goals[world.goals >= 0])
         t0 = time.perf_counter()
-        setup.table.learn(first)  # learned ahead: the routes to the goals the robots start with
-        if scheduler.turn_table is not None:  # and the turn model's routes over headings
-            scheduler.turn_table.learn(first)
+        if learn is None:  # learned ahead (else the first steps learn what fits in each)
+            setup.table.learn(first)  # the routes to the goals the robots start with
+            if scheduler.turn_table is not None:  # and the turn model's routes over headings
+                scheduler.turn_table.learn(first)
         scheduler.reset(len(names))  # set up before the first step, which then only plans
         # the first tasks are known only at the first step (LoRR reveals them after the preprocessing):
         # learning their routes is that step's planning
@@ -301,6 +310,8 @@ def _result(r: _Run, seconds: float) -> SimResult:
     sched_stats = dict(sched.stats) if sched is not None else {}
     if retable is not None and hasattr(retable, "history"):
         sched_stats["relearned"] = len(retable.history)
+    if getattr(r.policy, "learn_states", None) is not None:  # robot-steps spent waiting for a goal's routes
+        sched_stats["waited_for_routes"] = r.policy.held_back
     summary = metrics.summary()
     if sched is not None and (c.step_budget is not None or c.step_iterations is not None):
         took = np.array(metrics.planner_step_seconds)

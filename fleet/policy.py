@@ -109,7 +109,8 @@ class SchedulerPolicy:
     """
 
     def __init__(self, warehouse: Warehouse, scheduler: LifelongScheduler, names: list[str],
-                 fault_response: str = "robust", motion: str = "grid", ticks: int = 1) -> None:
+                 fault_response: str = "robust", motion: str = "grid", ticks: int = 1,
+                 learn_states: int | None = None) -> None:
         if fault_response not in FAULT_RESPONSES:
             raise EnvError(f"fault response must be one of {', '.join(FAULT_RESPONSES)}, got {fault_response!r}")
         if motion not in ("grid", "turn"):
@@ -121,6 +122,9 @@ class SchedulerPolicy:
         self.response = fault_response
         self.closed = frozenset()  # cell ids closed now
         self.ticks = int(ticks)  # execution ticks per action (the env's agent_counter)
+        #: route learning a step, in states (None: no cap); robots whose goals do not fit wait (``_within_learning``)
+        self.learn_states = learn_states
+        self.held_back = 0  # robot-steps spent waiting for routes to be learned
 
     def faults(self, events: list, state: Callable[[], np.ndarray]) -> None:
         """The faults the env reported for the coming step: closed cells
@@ -134,6 +138,31 @@ class SchedulerPolicy:
             self.closed = frozenset(ids.tolist())
         if self.response == "replan" and any(kind in ("delay", "breakdown") for kind, _, _ in events):
             self.scheduler.replan_all()
+
+    def _within_learning(self, goals: np.ndarray) -> np.ndarray:
+        """``goals`` with the goals whose routes are not held, and do not fit in
+        ``learn_states`` this step, taken away (-1: the robot waits a step):
+        the goals wanted by the most robots first, then in robot order. The
+        scheduler learns the rest as it plans."""
+        tables = [t for t in (getattr(self.scheduler, "table", None), getattr(self.scheduler, "turn_table", None))
+                  if t is not None and hasattr(t, "held_slots")]
+        wanted, first, counts = np.unique(goals[goals >= 0], return_index=True, return_counts=True)
+        if not tables or wanted.size == 0:
+            return goals
+        cost = np.zeros(wanted.size, dtype=np.int64)
+        for t in tables:
+            cost += (t.held_slots(wanted)[1] < 0) * t.n_states
+        if cost.sum() <= self.learn_states:
+            return goals
+        order = np.lexsort((first, -counts))
+        fits = np.zeros(wanted.size, dtype=bool)
+        fits[order] = np.cumsum(cost[order]) <= self.learn_states
+        fits |= cost == 0
+        out = goals.copy()
+        wait = (goals >= 0) & ~fits[np.searchsorted(wanted, np.maximum(goals, 0))]
+        out[wait] = -1
+        self.held_back += int(wait.sum())
+        return out
 
     def env_actions(self, env) -> dict[str, int]:
         """The actions of the robots still in a PettingZoo ``env``'s run
@@ -177,6 +206,8 @@ class SchedulerPolicy:
             if len(np.unique(cells)) < len(cells):  # (never expected) two robots on one cell: as they stand
                 cells[:] = env_cells
         busy = np.maximum(busy, np.maximum(late, stop))
+        if self.learn_states is not None:
+            goals = self._within_learning(goals)
         if self.scheduler.plans_actions:  # the world's actions come from the planner
             nxt = np.asarray(self.scheduler.step(cells, goals, busy, heading, started=started), dtype=np.int64)
             if turn and self.scheduler.motion == "turn":

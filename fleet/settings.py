@@ -78,6 +78,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "delay_p": (lambda v: _number(v) and 0 <= v <= 1, "a chance between 0 and 1"),
     "breakdown_mtbf": (lambda v: _number(v) and (v == 0 or 1 <= v < math.inf), "a number of steps >= 1 (0: none)"),
     "window": (_at_least(1), "a whole number >= 1"),
+    "learn_states": (_at_least(1), "a whole number of states >= 1"),
     "replan": (_at_least(1), "a whole number >= 1"),
 }
 

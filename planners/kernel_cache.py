@@ -9,15 +9,27 @@ package's before a rename) fails to load under another. ``refresh`` flushes
 a module's kernel caches when its import name or the sources it depends on
 differ from those its cache was built with; every module with cached kernels
 calls it once, at import, before any kernel runs.
+
+It also chooses numba's threading layer for the kernels that share their work
+among the cores (``parallel=True``): a fork-safe one (``workqueue``, or TBB if
+installed), unless ``NUMBA_THREADING_LAYER`` says otherwise. GNU OpenMP, the
+default where it is present, kills a process that forks after using it, and
+the sweeps fork their workers after the parent has learned routes.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 from pathlib import Path
 from types import ModuleType
 
+import numba
+
 __all__ = ["cold", "refresh"]
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "forksafe"
 
 
 def refresh(module: str, namespace: dict, deps: list[ModuleType]) -> bool:

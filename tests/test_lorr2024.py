@@ -237,3 +237,38 @@ def test_the_2024_output_is_what_the_kits_task_manager_makes_of_it(tmp_path, ass
     assert {k: data[k] for k in kit} == kit
     if reveal < 1:
         assert sum(s.startswith("1:-1") for s in data["actualSchedule"]) == 2
+
+
+class _Learned(fleet.Observer):
+    """The route states each step learned, from the scheduler's tables' own counts."""
+
+    def __init__(self):
+        self.per_step, self._last = [], 0
+
+    def _total(self, sched) -> int:
+        return sum(t.stats["learned"] * t.n_states for t in (sched.table, sched.turn_table))
+
+    def start(self, first):
+        self._last = self._total(first.scheduler)
+
+    def step(self, outcome):
+        now = self._total(outcome.scheduler)
+        self.per_step.append(now - self._last)
+        self._last = now
+
+
+def test_route_learning_a_step_stays_within_learn_states(tmp_path):
+    """``learn_states``: no step learns more route states than it allows (the
+    tables' own counts); robots whose goals do not fit wait, are counted, and
+    the run still finishes its tasks without a collision. Without the cap the
+    first goals are learned before the first step, as before."""
+    path = _tiny(tmp_path)
+    w = read_problem(path).warehouse
+    budget = 2 * (w.n_cells + 4 * w.n_cells)  # two goals a step, grid and turn rows
+    seen = _Learned()
+    r = fleet.simulate(fleet.RunConfig(problem=str(path), steps=120, learn_states=budget), observers=[seen])
+    assert max(seen.per_step) <= budget and sum(seen.per_step) > budget
+    assert r.collisions == 0 and r.metrics["pool"]["tasks_finished"] >= 10
+    assert r.stats["waited_for_routes"] > 0
+    free = fleet.simulate(fleet.RunConfig(problem=str(path), steps=120, learn_states=10**9))
+    assert free.stats["waited_for_routes"] == 0
