@@ -1,5 +1,8 @@
 """Benchmark: the League of Robot Runners problems, lifelong, at scale, and beside the Start-Kit.
 
+(The 2024 edition, whose planner assigns the tasks, has a benchmark of its own beside the 2024
+Start-Kit, which also checks every output: ``bench/lorr2024.py``.)
+
 What it measures, by default: each problem of ``../shared/lorr/2023/`` named
 below is run as ``fleet simulate --problem FILE.json --steps 1000 --record
 none --json`` does it (``fleet.sim.simulate`` with the problem's map, starts

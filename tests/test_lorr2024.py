@@ -84,11 +84,16 @@ def test_fleet_simulate_reads_a_2024_problem(tmp_path, capsys):
     assert "(LoRR 2024, pool tasks)" in out and "collisions       0" in out
 
 
+@pytest.mark.parametrize("incremental", [False, True])
 @pytest.mark.parametrize("assign", ["greedy", "matching"])
-def test_reassignment_moves_only_tasks_not_yet_opened(tmp_path, assign):
+def test_reassignment_moves_only_tasks_not_yet_opened(tmp_path, assign, incremental, monkeypatch):
     """With an assigner on a 2024 problem, a task may change robots until its
     first errand is reached, never after; every errand is reached by the
-    robot the task was last given to; the pool stays full."""
+    robot the task was last given to; the pool stays full. ``incremental``:
+    the same with only the robots a newly opened task might suit offered
+    again (what a large fleet gets, beyond ``REOFFER_PAIRS``)."""
+    if incremental:
+        monkeypatch.setattr("fleet.envs.lorr_tasks.REOFFER_PAIRS", 0)
     path = _tiny(tmp_path)
     setup = fleet.prepare(fleet.RunConfig(problem=str(path), steps=150, assign=assign))
     pool = setup.source
