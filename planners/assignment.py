@@ -45,7 +45,6 @@ from typing import Protocol, runtime_checkable
 import numba
 import numpy as np
 
-from fleet.envs.errors import FleetError
 from fleet.planners import kernel_cache
 
 __all__ = ["ASSIGNERS", "Assigner", "GreedyAssigner", "MatchingAssigner", "RoundRobinAssigner", "RouteCosts",
@@ -100,6 +99,7 @@ class RouteCosts:
         self.learn_rows = max(1, int(learn_states) // n_states) if learn_states > 0 else 0
         self.far = 4 * n_states + 4  # the cost of a pair with no route: dearer than any route
         self.ratio = 1.0
+        self._dense_goals: np.ndarray | None = None  # a dense table's goal cells
         self.last_held = np.zeros(0, dtype=bool)  # which pairs of the last call came from the table
         #: ``pairs`` costed, ``from_table`` of them, ``learned`` rows learned for costs in ``learn_seconds``
         self.stats = {"pairs": 0, "from_table": 0, "learned": 0, "learn_seconds": 0.0}
@@ -108,12 +108,15 @@ class RouteCosts:
         """``(pool, slots)`` of the distinct ``goals`` (``-1``: not held), having
         learned up to ``learn_rows`` of the missing ones, most ``wanted`` first."""
         table = self.table
-        if not hasattr(table, "held_slots"):  # a dense table holds every goal it has
-            try:
-                pool, slots = table.rows(goals)
-                return pool, slots.astype(np.int64)
-            except FleetError:
-                return np.zeros((1, 1), dtype=np.int32), np.full(len(goals), -1, dtype=np.int64)
+        if not hasattr(table, "held_slots"):  # a dense table holds every goal it has, and only those
+            if self._dense_goals is None:
+                self._dense_goals = np.array([self.warehouse.cell_id(tuple(c)) for c in table.goals], dtype=np.int64)
+            has = np.isin(goals, self._dense_goals)
+            slots = np.full(len(goals), -1, dtype=np.int64)
+            pool, got = table.rows(goals[has]) if has.any() else (np.zeros((1, 1), dtype=np.int32), None)
+            if got is not None:
+                slots[has] = got
+            return pool, slots
         pool, slots = table.held_slots(goals)
         missing = np.flatnonzero(slots < 0)
         if missing.size and self.learn_rows and learn:

@@ -183,3 +183,23 @@ def test_held_slots_follow_learning_eviction_and_closures():
     assert (pool[slots[1:]] == np.stack([table.cost(int(g)) for g in goals[1:]])).all()
     table.set_closed([w.cell_id((0, 5))])
     assert (table.held_slots(goals)[1] == -1).all()
+
+
+def test_route_costs_read_a_dense_q_table_and_leave_its_missing_goals_to_manhattan():
+    """``--learn-congestion``'s dense ``QTable``: ``RouteCosts`` reads its rows
+    (here learned to optimality, so networkx's BFS lengths) for the goals it
+    has, and a goal it has not learned costs Manhattan times the stretch."""
+    from fleet.planners.qlearning import train
+
+    w = parse_map(COMB)
+    g, _ = _grid_graph(COMB)
+    goals = [(6, 0), (6, 4)]
+    q = train(w, goals, mode="sweep", until_optimal=True)
+    costs = RouteCosts(q)
+    pairs = [(a, b) for a in [(6, 2), (0, 9)] for b in goals]
+    src, dst = (np.array([w.cell_id(p[k]) for p in pairs]) for k in (0, 1))
+    assert costs.distances(src, dst).tolist() == [nx.shortest_path_length(g, a, b) for a, b in pairs]
+    assert costs.last_held.all()
+    mixed = costs.distances(src[:2], np.array([w.cell_id((6, 10)), w.cell_id((6, 4))]))  # (6, 10): not a goal
+    assert costs.last_held.tolist() == [False, True]
+    assert mixed.tolist() == [int(np.ceil(8 * costs.ratio)), nx.shortest_path_length(g, (6, 2), (6, 4))]
