@@ -248,18 +248,7 @@ class LoRROutput:
         col1, ...]]``; ``makespan`` the most robot-steps one robot spent with
         a task; ``errors`` ``[robot, -1, step, message]``."""
         n = len(self.starts)
-        per_robot: list[list[str]] = [[] for _ in range(n)]
-        # fleet assigns at the end of step t, on the state after its move: the Start-Kit's entry does that at
-        # its call for t, and the kit logs the schedule at t + 1, the step it takes effect (after that move)
-        # (fleet's assignment after the last step never takes effect: the kit makes none)
-        for tick, robot, task in schedule:
-            if int(tick) < len(actual):
-                per_robot[int(robot)].append(f"{int(tick) + 1}:{int(task)}")
-        if len(actual):  # the kit's first schedule logs every robot, those given nothing as -1
-            for entries in per_robot:
-                if not entries or not entries[0].startswith("1:"):
-                    entries.insert(0, "1:-1")
-        schedules = [",".join(s) for s in per_robot]
+        schedules = _kit_schedules_2024(n, len(actual), schedule, events, tasks)
         return {
             "actionModel": "MAPF_T",
             "version": self.version,
@@ -280,3 +269,40 @@ class LoRROutput:
             "events": [[int(t), int(r), int(k), int(d)] for t, r, k, d in events],
             "tasks": [[int(k), int(t), [int(v) for rc in cells for v in rc]] for k, t, cells in tasks],
         }
+
+
+def _kit_schedules_2024(n: int, steps: int, schedule, events, tasks) -> list[str]:
+    """Each robot's ``actualSchedule`` as the 2024 Start-Kit logs it: its task at
+    every step, logged as ``"t:task"`` when it differs from the one last logged
+    (every robot at step 1, ``-1`` for none).
+
+    fleet assigns at the end of step t, on the state after that step's move;
+    the kit's entry does so at its call for t, and the task takes effect, and
+    is logged, at t + 1. A robot that finishes its task at step t and is given
+    none holds -1 from t + 1 (the kit does not log the finish, but its next
+    schedule then differs from the last logged). What fleet assigns after the
+    last step never takes effect."""
+    errands = {int(k): len(cells) for k, _, cells in tasks}  # cells: the errands' (row, col)
+    changes: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]  # (tick, order, task): finishes first
+    for t, robot, task, done in events:
+        if done == errands[int(task)]:
+            changes[int(robot)].append((int(t), 0, -1))
+    for t, robot, task in schedule:
+        changes[int(robot)].append((int(t), 1, int(task)))
+    out = []
+    for items in changes:
+        logged: list[str] = []
+        last, now = None, -1
+        items.sort(key=lambda x: (x[0], x[1]))
+        k = 0
+        ticks = sorted({t for t, _, _ in items if t < steps} | ({0} if steps else set()))
+        for tick in ticks:
+            while k < len(items) and items[k][0] == tick:
+                now = items[k][2]
+                k += 1
+            if now != last:
+                logged.append(f"{tick + 1}:{now}")
+                last = now
+        out.append(",".join(logged))
+    return out
+

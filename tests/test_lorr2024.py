@@ -183,6 +183,7 @@ def _kit_task_manager(data: dict, problem_path: Path) -> dict:
     ongoing: dict[int, list] = {}  # task id -> [cells, errands done]
     tasks, events, finished, revealed = [], [], 0, 0
     holder = [-1] * n
+    logs: list[list[tuple[int, int]]] = [[] for _ in range(n)]
 
     def reveal(t):
         nonlocal revealed
@@ -209,6 +210,9 @@ def _kit_task_manager(data: dict, problem_path: Path) -> dict:
         for robot, old in enumerate(holder):
             assert old == -1 or ongoing[old][1] == 0 or proposed[robot] == old, f"step {t}: robot {robot}'s task moved"
         holder = proposed
+        for robot, task in enumerate(holder):  # the kit logs a robot's schedule when it differs from the last logged
+            if not logs[robot] or logs[robot][-1][1] != task:
+                logs[robot].append((t, task))
         for robot, task in enumerate(holder):
             if task == -1:
                 continue
@@ -221,7 +225,8 @@ def _kit_task_manager(data: dict, problem_path: Path) -> dict:
                     holder[robot] = -1
                     finished += 1
         reveal(t)
-    return {"events": events, "tasks": tasks, "numTaskFinished": finished}
+    schedules = [",".join(f"{t}:{task}" for t, task in log) for log in logs]
+    return {"events": events, "tasks": tasks, "numTaskFinished": finished, "actualSchedule": schedules}
 
 
 @pytest.mark.parametrize(("assign", "reveal"), [(None, 1.5), ("greedy", 1.5), ("matching", 1.5), ("roundrobin", 1.5),
