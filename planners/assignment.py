@@ -104,28 +104,31 @@ class RouteCosts:
         #: ``pairs`` costed, ``from_table`` of them, ``learned`` rows learned for costs in ``learn_seconds``
         self.stats = {"pairs": 0, "from_table": 0, "learned": 0, "learn_seconds": 0.0}
 
-    def _slots(self, goals: np.ndarray, wanted: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``(pool, slots)`` of the distinct ``goals`` (``-1``: not held), having
-        learned up to ``learn_rows`` of the missing ones, most ``wanted`` first."""
+    def _pair_slots(self, dst: np.ndarray, learn: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``(pool, slots)``: each pair's goal row (``-1``: not held), having
+        learned up to ``learn_rows`` of the missing goals, the most asked for
+        first (ties: the first asked for)."""
         table = self.table
         if not hasattr(table, "held_slots"):  # a dense table holds every goal it has, and only those
             if self._dense_goals is None:
                 self._dense_goals = np.array([self.warehouse.cell_id(tuple(c)) for c in table.goals], dtype=np.int64)
+            goals, inverse = np.unique(dst, return_inverse=True)
             has = np.isin(goals, self._dense_goals)
             slots = np.full(len(goals), -1, dtype=np.int64)
-            pool, got = table.rows(goals[has]) if has.any() else (np.zeros((1, 1), dtype=np.int32), None)
-            if got is not None:
+            pool = np.zeros((1, 1), dtype=np.int32)
+            if has.any():
+                pool, got = table.rows(goals[has])
                 slots[has] = got
-            return pool, slots
-        pool, slots = table.held_slots(goals)
-        missing = np.flatnonzero(slots < 0)
-        if missing.size and self.learn_rows and learn:
-            pick = missing[np.argsort(-wanted[missing], kind="stable")[: self.learn_rows]]
+            return pool, slots[inverse.ravel()]
+        pool, slots = table.held_slots(dst)
+        if learn and self.learn_rows and (slots < 0).any():
+            goals, first, wanted = np.unique(dst[slots < 0], return_index=True, return_counts=True)
+            pick = goals[np.lexsort((first, -wanted))[: self.learn_rows]]
             t0 = time.perf_counter()
-            table.rows(goals[pick])
+            table.rows(pick)
             self.stats["learn_seconds"] += time.perf_counter() - t0
             self.stats["learned"] += int(pick.size)
-            pool, slots = table.held_slots(goals)
+            pool, slots = table.held_slots(dst)
         return pool, slots
 
     def distances(self, src: np.ndarray, dst: np.ndarray, learn: bool = True) -> np.ndarray:
@@ -137,17 +140,15 @@ class RouteCosts:
         if src.size == 0:
             self.last_held = np.zeros(0, dtype=bool)
             return manhattan
-        goals, first, inverse, wanted = np.unique(dst, return_index=True, return_inverse=True, return_counts=True)
-        order = np.argsort(first, kind="stable")  # ties among the most wanted: the first asked for first
-        rank = np.empty_like(order)
-        rank[order] = np.arange(order.size)
-        pool, slots = self._slots(goals, wanted * (order.size + 1) - rank, learn)
-        pair_slot = slots[inverse.ravel()]
+        pool, pair_slot = self._pair_slots(dst, learn)
         held = pair_slot >= 0
         out = np.empty(src.size, dtype=np.int64)
         if held.any():
-            states = src[held, None] * self.group + np.arange(self.group)
-            got = pool[pair_slot[held, None], states].min(axis=1).astype(np.int64)
+            if self.group == 1:
+                got = pool[pair_slot[held], src[held]].astype(np.int64)
+            else:
+                states = src[held, None] * self.group + np.arange(self.group)
+                got = pool[pair_slot[held, None], states].min(axis=1).astype(np.int64)
             none = got >= np.iinfo(pool.dtype).max
             got[none] = self.far
             out[held] = got
