@@ -83,10 +83,10 @@ def _subcommand(sub, name: str, summary: str, examples: list[str]) -> argparse.A
 
 
 def _output_flags(p: argparse.ArgumentParser, json_help: str, progress: bool = False) -> None:
-    """``--json`` (what it prints) and, for long work, ``--quiet`` (no progress bar)."""
+    """``--json`` (what it prints) and, for long work, ``--quiet`` (no progress on stderr)."""
     p.add_argument("--json", action="store_true", help=json_help)
     if progress:
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def _map_args(p: argparse.ArgumentParser, positional: bool = False) -> None:
@@ -142,7 +142,7 @@ def _plan_parser(sub) -> None:
     p.add_argument("--table", metavar="Q.npz", help="a table from fleet train with every goal (default: learn now)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     route_memory_arg(p)
-    _output_flags(p, "print JSON with every path")
+    _output_flags(p, "print JSON with every path", progress=True)
     p.set_defaults(func=plan_command)
 
 

@@ -118,7 +118,8 @@ def plan_command(args: argparse.Namespace) -> int:
     table, learned = goal_routes(warehouse, goals, args.table, args.route_memory)
     try:
         plan = Scheduler(warehouse, table, seed=args.seed).solve(
-            starts, goals, time_limit=args.time_limit, improve=args.improve
+            starts, goals, time_limit=args.time_limit, improve=args.improve,
+            progress=None if args.quiet else _best_so_far(),
         )
     except UnsolvableError as exc:
         out = {"solved": False, "reason": str(exc), "sum_of_costs": 0, "makespan": 0, "seconds": 0.0,
@@ -136,6 +137,7 @@ def plan_command(args: argparse.Namespace) -> int:
             "lower_bound": plan.lower_bound,
             "learning_seconds": round(learned, 4),
             "reason": plan.reason,
+            "interrupted": bool(plan.stats.get("interrupted", False)),
             "paths": [[list(c) for c in p] for p in plan.paths] if plan.solved else [],
         }))
     elif plan.solved:
@@ -147,9 +149,28 @@ def plan_command(args: argparse.Namespace) -> int:
               f"({ratio:.4f} x the {bound} {plan.lower_bound}), makespan {plan.makespan}")
         print(f"planning {plan.seconds:.2f} s ({plan.stats.get('method')}, {plan.stats.get('repairs', 0)} repairs), "
               f"learning the Q-routes {learned:.2f} s; validated: no collisions")
+        if plan.stats.get("interrupted"):
+            print("stopped by Ctrl-C: this is the best plan found until then")
     else:
         print(f"not solved: {plan.reason}")
     return 0 if plan.solved else 1
+
+
+def _best_so_far(every: float = 1.0):
+    """``Scheduler.solve``'s progress as lines on stderr: the first plan, then
+    the best so far at most once every ``every`` seconds (Ctrl-C hands it back)."""
+    last = [-every]
+
+    def show(what: str, soc: int, lower_bound: int, seconds: float) -> None:
+        if what == "lns" and seconds - last[0] < every:
+            return
+        last[0] = seconds
+        ratio = f" ({soc / lower_bound:.4f} x the bound)" if lower_bound else ""
+        note = "; Ctrl-C hands back the best so far" if what == "first" else ""
+        print(f"  {seconds:7.2f} s  {'first plan' if what == 'first' else 'best so far'}: sum of costs {soc}"
+              f"{ratio}{note}", file=sys.stderr, flush=True)
+
+    return show
 
 
 def layout_command(args: argparse.Namespace) -> int:

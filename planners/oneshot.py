@@ -28,9 +28,11 @@ The sum of costs counts each robot's last arrival at its goal.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -126,6 +128,7 @@ class Scheduler:
         # equally short routes instead of sending everybody the same way.
         self._tie = self.rng.random(self.n_cells)
         self._space = SippSpace()
+        self._stop = False  # a Ctrl-C came (``solve``): stop and hand back the best plan
 
     # ------------------------------------------------------------ search
     def _search(self, res: IntervalTable, i: int, scale: int = 1) -> np.ndarray | None:
@@ -146,6 +149,7 @@ class Scheduler:
         goals: Sequence[Cell],
         time_limit: float = 30.0,
         improve: float | None = 0.0,
+        progress: Callable[[str, int, int, float], None] | None = None,
     ) -> Plan:
         """Plan every robot from its start to its goal.
 
@@ -155,16 +159,41 @@ class Scheduler:
             improve: seconds (from the start) until which the first plan is
                 improved by large-neighbourhood search; ``None``: up to the
                 time limit; 0: return the first plan.
+            progress: called with ``(what, sum of costs, lower bound,
+                seconds)`` each time the best plan so far changes: ``first``
+                (the first plan), ``exact`` (the exact round's, cheaper) and
+                ``lns`` (an improvement kept).
 
         Returns:
             a ``Plan``; ``solved`` False (with the ``reason``) when no plan
-            was found in time or LaCAM proved that none exists.
+            was found in time or LaCAM proved that none exists. A Ctrl-C
+            (SIGINT, in the main thread) stops the search and hands back the
+            best plan found so far (``stats["interrupted"]``); a second one
+            stops at once (``KeyboardInterrupt``). A LaCAM search under way
+            runs on to its deadline first.
 
         Raises:
             UnsolvableError: two robots with one start or one goal, a goal no
                 robot can reach from its start (names the robots).
             SchedulerError: as many starts as goals are needed.
         """
+        self._stop = False
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGINT, self._interrupt)
+        try:
+            return self._solve(starts, goals, time_limit, improve, progress or (lambda *_: None))
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGINT, previous)
+
+    def _interrupt(self, signum, frame) -> None:
+        """The first Ctrl-C: stop at the next check and hand back the best plan; the second: stop now."""
+        if self._stop:
+            raise KeyboardInterrupt
+        self._stop = True
+
+    def _solve(self, starts, goals, time_limit, improve, progress) -> Plan:
         t_start = time.perf_counter()
         s_ids, g_ids = self._load(starts, goals)
         if not s_ids:
@@ -177,6 +206,9 @@ class Scheduler:
         self._repairs = 0
         paths, res, attempts = self._first_plan(order, t_start, time_limit)
         method = "prioritised"
+        if paths is None and self._stop:
+            stats = {"attempts": attempts, "repairs": self._repairs, "method": method, "interrupted": True}
+            return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, "interrupted before a plan")
         if paths is None:
             method = "lacam"
             paths, reason = self._complete(deadline)
@@ -188,19 +220,23 @@ class Scheduler:
                 res.reserve_path(i, p, park=True)
         soc = sum(len(p) - 1 for p in paths)
         first = (soc, time.perf_counter() - t_start)
+        progress("first", soc, lb, first[1])
         # With time to improve: one more round of exact searches in the same
         # order (the inflated first plan is fast, the exact one often
         # cheaper, not always), then LNS with exact searches on the cheaper.
         self._weight = 1.0
         exact = None
-        if method == "prioritised" and self.inflate != 1.0 and time.perf_counter() < until:
+        if method == "prioritised" and self.inflate != 1.0 and time.perf_counter() < until and not self._stop:
             exact, res2, _ = self._prioritised(order, until)
             if exact is not None and sum(len(p) - 1 for p in exact) < soc:
                 paths, res = exact, res2
-        tried, kept = self._improve(paths, res, until)
+                soc = sum(len(p) - 1 for p in paths)
+                progress("exact", soc, lb, time.perf_counter() - t_start)
+        tried, kept = self._improve(paths, res, until, lambda c: progress("lns", c, lb, time.perf_counter() - t_start))
         stats = {"attempts": attempts, "repairs": self._repairs, "method": method,
                  "first_sum_of_costs": first[0], "first_seconds": round(first[1], 4),
-                 "exact_round": exact is not None, "lns_iterations": tried, "lns_accepted": kept}
+                 "exact_round": exact is not None, "lns_iterations": tried, "lns_accepted": kept,
+                 "interrupted": self._stop}
         return self._plan(paths, g_ids, True, t_start, lb, stats)
 
     def _load(self, starts: Sequence[Cell], goals: Sequence[Cell]) -> tuple[list[int], list[int]]:
@@ -240,7 +276,7 @@ class Scheduler:
         while True:
             attempts += 1
             paths, res, failed = self._prioritised(order, give_up)
-            if paths is not None or failed is None:
+            if paths is not None or failed is None or self._stop:
                 break
             now = time.perf_counter()
             if now - t_start > time_limit * 0.25 or attempts >= 4 * n + 4:
@@ -285,7 +321,7 @@ class Scheduler:
                         return None, res, failed[0]
                     queue.append(j)
             k += 1
-            if k % 64 == 0 and time.perf_counter() > deadline:
+            if k % 64 == 0 and (self._stop or time.perf_counter() > deadline):
                 return None, res, None
         return paths, res, None
 
@@ -335,12 +371,14 @@ class Scheduler:
         goal (not cached: one map-sized row per robot would not fit at 10,000 robots)."""
         return self.table.next_cells(int(self._g[i]))
 
-    def _improve(self, paths, res, deadline) -> tuple[int, int]:
+    def _improve(self, paths, res, deadline, kept_one: Callable[[int], None] = lambda _: None) -> tuple[int, int]:
         """Large-neighbourhood search on the sum of costs (MAPF-LNS, Li et al.
         2021): replan a group of robots in a random order against everybody
         else, keep the result if it is cheaper. The group is a delayed robot
         (drawn in proportion to its delay) with the robots in the way of its
-        learned route, at the times it would be there."""
+        learned route, at the times it would be there. ``kept_one(sum of
+        costs)`` is told of each improvement kept; a Ctrl-C stops the search
+        between groups, ``paths`` whole."""
         n = len(paths)
         s, g, best = self._s, self._g, self._best
         tried = kept = 0
@@ -348,7 +386,7 @@ class Scheduler:
             return tried, kept
         cost = np.array([len(p) - 1 for p in paths], dtype=np.int64)
         size = 8
-        while time.perf_counter() < deadline:
+        while time.perf_counter() < deadline and not self._stop:
             delay = cost - best
             total = int(delay.sum())
             if total == 0:
@@ -391,6 +429,7 @@ class Scheduler:
                     paths[j] = p
                     cost[j] = len(p) - 1
                 kept += 1
+                kept_one(int(cost.sum()))
                 continue
             for j, p in new.items():
                 res.release_path(j, p)

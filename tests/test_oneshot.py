@@ -626,3 +626,59 @@ def test_bottleneck_bound_by_hand():
     assert bottleneck_bound(text, (1, 1), [(1, 0), (0, 2)], [(1, 2), (1, 0)]) == (1 + 1) + (2 + 1)
     # two robots 1 step from the cut: one of them is there a step later
     assert bottleneck_bound(text, (1, 1), [(1, 0), (1, 2)], [(1, 3), (1, 0)]) == (1 + 2) + (2 + 1)
+
+
+# ======================================================== Ctrl-C, best so far
+def _crowd(n: int = 60, side: int = 14, seed: int = 3):
+    """An open square crowded with robots whose starts and goals are drawn with ``seed``."""
+    text = "\n".join(["." * side] * side)
+    rng = np.random.default_rng(seed)
+    cells = [(r, c) for r in range(side) for c in range(side)]
+    pick = rng.permutation(len(cells))
+    return text, [cells[k] for k in pick[:n]], [cells[k] for k in pick[n:2 * n]]
+
+
+@pytest.mark.parametrize("when", ["first", "lns"])
+def test_ctrl_c_hands_back_the_best_plan_so_far(when):
+    """A Ctrl-C (a real SIGINT) after the first plan, or after the first
+    improvement kept, stops the search: the plan handed back is valid, is the
+    best the progress reported, and says it was interrupted; the caller's
+    SIGINT handler is back in place."""
+    import os
+    import signal
+
+    text, starts, goals = _crowd()
+    w = parse_map(text)
+    table = train(w, goals, mode="sweep", until_optimal=True)
+    seen = []
+
+    def progress(what, soc, lower_bound, seconds):
+        seen.append((what, soc))
+        if what == when and len([x for x in seen if x[0] == when]) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    before = signal.getsignal(signal.SIGINT)
+    plan = Scheduler(w, table, seed=0).solve(starts, goals, time_limit=60.0, improve=None, progress=progress)
+    assert signal.getsignal(signal.SIGINT) is before
+    assert plan.stats["interrupted"] and seen[0][0] == "first" and seen[-1][0] == when
+    assert check_plan(w, text, plan, starts, goals) == seen[-1][1]
+    if when == "first":
+        assert plan.stats["lns_iterations"] == 0
+    else:
+        assert plan.sum_of_costs < seen[0][1] and plan.seconds < 30
+
+
+def test_a_second_ctrl_c_stops_at_once():
+    import os
+    import signal
+
+    text, starts, goals = _crowd()
+    w = parse_map(text)
+    table = train(w, goals, mode="sweep", until_optimal=True)
+
+    def progress(what, soc, lower_bound, seconds):
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt):
+        Scheduler(w, table, seed=0).solve(starts, goals, time_limit=60.0, improve=None, progress=progress)
