@@ -129,7 +129,7 @@ def plan_command(args: argparse.Namespace) -> int:
     if plan.solved:
         validate_paths(warehouse, plan.paths)
     if args.json:
-        print(json.dumps({
+        _print_plan_json({
             "solved": plan.solved,
             "sum_of_costs": plan.sum_of_costs,
             "makespan": plan.makespan,
@@ -138,8 +138,7 @@ def plan_command(args: argparse.Namespace) -> int:
             "learning_seconds": round(learned, 4),
             "reason": plan.reason,
             "interrupted": bool(plan.stats.get("interrupted", False)),
-            "paths": [[list(c) for c in p] for p in plan.paths] if plan.solved else [],
-        }))
+        }, plan.paths if plan.solved else ())
     elif plan.solved:
         ratio = plan.sum_of_costs / plan.lower_bound if plan.lower_bound else 1.0
         # The bound is the sum of the table's trip lengths: a lower bound only where they are shortest.
@@ -154,6 +153,16 @@ def plan_command(args: argparse.Namespace) -> int:
     else:
         print(f"not solved: {plan.reason}")
     return 0 if plan.solved else 1
+
+
+def _print_plan_json(head: dict, paths) -> None:
+    """``json.dumps({**head, "paths": paths})`` and a newline, written a path at
+    a time: 10,000 paths never become one string (nor a second copy as lists)."""
+    out = sys.stdout
+    out.write(json.dumps(head)[:-1] + ', "paths": [')
+    for k, p in enumerate(paths):
+        out.write((", " if k else "") + json.dumps([list(c) for c in p]))
+    out.write("]}\n")
 
 
 def _best_so_far(every: float = 1.0):

@@ -321,6 +321,20 @@ def test_plan_calls_the_bound_a_lower_bound_only_for_a_certified_table(capsys, t
     assert code == 0 and "the sum of the table's trips (not a lower bound: the table is not optimal)" in out
 
 
+def test_plan_json_is_written_a_path_at_a_time_in_json_dumps_own_form(capsys, tmp_path):
+    """``fleet plan --json`` streams its paths; the text is exactly what one
+    ``json.dumps`` of the whole result would give, and the paths are the
+    plan's, cell by cell, start to goal."""
+    (tmp_path / "m.map").write_text("type octile\nheight 3\nwidth 6\nmap\n......\n.@@@@.\n......\n")
+    (tmp_path / "m.scen").write_text("version 1\n0\tm.map\t6\t3\t0\t0\t5\t2\t7\n0\tm.map\t6\t3\t5\t0\t0\t2\t7\n")
+    code, out, err = run(capsys, "plan", "--map", str(tmp_path / "m.map"), "--scen", str(tmp_path / "m.scen"),
+                         "--json")
+    data = json.loads(out)
+    assert code == 0 and out == json.dumps(data) + "\n" and data["solved"] and not data["interrupted"]
+    assert [p[0] for p in data["paths"]] == [[0, 0], [0, 5]] and [p[-1] for p in data["paths"]] == [[2, 5], [2, 0]]
+    assert "first plan: sum of costs 14" in err  # the progress goes to stderr
+
+
 def test_layout_writes_the_shipped_layout(capsys, tmp_path):
     from importlib import resources
 
