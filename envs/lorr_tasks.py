@@ -354,7 +354,7 @@ class LoRRPool:
         is offered again only if it is one of the ``TEMPTED`` nearest to a task
         opened since the last dispatch and that task lies nearer, by Manhattan
         distance plus its chain (a lower bound of its cost), than its own task
-        by the costs the assigner is given (``distance``; Manhattan without it). The tasks
+        by the pool's ``costs`` (Manhattan without them). The tasks
         given back and not taken again are new for the next dispatch, so a
         chain of better swaps runs on over the steps."""
         fresh = [t for t in self._fresh if t in self.open]
@@ -391,8 +391,9 @@ class LoRRPool:
         near = min(TEMPTED, len(robots))
         search = getattr(self.assigner, "nearest", None)  # (points, queries, k) -> indices, as a k-d tree gives
         if search is not None:
-            k = search(at, self._first_rc[new], near)
-            d = np.abs(self._first_rc[new][:, None, :] - at[k]).sum(axis=2) + self._chain[new][:, None]
+            new_rc = self._first_rc[new]
+            k = search(at, new_rc, near)
+            d = np.abs(new_rc[:, None, :] - at[k]).sum(axis=2) + self._chain[new][:, None]
             tempted[k[d < now[k]]] = True
             return tempted
         rows, cols = at[:, 0].astype(np.int32), at[:, 1].astype(np.int32)

@@ -311,7 +311,6 @@ class PickPackTasks:
             out[robot] = self._give(robot, order)
         return out
 
-
     def _assigned(self, free: list[tuple[int, int]]) -> dict[int, tuple[int, int]]:
         """The assigner's pairs of idle robots and waiting orders: a pair's cost is
         the drive to the pick plus the pick's distance to its nearest station."""

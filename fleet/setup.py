@@ -120,15 +120,22 @@ def _pool(problem: Any, assign: str | None, table: Any = None):
     (None: the pool's own), costing pairs and errand chains by ``table``
     (the shared route table; None: Manhattan)."""
     from fleet.envs.lorr import LoRRPool
-    from fleet.planners.assignment import RouteCosts, make_assigner
 
     if assign is None:
         return LoRRPool(problem)
-    costs = RouteCosts(table) if table is not None and assign != "roundrobin" else None
+    assigner, costs = _assigner(assign, table)
     # The 2024 rules let a task change robots until its first errand is reached; 2026's keep it with its robot.
     # (Round robin does not look at distances: given again each step, it would only shuffle the tasks.)
-    return LoRRPool(problem, make_assigner(assign, costs), reassign=problem.edition == 2024 and assign != "roundrobin",
-                    costs=costs)
+    return LoRRPool(problem, assigner, reassign=problem.edition == 2024 and assign != "roundrobin", costs=costs)
+
+
+def _assigner(assign: str, table: Any) -> tuple[Any, Any]:
+    """The assigner ``assign`` names and the ``RouteCosts`` of ``table`` it costs pairs by (None: no
+    table, or round robin, which does not look at distances: Manhattan)."""
+    from fleet.planners.assignment import RouteCosts, make_assigner
+
+    costs = RouteCosts(table) if table is not None and assign != "roundrobin" else None
+    return make_assigner(assign, costs), costs
 
 
 def _check_assign(config: RunConfig, problem: Any, tasks: str) -> None:
@@ -240,9 +247,6 @@ def order_source(
             raise EnvError(f"{name} must be a number of seconds >= 0, got {value!r}")
         return math.ceil(value / step_seconds - 1e-9)
 
-    from fleet.planners.assignment import RouteCosts, make_assigner
-
-    costs = RouteCosts(table) if table is not None and assign not in (None, "roundrobin") else None
     return PickPackTasks(pick_steps=steps_of(pick_time, "pick_time"), drop_steps=steps_of(drop_time, "drop_time"),
                          order_rate=order_rate, backlog=backlog, step_seconds=step_seconds,
-                         assigner=make_assigner(assign, costs) if assign is not None else None)
+                         assigner=_assigner(assign, table)[0] if assign is not None else None)

@@ -283,26 +283,20 @@ def _kit_schedules_2024(n: int, steps: int, schedule, events, tasks) -> list[str
     schedule then differs from the last logged). What fleet assigns after the
     last step never takes effect."""
     errands = {int(k): len(cells) for k, _, cells in tasks}  # cells: the errands' (row, col)
-    changes: list[list[tuple[int, int, int]]] = [[] for _ in range(n)]  # (tick, order, task): finishes first
-    for t, robot, task, done in events:
-        if done == errands[int(task)]:
-            changes[int(robot)].append((int(t), 0, -1))
-    for t, robot, task in schedule:
-        changes[int(robot)].append((int(t), 1, int(task)))
+    # each robot's task after each tick it changed at: its finishes, then its schedules (the later wins)
+    held: list[dict[int, int]] = [{0: -1} if steps else {} for _ in range(n)]
+    changes = [(int(t), 0, int(r), -1) for t, r, task, done in events if done == errands[int(task)]]
+    changes += [(int(t), 1, int(r), int(task)) for t, r, task in schedule]
+    for t, _, robot, task in sorted(changes, key=lambda c: c[:2]):  # stable: a tick's own order kept
+        if t < steps:
+            held[robot][t] = task
     out = []
-    for items in changes:
-        logged: list[str] = []
-        last, now = None, -1
-        items.sort(key=lambda x: (x[0], x[1]))
-        k = 0
-        ticks = sorted({t for t, _, _ in items if t < steps} | ({0} if steps else set()))
-        for tick in ticks:
-            while k < len(items) and items[k][0] == tick:
-                now = items[k][2]
-                k += 1
-            if now != last:
-                logged.append(f"{tick + 1}:{now}")
-                last = now
+    for ticks in held:
+        logged, last = [], None
+        for tick in sorted(ticks):
+            if ticks[tick] != last:
+                logged.append(f"{tick + 1}:{ticks[tick]}")
+                last = ticks[tick]
         out.append(",".join(logged))
     return out
 
