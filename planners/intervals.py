@@ -15,7 +15,7 @@ Edges are not stored: a robot that leaves ``v`` after ``t`` and enters ``u``
 at ``t + 1`` is exactly the one a move ``u -> v`` at ``t`` would swap with.
 
 Compiled code reaches the table only through this module's accessors
-(``first_safe``, ``free_from``, ``swap_free``, ``occupant``, ``add``,
+(``first_safe``, ``free_from``, ``swap_free``, ``occupant``, ``path_free``, ``add``,
 ``remove``, ``reserve_path``, ``release_path``), each taking the table's
 ``view``, so the search never sees the layout. ``IntervalTable`` owns the
 arrays, grows them between kernel calls and offers the accessors to Python.
@@ -48,6 +48,7 @@ __all__ = [
     "first_safe",
     "free_from",
     "occupant",
+    "path_free",
     "release_path",
     "remove",
     "reserve_path",
@@ -117,6 +118,20 @@ def swap_free(view, u, v, t):
     j = view[5][view[0][v] + k]
     k2 = _after(view, u, t + 1) - 1
     return not (k2 >= 0 and view[3][view[0][u] + k2] == t + 1 and view[5][view[0][u] + k2] == j)
+
+
+@numba.njit(cache=True)
+def path_free(view, path):
+    """True if ``path`` (cell ids from time 0, parked at its last cell for
+    ever) meets nobody in the table: no cell held when it is there from
+    time 1 on, no swap, and its last cell free for ever from its arrival."""
+    end = path.shape[0] - 1
+    for t in range(end):
+        if occupant(view, path[t + 1], t + 1) >= 0:
+            return False
+        if path[t] != path[t + 1] and not swap_free(view, path[t], path[t + 1], t):
+            return False
+    return free_from(view, path[end]) <= end
 
 
 @numba.njit(cache=True)

@@ -11,8 +11,18 @@ refused when it would swap with a robot coming the other way.
 * **Order**: shorter trips first. A robot parked early at its goal costs the
   others a short detour, while a goal that a later robot still has to cross
   keeps its owner waiting.
-* **Failure**: a robot with no path is repaired locally: the robots in its
-  way are lifted, it plans, and they plan again after it; a robot left
+* **Cores**: robots are searched for sixteen at a time, a share on each
+  core (``fleet.planners.sipp.sipp_batch``), against the table as it stands;
+  their paths are held in priority order, and one that meets a path held
+  before it in the same batch is searched again alone. The batch, not the
+  number of cores, decides the plan.
+* **Failure**: a robot with no path is repaired as MAPF-LNS2 (Li et al.
+  2022) repairs a colliding plan: it plans with the others' paths as soft
+  constraints (``fleet.planners.soft``), the robots its path meets are
+  lifted off the table (a collision with a robot lifted before costs more),
+  and they plan again after it; a repair that leaves more than one robot
+  without a path is undone. Then, or where the soft search gives up, the
+  robots in its way on its learned route are lifted instead; a robot left
   without a path queues up again at the end. If that fails, it goes first
   next time (priority boosting) and planning starts over, until a
   quarter of the time limit has passed (a round may run to 40 %); then LaCAM
@@ -35,29 +45,85 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Cell, Warehouse
+from fleet.planners import soft
 from fleet.planners.errors import SchedulerError
-from fleet.planners.intervals import FOREVER, IntervalTable, occupant
+from fleet.planners.intervals import FOREVER, IntervalTable, occupant, path_free
 from fleet.planners.lacam import NoSolution, lacam
 from fleet.planners.route_spreading import scatter
-from fleet.planners.sipp import FOUND, GROW, SippSpace, sipp
+from fleet.planners.sipp import FOUND, GROW, SippBatchSpace, SippSpace, sipp, sipp_batch
 from fleet.planners.tables import RouteSource
 
-__all__ = ["Plan", "Scheduler", "UnsolvableError"]
+__all__ = ["Plan", "PlanPaths", "Scheduler", "UnsolvableError"]
 
 
 class UnsolvableError(SchedulerError):
     """An instance that no plan can solve (names the reason and the robots)."""
 
 
+class PlanPaths(Sequence):
+    """The paths of a plan, one per robot, each a tuple of ``(row, col)``
+    cells from time 0 to the makespan (parked at its goal once there).
+
+    Held as one int32 array of cell ids, each path only up to its arrival
+    (10,000 robots over 480 steps: 19 MB, where tuples of tuples took
+    580); a robot's path becomes tuples only when it is read.
+    ``cell_ids(i)`` gives it as ids, unpadded.
+    """
+
+    def __init__(self, ids: np.ndarray, ends: np.ndarray, makespan: int, cells: np.ndarray) -> None:
+        self._ids, self._ends, self.makespan, self._cells = ids, ends, int(makespan), cells
+
+    @classmethod
+    def of(cls, paths: Sequence[np.ndarray], makespan: int, cells: np.ndarray) -> PlanPaths:
+        ends = np.cumsum([len(p) for p in paths], dtype=np.int64)
+        ids = np.concatenate(paths).astype(np.int32) if len(paths) else np.zeros(0, dtype=np.int32)
+        return cls(ids, ends, makespan, cells)
+
+    def __len__(self) -> int:
+        return len(self._ends)
+
+    def cell_ids(self, i: int) -> np.ndarray:
+        """Robot ``i``'s cell ids from time 0 to its last arrival (read-only)."""
+        lo = int(self._ends[i - 1]) if i > 0 else 0
+        view = self._ids[lo : int(self._ends[i])]
+        view.flags.writeable = False
+        return view
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return tuple(self[k] for k in range(*i.indices(len(self))))
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"robot {i} of {n}")
+        p = self.cell_ids(i % n)
+        full = np.concatenate([p, np.full(self.makespan + 1 - len(p), p[-1], dtype=np.int32)])
+        return tuple(map(tuple, self._cells[full].tolist()))
+
+    def __eq__(self, other) -> bool:
+        if isinstance(other, PlanPaths):
+            return (self.makespan == other.makespan and np.array_equal(self._ends, other._ends)
+                    and np.array_equal(self._ids, other._ids))
+        if isinstance(other, Sequence):
+            return len(self) == len(other) and all(a == tuple(map(tuple, b)) for a, b in zip(self, other, strict=True))
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"PlanPaths(robots={len(self)}, makespan={self.makespan})"
+
+
 @dataclass(frozen=True)
 class Plan:
-    """A one-shot plan: one path of cells per robot, index = time step."""
+    """A one-shot plan: one path of cells per robot, index = time step
+    (``paths[i][t]``, a ``PlanPaths``)."""
 
-    paths: tuple[tuple[Cell, ...], ...]
+    paths: PlanPaths
     solved: bool
     sum_of_costs: int
     makespan: int
@@ -116,6 +182,20 @@ class Scheduler:
     #: expansions on the plateaus of equally short grid routes.
     inflate = 1.05
 
+    #: Time steps a collision is worth to the soft-constraint search of a
+    #: repair (``fleet.planners.soft``), times one more for each time the robot
+    #: hit has already been lifted: a detour shorter than that is preferred.
+    penalty = 16.0
+
+
+    #: Robots searched for at once in prioritised planning, on every core
+    #: (``sipp_batch``); the plan depends on this, not on the cores.
+    batch = 16
+
+    #: Weight of the soft-constraint search's heuristic: greedy, for it runs
+    #: where the exact search ran out of budget.
+    soft_inflate = 2.0
+
     def __init__(self, warehouse: Warehouse, table: RouteSource, seed: int = 0) -> None:
         if table.warehouse.content_hash != warehouse.content_hash:
             raise SchedulerError("the Q-table was trained on another map")
@@ -128,6 +208,9 @@ class Scheduler:
         # equally short routes instead of sending everybody the same way.
         self._tie = self.rng.random(self.n_cells)
         self._space = SippSpace()
+        self._soft_space = soft.SoftSpace()
+        self._batch_space = SippBatchSpace(max(1, numba.get_num_threads()), self.batch)
+        self._clashes = 0  # paths of a batch that met an earlier one of the same batch
         self._stop = False  # a Ctrl-C came (``solve``): stop and hand back the best plan
 
     # ------------------------------------------------------------ search
@@ -141,6 +224,19 @@ class Scheduler:
             if status != GROW:
                 return path if status == FOUND else None
             self._space.grow()
+
+    def _soft(self, res: IntervalTable, i: int) -> np.ndarray | None:
+        """Robot ``i``'s cheapest path against ``res`` with collisions allowed at a cost
+        (``fleet.planners.soft``); None when the search ran out of room."""
+        best = int(self._best[i])
+        while True:
+            status, path = soft.soft_path(res.view, self._nb, self._deg, int(self._s[i]), int(self._g[i]),
+                                          self._pool, int(self._rows[i]), self._hit_cost, self.penalty,
+                                          self.soft_inflate, self._tie, 2 * best + 64, 1 << 16,
+                                          self._soft_space.work)
+            if status != soft.GROW:
+                return path if status == soft.FOUND else None
+            self._soft_space.grow()
 
     # ------------------------------------------------------------- solve
     def solve(
@@ -306,24 +402,71 @@ class Scheduler:
         paths: list[np.ndarray | None] = [None] * n
         queue = deque(order)
         again = np.zeros(n, dtype=np.int64)
+        self._hit_cost = np.ones(n, dtype=np.float64)
         failed: list[int] = []
         k = 0
         while queue:
-            i = queue.popleft()
-            if paths[i] is not None:
-                continue  # planned by a repair
-            if not self._plan_one(i, res, paths):
-                self._repairs += 1
-                failed.append(i)
-                for j in self._repair(i, res, paths):
-                    again[j] += 1
-                    if again[j] > 3:
-                        return None, res, failed[0]
-                    queue.append(j)
-            k += 1
-            if k % 64 == 0 and (self._stop or time.perf_counter() > deadline):
+            batch = self._batch(queue, res, paths)
+            for i in batch:
+                if paths[i] is not None:
+                    continue  # planned by the batch's search
+                if not self._plan_one(i, res, paths):
+                    self._repairs += 1
+                    failed.append(i)
+                    left = self._lift(i, res, paths)
+                    if left is None:
+                        left = self._repair(i, res, paths)
+                    for j in left:
+                        again[j] += 1
+                        if again[j] > 3:
+                            return None, res, failed[0]
+                        queue.append(j)
+            k += len(batch)
+            if k >= 64 and (self._stop or time.perf_counter() > deadline):
                 return None, res, None
+            k %= 64
         return paths, res, None
+
+    def _batch(self, queue: deque, res: IntervalTable, paths: list) -> list[int]:
+        """The next ``batch`` waiting robots of ``queue``, each searched for at
+        once on every core against the table as it stands
+        (``fleet.planners.sipp.sipp_batch``); those whose paths meet none of
+        the batch's earlier ones are held, in queue order. The others are
+        left to plan one by one."""
+        batch: list[int] = []
+        while queue and len(batch) < self.batch:
+            i = queue.popleft()
+            if paths[i] is None:
+                batch.append(i)
+        if len(batch) < 2:
+            return batch
+        s, space = self._s, self._batch_space
+        for i in batch:
+            res.release_path(i, s[i : i + 1])
+        ids = np.asarray(batch, dtype=np.int64)
+        while True:
+            sipp_batch(res.view, self._nb, self._deg, s[ids], self._g[ids], self._pool, self._rows[ids],
+                       self._weight, self._tie, self._cap[ids], space.work, space.paths, space.lens, space.status)
+            if not (space.status[: len(batch)] == GROW).any():
+                break
+            space.grow()  # (a path too long for the buffer is left to the one-by-one search)
+            if space.nodes > self._space.nodes * 4:
+                break
+        for i in batch:
+            res.reserve_path(i, s[i : i + 1])
+        for b, i in enumerate(batch):
+            if space.status[b] != FOUND:
+                continue
+            path = space.paths[b, : space.lens[b]]
+            res.release_path(i, s[i : i + 1])
+            if path_free(res.view, path):
+                path = path.copy()
+                res.reserve_path(i, path, park=True)
+                paths[i] = path
+            else:
+                self._clashes += 1
+                res.reserve_path(i, s[i : i + 1])
+        return batch
 
     def _plan_one(self, i, res, paths, scale: int = 1) -> bool:
         """Plan waiting robot ``i`` against the table; False (and still waiting) if it finds no path."""
@@ -336,6 +479,44 @@ class Scheduler:
         res.reserve_path(i, path, park=True)
         paths[i] = path
         return True
+
+    def _lift(self, i, res, paths) -> list[int] | None:
+        """MAPF-LNS2's repair, in prioritised planning: plan waiting robot
+        ``i`` with collisions allowed at a cost (``_soft``), lift the robots
+        its path collides with off the table (they wait again, and a
+        collision with them costs more from now on) and hold the path.
+        Returns the robots lifted, to plan again after it; None when the
+        search gave up."""
+        s = self._s
+        res.release_path(i, s[i : i + 1])
+        path = self._soft(res, i)
+        if path is None:
+            res.reserve_path(i, s[i : i + 1])
+            return None
+        hit = [int(j) for j in soft.victims(res.view, path) if paths[j] is not None]
+        old = {j: paths[j] for j in hit}
+        for j in hit:
+            res.release_path(j, paths[j])
+            res.reserve_path(j, s[j : j + 1])
+            paths[j] = None
+        res.reserve_path(i, path, park=True)
+        paths[i] = path
+        left = [j for j in hit if not self._plan_one(j, res, paths)]
+        if len(left) <= 1:  # no more robots waiting than before
+            for j in hit:
+                self._hit_cost[j] += 1.0
+            return left
+        for j in hit:  # undo: back to the table as it was
+            if paths[j] is not None:
+                res.release_path(j, paths[j])
+            else:
+                res.release_path(j, s[j : j + 1])
+            res.reserve_path(j, old[j], park=True)
+            paths[j] = old[j]
+        res.release_path(i, path)
+        res.reserve_path(i, s[i : i + 1])
+        paths[i] = None
+        return None
 
     def _repair(self, i, res, paths) -> list[int]:
         """Find waiting robot ``i`` a path once the robots in its way are
@@ -480,19 +661,12 @@ class Scheduler:
         return paths, ""
 
     def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
-        makespan = max((len(p) for p in paths), default=1) - 1
-        cells = self.w.cells
-        out = []
-        soc = 0
-        for p, goal in zip(paths, g_ids, strict=True):
-            p = np.asarray(p, dtype=np.int64)
-            soc += _arrival(p, goal)
-            full = np.concatenate([p, np.full(makespan + 1 - len(p), p[-1], dtype=np.int64)])
-            out.append(tuple(map(tuple, cells[full].tolist())))
+        cut = [np.asarray(p, dtype=np.int32)[: _arrival(p, goal) + 1] for p, goal in zip(paths, g_ids, strict=True)]
+        makespan = max((len(p) for p in cut), default=1) - 1
         return Plan(
-            paths=tuple(out),
+            paths=PlanPaths.of(cut, makespan, self.w.cells),
             solved=solved,
-            sum_of_costs=soc if solved else 0,
+            sum_of_costs=sum(len(p) - 1 for p in cut) if solved else 0,
             makespan=makespan,
             seconds=time.perf_counter() - t_start,
             lower_bound=lb,

@@ -42,7 +42,7 @@ import numpy as np
 from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
-__all__ = ["FOUND", "GROW", "NO_PATH", "SippSpace", "sipp"]
+__all__ = ["FOUND", "GROW", "NO_PATH", "SippBatchSpace", "SippSpace", "sipp", "sipp_batch"]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
 
@@ -234,6 +234,52 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
             if not _generate(view, node, v, t + 1, hv, goal_free, inflate, tie, work, counts):
                 return GROW, empty
     return NO_PATH, empty
+
+
+class SippBatchSpace:
+    """One ``SippSpace`` per thread of ``sipp_batch``, stacked (``work``),
+    and the batch's paths: ``paths[b, :lens[b]]``."""
+
+    def __init__(self, threads: int, batch: int, nodes: int = 1 << 14, longest: int = 4096) -> None:
+        self.threads, self.batch, self.longest = threads, batch, longest
+        self._make(nodes)
+        self.paths = np.zeros((batch, longest), dtype=np.int32)
+        self.lens = np.zeros(batch, dtype=np.int64)
+        self.status = np.zeros(batch, dtype=np.int64)
+
+    def _make(self, nodes: int) -> None:
+        one = SippSpace(nodes).work
+        self.nodes = nodes
+        self.work = tuple(np.stack([a] * self.threads) for a in one)
+
+    def grow(self) -> None:
+        stamps, tally = self.work[3].copy(), self.work[-1].copy()
+        self._make(2 * self.nodes)
+        self.work[3][:] = stamps
+        self.work[-1][:] = tally
+
+
+@numba.njit(cache=True, parallel=True)
+def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps, work, paths, lens, status):
+    """``sipp`` for robots ``b = 0 .. len(starts) - 1`` at once against the
+    same ``view``, which none of them changes: thread ``k`` of ``work``'s
+    first axis searches for ``b = k, k + threads, ...``; robot ``b``'s path
+    is ``paths[b, :lens[b]]``, ``status[b]`` its status (``GROW`` also when
+    the path is longer than ``paths`` holds). Each search reads only the
+    table and its own scratch arrays, so the paths do not depend on the
+    number of threads or their timing."""
+    threads = work[0].shape[0]
+    for k in numba.prange(threads):
+        mine = (work[0][k], work[1][k], work[2][k], work[3][k], work[4][k], work[5][k], work[6][k], work[7][k],
+                work[8][k], work[9][k], work[10][k], work[11][k], work[12][k], work[13][k])
+        for b in range(k, starts.shape[0], threads):
+            st, path = sipp(view, nb, deg, starts[b], goals[b], h_pool, h_rows[b], inflate, tie, caps[b], mine)
+            if st == FOUND and path.shape[0] > paths.shape[1]:
+                st = GROW
+            status[b] = st
+            lens[b] = path.shape[0] if st == FOUND else 0
+            if st == FOUND:
+                paths[b, : path.shape[0]] = path
 
 
 # The kernels above carry compiled copies of the accessors and the heap: rebuild them when those change
