@@ -92,6 +92,7 @@ nav:
       - Benchmark scripts: benchmarks/index.md
       - "Results: Q-learning": benchmarks/qlearning.md
       - "Results: one-shot plans": benchmarks/plan.md
+      - "Results: one-shot at scale": benchmarks/oneshot.md
       - "Results: lifelong throughput": benchmarks/lifelong.md
       - "Results: route tables": benchmarks/routes.md
       - "Results: environment speed": benchmarks/env.md

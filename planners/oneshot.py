@@ -69,9 +69,10 @@ class PlanPaths(Sequence):
     """The paths of a plan, one per robot, each a tuple of ``(row, col)``
     cells from time 0 to the makespan (parked at its goal once there).
 
-    Held as one int32 array of cell ids, each path only up to its arrival
-    (10,000 robots over 480 steps: 19 MB, where tuples of tuples took
-    580); a robot's path becomes tuples only when it is read.
+    Held as one int32 array of cell ids, each path only up to its arrival,
+    a path becoming tuples only when it is read: 10,000 paths of makespan
+    483 take 12.7 MiB, where tuples of tuples padded to the makespan took
+    338 MiB (``python bench/oneshot.py --paths-memory``).
     ``cell_ids(i)`` gives it as ids, unpadded.
     """
 

@@ -42,7 +42,7 @@ import numpy as np
 from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
-__all__ = ["FOUND", "GROW", "NO_PATH", "SippBatchSpace", "SippSpace", "sipp", "sipp_batch"]
+__all__ = ["FOUND", "GROW", "NO_PATH", "SippBatchSpace", "SippSpace", "hash_shift", "hash_slot", "sipp", "sipp_batch"]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
 
@@ -88,7 +88,7 @@ class SippSpace:
 
 
 @numba.njit(cache=True)
-def _shift(slots):
+def hash_shift(slots):
     """64 minus log2 of the (power-of-two) hash size."""
     bits = 0
     while (1 << bits) < slots:
@@ -97,7 +97,7 @@ def _shift(slots):
 
 
 @numba.njit(cache=True)
-def _slot(key, shift, mask):
+def hash_slot(key, shift, mask):
     """Fibonacci hashing: the top bits of ``key`` times 2**64 / golden ratio."""
     return ((key * -7046029254386353131) >> shift) & mask
 
@@ -116,7 +116,7 @@ def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
     latest = hi_u + 1 if hi_u < FOREVER else FOREVER
     n_cells = view[0].shape[0]
     mask = hkey.shape[0] - 1
-    shift = _shift(hkey.shape[0])
+    shift = hash_shift(hkey.shape[0])
     s_lo, s_hi = first_safe(view, v, max(t + 1, t_from))
     while s_lo <= s_hi and s_lo <= latest:
         arr = max(t + 1, s_lo)
@@ -125,7 +125,7 @@ def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
             arr += 1
         if arr <= lim:
             key = np.int64(s_lo) * n_cells + v
-            s = _slot(key, shift, mask)
+            s = hash_slot(key, shift, mask)
             while hstamp[s] == stamps[0] and hkey[s] != key:
                 s = (s + 1) & mask
             if hstamp[s] == stamps[0]:
@@ -181,7 +181,7 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
     empty = np.zeros(0, dtype=np.int32)
     stamps[0] += 1
     mask = hkey.shape[0] - 1
-    shift = _shift(hkey.shape[0])
+    shift = hash_shift(hkey.shape[0])
     none = np.iinfo(h_pool.dtype).max
     if h_pool[h_row, start] == none:
         return NO_PATH, empty
@@ -192,7 +192,7 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
     if lo0 != 0:
         return NO_PATH, empty  # the start is taken at time 0
     ncell[0], nhi[0], ng[0], npar[0], nclosed[0] = start, hi0, 0, -1, 0
-    s = _slot(np.int64(start), shift, mask)  # the key of (start, lo = 0)
+    s = hash_slot(np.int64(start), shift, mask)  # the key of (start, lo = 0)
     hkey[s], hval[s], hstamp[s] = start, 0, stamps[0]
     h0 = max(np.int64(h_pool[h_row, start]), goal_free)
     ekey[0, 0], ekey[0, 1], ekey[0, 2], ekey[0, 3] = inflate * h0, 0, tie[start], start

@@ -31,7 +31,7 @@ import numpy as np
 
 from fleet.planners import heap, intervals, kernel_cache, sipp
 from fleet.planners.intervals import occupant, swap_free
-from fleet.planners.sipp import _shift, _slot
+from fleet.planners.sipp import hash_shift, hash_slot
 
 __all__ = ["FOUND", "GROW", "NO_PATH", "SoftSpace", "soft_path", "victims"]
 
@@ -149,10 +149,10 @@ def soft_path(view, nb, deg, start, goal, h_pool, h_row, weight, penalty, inflat
         return NO_PATH, empty
     stamps[0] += 1
     mask = hkey.shape[0] - 1
-    shift = _shift(hkey.shape[0])
+    shift = hash_shift(hkey.shape[0])
     row = np.zeros(3, dtype=np.float64)
     ncell[0], nt[0], npen[0], npar[0], nclosed[0], nend[0] = start, 0, 0.0, -1, 0, 0
-    s = _slot(np.int64(start), shift, mask)
+    s = hash_slot(np.int64(start), shift, mask)
     hkey[s], hval[s], hstamp[s] = start, 0, stamps[0]
     counts = np.array([1, 0, 0], dtype=np.int64)  # nodes, entries, heap size
     row[0], row[1], row[2] = inflate * h_pool[h_row, start], 0.0, tie[start]
@@ -196,7 +196,7 @@ def soft_path(view, nb, deg, start, goal, h_pool, h_row, weight, penalty, inflat
                 continue
             pen = npen[node] + _step_cost(view, u, v, t, weight, penalty)
             key = np.int64(t + 1) * n_cells + v
-            s = _slot(key, shift, mask)
+            s = hash_slot(key, shift, mask)
             while hstamp[s] == stamps[0] and hkey[s] != key:
                 s = (s + 1) & mask
             if hstamp[s] == stamps[0]:

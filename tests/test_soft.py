@@ -221,3 +221,22 @@ def test_plan_paths_read_as_tuples_of_cells_padded_to_the_makespan():
     with pytest.raises(IndexError, match="robot 2 of 2"):
         paths[2]
     assert validate_paths(w, paths) == 3
+
+
+def test_one_core_or_two_give_the_same_plan():
+    """The batch of searches, not the threads that run it, decides the plan."""
+    w = parse_map("\n".join(["." * 16] * 12))
+    rng = np.random.default_rng(11)
+    cells = rng.permutation(w.n_cells)
+    starts = [w.cell(int(c)) for c in cells[:70]]
+    goals = [w.cell(int(c)) for c in cells[70:140]]
+    before = numba.get_num_threads()
+    plans = []
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(threads)
+            plans.append(Scheduler(w, RouteTable(w), seed=4).solve(starts, goals))
+    finally:
+        numba.set_num_threads(before)
+    assert plans[0].solved and plans[0].paths == plans[1].paths
+    assert plans[0].sum_of_costs == plans[1].sum_of_costs
