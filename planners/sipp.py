@@ -42,14 +42,20 @@ import numpy as np
 from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
-__all__ = ["FOUND", "GROW", "NO_PATH", "SippBatchSpace", "SippSpace", "hash_shift", "hash_slot", "sipp", "sipp_batch"]
+__all__ = [
+    "FOUND", "GROW", "NO_PATH", "Scratch", "SippBatchSpace", "SippSpace",
+    "hash_shift", "hash_slot", "sipp", "sipp_batch",
+]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
 
 
-class SippSpace:
-    """Scratch arrays of the search, reused by every search (``work`` is what
-    the kernel takes; ``grow`` doubles them when a search asks for more)."""
+class Scratch:
+    """Scratch arrays a search reuses from one search to the next (``work``,
+    what its kernel takes; ``grow`` doubles them when a search asks for
+    more). ``work`` starts with a hash table of states stamped with the
+    search that wrote them, so nothing is cleared between searches, and ends
+    with a tally over all searches; a subclass names the arrays between."""
 
     def __init__(self, nodes: int = 1 << 14) -> None:
         self._make(nodes)
@@ -58,10 +64,28 @@ class SippSpace:
         slots = 1 << (2 * nodes - 1).bit_length()  # a power of two, at least twice the nodes
         self.nodes = nodes
         self.work = (
-            np.full(slots, -1, dtype=np.int64),  # hash key: lo * n_cells + cell
+            np.full(slots, -1, dtype=np.int64),  # hash key: the state's number
             np.zeros(slots, dtype=np.int32),  # hash value: node
             np.zeros(slots, dtype=np.int64),  # hash stamp: the search that wrote the slot
             np.zeros(1, dtype=np.int64),  # the last search number
+            *self._nodes(nodes),
+        )
+
+    def _nodes(self, nodes: int) -> tuple[np.ndarray, ...]:
+        raise NotImplementedError
+
+    def grow(self) -> None:
+        stamp, tally = self.work[3][0], self.work[-1].copy()
+        self._make(2 * self.nodes)
+        self.work[3][0] = stamp
+        self.work[-1][:] = tally
+
+
+class SippSpace(Scratch):
+    """SIPP's scratch arrays; the hash key of a state is ``lo * n_cells + cell``."""
+
+    def _nodes(self, nodes: int) -> tuple[np.ndarray, ...]:
+        return (
             np.zeros(nodes, dtype=np.int32),  # node cell
             np.zeros(nodes, dtype=np.int32),  # node interval end
             np.zeros(nodes, dtype=np.int64),  # node g: earliest arrival
@@ -74,12 +98,6 @@ class SippSpace:
             np.zeros(4 * nodes, dtype=np.int32),  # heap of entries
             np.zeros(2, dtype=np.int64),  # tally over all searches: expansions, nodes
         )
-
-    def grow(self) -> None:
-        stamp, tally = self.work[3][0], self.work[-1].copy()
-        self._make(2 * self.nodes)
-        self.work[3][0] = stamp
-        self.work[-1][:] = tally
 
     @property
     def tally(self) -> tuple[int, int]:

@@ -31,28 +31,22 @@ import numpy as np
 
 from fleet.planners import heap, intervals, kernel_cache, sipp
 from fleet.planners.intervals import occupant, swap_free
-from fleet.planners.sipp import hash_shift, hash_slot
+from fleet.planners.sipp import Scratch, hash_shift, hash_slot
 
 __all__ = ["FOUND", "GROW", "NO_PATH", "SoftSpace", "soft_path", "victims"]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
 
 
-class SoftSpace:
-    """Scratch arrays of the search (``work`` is what the kernel takes;
-    ``grow`` doubles them when a search asks for more)."""
+class SoftSpace(Scratch):
+    """The search's scratch arrays (``fleet.planners.sipp.Scratch``); the hash
+    key of a state is ``t * n_cells + cell``."""
 
     def __init__(self, nodes: int = 1 << 15) -> None:
-        self._make(nodes)
+        super().__init__(nodes)
 
-    def _make(self, nodes: int) -> None:
-        slots = 1 << (2 * nodes - 1).bit_length()
-        self.nodes = nodes
-        self.work = (
-            np.full(slots, -1, dtype=np.int64),  # hash key: t * n_cells + cell
-            np.zeros(slots, dtype=np.int32),  # hash value: node
-            np.zeros(slots, dtype=np.int64),  # hash stamp: the search that wrote the slot
-            np.zeros(1, dtype=np.int64),  # the last search number
+    def _nodes(self, nodes: int) -> tuple[np.ndarray, ...]:
+        return (
             np.zeros(nodes, dtype=np.int32),  # node cell
             np.zeros(nodes, dtype=np.int32),  # node time step
             np.zeros(nodes, dtype=np.float64),  # node penalty so far
@@ -65,12 +59,6 @@ class SoftSpace:
             np.zeros(4 * nodes, dtype=np.int32),  # heap of entries
             np.zeros(1, dtype=np.int64),  # tally over all searches: expansions
         )
-
-    def grow(self) -> None:
-        stamp, tally = self.work[3][0], self.work[-1].copy()
-        self._make(2 * self.nodes)
-        self.work[3][0] = stamp
-        self.work[-1][:] = tally
 
     @property
     def expansions(self) -> int:

@@ -104,7 +104,7 @@ def test_the_soft_search_finds_the_cheapest_path_and_names_whom_it_meets(world):
     res = IntervalTable(w.n_cells, capacity=4)
     for j, p in enumerate(others):
         res.reserve_path(j, [w.cell_id(c) for c in p], park=True)
-    horizon = max((len(p) for p in others), default=1) + 6
+    horizon = max((len(p) for p in others), default=1) + w.n_cells + 2  # room to go round every robot parked
     status, path = _search(w, res, start, goal, PENALTY, horizon)
     assert status == soft.FOUND  # collisions are allowed: there is always a path within the horizon
     mine = [w.cell(int(c)) for c in path]
