@@ -24,16 +24,16 @@ Protocol, per instance:
 - each run in its own process under a timeout and 4 GB (address space,
   ``resource.RLIMIT_AS``, and resident memory, watched; the peak reported):
   ``RouteTable(w).learn(goal ids)``, then ``Scheduler(w, table).solve(starts,
-  goals, time_limit=..., improve=...)``, with the time limit the target's
-  wall time less the learning, and improvement until 60 % of that
-  where the target is a ratio, the first plan (``improve=0``) where it is
-  "solved"; every plan is checked by ``fleet.planners.validate.validate_paths``
+  goals, time_limit=..., improve=...)``, with the time limit the instance's
+  less the learning, and improvement until 60 % of that (the first plan's
+  figures are reported beside the final ones); every plan is checked by ``fleet.planners.validate.validate_paths``
   and its sum of costs recomputed from the paths;
 - lacam3 (C++, ``$FLEET_LACAM3`` names its binary, built by
   ``bench/peers/build_lacam3.sh``, where set) runs on the same ``.scen``
   files in the same run, twice: its first solution (``--no-star``) and its
   anytime mode (LaCAM* with refinement) to the same time limit as fleet's,
-  each under the same timeout, killed above 4 GB of resident memory (an
+  each killed at twice the limit (it writes its plan after the limit: 35 s
+  at 10,000 agents) or above 4 GB of resident memory (an
   address-space cap refuses its threads' stacks); the issue's figures are
   printed beside it;
 - each plan is also checked by ``independent_check`` below, which shares no
@@ -295,10 +295,10 @@ def run_lacam3(inst: Instance, scen: Path, seconds: float, anytime: bool) -> dic
         cmd = [str(LACAM3), "-m", str(inst.map_path), "-i", str(scen), "-N", str(inst.n),
                "-t", f"{seconds:g}", "-o", str(out), "-v", "0", *([] if anytime else ["--no-star"])]
         # lacam3 writes its plan after its time limit: 35 s more at 10,000 agents, so it has more slack
-        code, _, err, wall, peak = run_child(cmd, seconds + max(SLACK, seconds), None)
+        timeout = seconds + max(SLACK, seconds)
+        code, _, err, wall, peak = run_child(cmd, timeout, None)
         if code is None or not out.is_file():
-            why = f"killed after {seconds + max(SLACK, seconds):g} s" if code is None else \
-                f"exit status {code}: {err.strip()[-200:]}"
+            why = f"killed after {timeout:g} s" if code is None else f"exit status {code}: {err.strip()[-200:]}"
             return {"solved": False, "reason": why}
         fields = dict(re.findall(r"^(\w+)=(.*)$", out.read_text(), re.M))
     solved = fields.get("solved") == "1"
@@ -324,13 +324,9 @@ def geomean_vs_lacam3(res: dict[str, Any]) -> tuple[float | None, int]:
     return (float(np.exp(np.mean(logs))) if logs else None), len(logs)
 
 
-def _instances(res: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-    return list(res["instances"].items())
-
-
 def targets(res: dict[str, Any]) -> list[tuple[str, bool, str]]:
     out = []
-    for name, r in _instances(res):
+    for name, r in res["instances"].items():
         f, any3 = r["fleet"], r.get("lacam3_anytime")
         limit = f.get("time_limit", r["seconds"])
         ratio = f["sum_of_costs"] / f["lower_bound"] if f.get("solved") and f.get("lower_bound") else None
@@ -374,7 +370,7 @@ def print_table(res: dict[str, Any]) -> None:
     head = ("instance", "limit s", "solved", "first plan", "SoC / bound", "learning s", "wall s", "peak GB",
             "method", "lacam3 first", "lacam3 anytime, same limit", "lacam3, the issue")
     rows = []
-    for name, r in _instances(res):
+    for name, r in res["instances"].items():
         f = r["fleet"]
         st = f.get("stats", {})
         ratio = f"{f['sum_of_costs'] / f['lower_bound']:.4f}" if f.get("solved") and f.get("lower_bound") else "-"

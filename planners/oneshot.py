@@ -188,7 +188,6 @@ class Scheduler:
     #: hit has already been lifted: a detour shorter than that is preferred.
     penalty = 16.0
 
-
     #: Robots searched for at once in prioritised planning, on every core
     #: (``sipp_batch``); the plan depends on this, not on the cores.
     batch = 16
@@ -450,9 +449,7 @@ class Scheduler:
                        self._weight, self._tie, self._cap[ids], space.work, space.paths, space.lens, space.status)
             if not (space.status[: len(batch)] == GROW).any():
                 break
-            space.grow()  # (a path too long for the buffer is left to the one-by-one search)
-            if space.nodes > self._space.nodes * 4:
-                break
+            space.grow()
         for i in batch:
             res.reserve_path(i, s[i : i + 1])
         for b, i in enumerate(batch):

@@ -43,11 +43,12 @@ from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
 __all__ = [
-    "FOUND", "GROW", "NO_PATH", "Scratch", "SippBatchSpace", "SippSpace",
+    "FOUND", "GROW", "NO_PATH", "TOO_LONG", "Scratch", "SippBatchSpace", "SippSpace",
     "hash_shift", "hash_slot", "sipp", "sipp_batch",
 ]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
+TOO_LONG = 3  # ``sipp_batch``: a path longer than its buffer (left to a search of its own)
 
 
 class Scratch:
@@ -282,7 +283,7 @@ def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps,
     """``sipp`` for robots ``b = 0 .. len(starts) - 1`` at once against the
     same ``view``, which none of them changes: thread ``k`` of ``work``'s
     first axis searches for ``b = k, k + threads, ...``; robot ``b``'s path
-    is ``paths[b, :lens[b]]``, ``status[b]`` its status (``GROW`` also when
+    is ``paths[b, :lens[b]]``, ``status[b]`` its status (``TOO_LONG`` when
     the path is longer than ``paths`` holds). Each search reads only the
     table and its own scratch arrays, so the paths do not depend on the
     number of threads or their timing."""
@@ -293,7 +294,7 @@ def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps,
         for b in range(k, starts.shape[0], threads):
             st, path = sipp(view, nb, deg, starts[b], goals[b], h_pool, h_rows[b], inflate, tie, caps[b], mine)
             if st == FOUND and path.shape[0] > paths.shape[1]:
-                st = GROW
+                st = TOO_LONG
             status[b] = st
             lens[b] = path.shape[0] if st == FOUND else 0
             if st == FOUND:

@@ -90,7 +90,7 @@ def _step_cost(view, u, v, t, weight, penalty):
 
 
 @numba.njit(cache=True)
-def _push(key_row, g, pen, node, work, counts):
+def _push(key_row, pen, node, work, counts):
     """Add an entry for ``node``; False when the entries are full."""
     ekey, epen, enode, frontier = work[10], work[11], work[12], work[13]
     e = counts[1]
@@ -144,7 +144,7 @@ def soft_path(view, nb, deg, start, goal, h_pool, h_row, weight, penalty, inflat
     hkey[s], hval[s], hstamp[s] = start, 0, stamps[0]
     counts = np.array([1, 0, 0], dtype=np.int64)  # nodes, entries, heap size
     row[0], row[1], row[2] = inflate * h_pool[h_row, start], 0.0, tie[start]
-    _push(row, 0, 0.0, 0, work, counts)
+    _push(row, 0.0, 0, work, counts)
     expansions = 0
     while counts[2] > 0:
         e = heap.pop(frontier, counts[2], ekey)
@@ -173,7 +173,7 @@ def soft_path(view, nb, deg, start, goal, h_pool, h_row, weight, penalty, inflat
             pen = npen[node] + _park_cost(view, goal, t, weight, penalty)
             ncell[m], nt[m], npen[m], npar[m], nclosed[m], nend[m] = u, t, pen, node, 0, 1
             row[0], row[1], row[2] = t + pen, -t, tie[u]
-            if not _push(row, t, pen, m, work, counts):
+            if not _push(row, pen, m, work, counts):
                 return GROW, empty
         if t >= horizon:
             continue
@@ -200,7 +200,7 @@ def soft_path(view, nb, deg, start, goal, h_pool, h_row, weight, penalty, inflat
                 ncell[m], nt[m], nclosed[m], nend[m] = v, t + 1, 0, 0
             npen[m], npar[m] = pen, node
             row[0], row[1], row[2] = t + 1 + pen + inflate * hv, -(t + 1), tie[v]
-            if not _push(row, t + 1, pen, m, work, counts):
+            if not _push(row, pen, m, work, counts):
                 return GROW, empty
     return NO_PATH, empty
 

@@ -22,7 +22,7 @@ from fleet.planners import soft
 from fleet.planners.intervals import IntervalTable, path_free
 from fleet.planners.oneshot import PlanPaths, Scheduler, _compact_neighbors
 from fleet.planners.routes import RouteTable
-from fleet.planners.sipp import FOUND, SippBatchSpace, SippSpace, sipp, sipp_batch
+from fleet.planners.sipp import FOUND, GROW, SippBatchSpace, SippSpace, sipp, sipp_batch
 from fleet.planners.validate import validate_paths
 from tests.oracle import grid_graph
 from tests.test_oneshot import check_plan, joint_optimum, reserved_worlds
@@ -185,7 +185,7 @@ def test_the_batched_search_finds_what_one_search_does_on_any_number_of_threads(
             while True:
                 sipp_batch(res.view, nb, deg, starts[ids], goals[ids], pool, np.asarray(rows)[ids], 1.0, tie, caps,
                            bs.work, bs.paths, bs.lens, bs.status)
-                if (bs.status != soft.GROW).all():
+                if (bs.status != GROW).all():
                     break
                 bs.grow()
             got = [(int(bs.status[b]), bs.paths[b, : bs.lens[b]].tolist()) for b in range(len(ids))]
