@@ -24,9 +24,13 @@ What makes the first solution come early and reasonably cheap, after lacam3
   known predecessor (cost: robots not resting at their goals), so that the
   plan read back from the goal skips the search's detours.
 
-After the first solution the search goes on as LaCAM* for a small, fixed
-amount of work (``refine``): on small instances that is enough to reach the
-optimum in LaCAM*'s cost, on large ones it costs tens of milliseconds.
+After the first solution the search goes on as LaCAM* for an amount of work
+(``refine``), up to a clock time (``refine_deadline``), or until a flag is
+raised (``stop``, which a Ctrl-C handler can set): the scheduler gives it a
+small, fixed amount when it must answer at once (on small instances enough
+to reach the optimum in LaCAM*'s cost) and the time it has to improve
+otherwise. Refinement also stops before its node arrays would outgrow
+``REFINE_BYTES``.
 
 Everything runs in numba over flat arrays: configurations are rows of one
 int32 array, explored ones are found through an open-addressing hash table,
@@ -57,7 +61,7 @@ fleet.planners.lacam.NoSolution: no plan exists: all 6 reachable configurations 
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numba
 import numpy as np
@@ -84,6 +88,15 @@ _SOLVED, _EXHAUSTED, _TIMEOUT = 0, 1, 2
 _CHECK_WORK = 1 << 16  # robot-steps of work between two looks at the clock
 _NO_GUIDE = (np.full(0, -1, np.int64), np.full(0, -1, np.int32))
 _H_CAP = 1 << 31  # "no route" counts this much in LaCAM*'s heuristic (keeps int64 sums exact)
+#: LaCAM* stops refining before its nodes (16 bytes per robot each) would take more than this.
+REFINE_BYTES = 1 << 31
+_ON_FIRST: list[Callable[[np.ndarray], None] | None] = [None]  # lacam's on_first while it runs
+
+
+def _first_found(configs: np.ndarray) -> None:
+    """The search's one call back into Python: its first solution, before LaCAM* refines it."""
+    if _ON_FIRST[0] is not None:
+        _ON_FIRST[0](configs)
 
 
 def lacam(
@@ -96,6 +109,9 @@ def lacam(
     seed: int = 0,
     refine: int = 1 << 16,
     guide: tuple[np.ndarray, np.ndarray] | None = None,
+    refine_deadline: float | None = None,
+    stop: np.ndarray | None = None,
+    on_first: Callable[[np.ndarray], None] | None = None,
 ) -> np.ndarray | None:
     """Joint configurations from ``starts`` to ``goals``, one row per time step.
 
@@ -125,11 +141,20 @@ def lacam(
         guide: spread routes from ``fleet.planners.route_spreading.scatter``: from a cell of
             its spread route a robot tries that route's next cell first
             (lacam3's space-utilisation optimisation). ``None``: none.
+        refine_deadline: a ``time.perf_counter()`` value at which refinement
+            stops (``deadline`` still rules); ``None``: ``refine`` alone.
+        stop: a one-element array read with the clock: once it is non-zero
+            the search hands back the best plan so far (``None`` before the
+            first). A signal handler may set it: Python runs handlers when
+            the search looks at the clock.
+        on_first: called with the first solution's configurations when
+            LaCAM* is to refine it (``refine`` > 0), to report it at once.
 
     Returns:
         ``(T + 1, n_robots)`` int32 array of cell ids, row 0 ``starts`` and
         row T ``goals``, with no two robots in one cell and no two exchanging
-        cells between rows; ``None`` if ``deadline`` passed first.
+        cells between rows; ``None`` if ``deadline`` passed (or ``stop``
+        was raised) first.
 
     Raises:
         NoSolution: every configuration reachable from ``starts`` explored (or
@@ -146,10 +171,16 @@ def lacam(
     if apart.size:
         i = int(apart[0])
         raise NoSolution(f"no plan exists: robot {i}'s goal {int(g[i])} is cut off from its start {int(s[i])}")
-    status, configs, explored = _search(
-        nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1), refine,
-        _NO_GUIDE if guide is None else (np.asarray(guide[0], np.int64), np.asarray(guide[1], np.int32)),
-    )
+    _ON_FIRST[0] = on_first
+    try:
+        status, configs, explored = _search(
+            nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1),
+            refine, _NO_GUIDE if guide is None else (np.asarray(guide[0], np.int64), np.asarray(guide[1], np.int32)),
+            -1.0 if refine_deadline is None else float(refine_deadline),
+            np.zeros(1, np.int8) if stop is None else stop, REFINE_BYTES,
+        )
+    finally:
+        _ON_FIRST[0] = None
     if status == _SOLVED:
         return configs
     if status == _EXHAUSTED:
@@ -289,9 +320,10 @@ def _order_by(prio, out, tmp):
 
 # ------------------------------------------------------------ the search
 @numba.njit(cache=True)
-def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
+def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide, refine_deadline, stop, most_bytes):
     """LaCAM's high-level depth-first search (then LaCAM* for ``refine``
-    robot-steps): ``(status, configurations, nodes explored)``."""
+    robot-steps, to ``refine_deadline``, until ``stop[0]`` or until its nodes
+    would take ``most_bytes``): ``(status, configurations, nodes explored)``."""
     n = starts.size
     n_cells = nb.shape[0]
     rng = seeded(seed)
@@ -346,6 +378,8 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
     while True:
         # ---- a new node from q (the start first), unless q is known
         if n_nodes == cap:
+            if goal >= 0 and 2 * cap * n * 16 > most_bytes:
+                return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
             cap *= 2
             conf = grown(conf, cap * n)
             prio = grown(prio, cap * n)
@@ -418,6 +452,9 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                 return _SOLVED, backtrack(h, parent, conf, n), n_nodes
             goal = h  # LaCAM* from here on; the goal node is never expanded
             budget = refine
+            first = backtrack(h, parent, conf, n)
+            with numba.objmode():
+                _first_found(first)
         else:
             if n_open == open_.size:
                 open_ = grown(open_, n_open + 1)
@@ -435,11 +472,12 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide):
                 budget -= n + 16
                 if budget <= 0:
                     return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
-            if work >= _CHECK_WORK and deadline >= 0.0:
+            if work >= _CHECK_WORK:  # the clock, the stop flag and any pending signal handler
                 work = 0
                 with numba.objmode(now="float64"):
                     now = time.perf_counter()
-                if now > deadline:
+                late = (0.0 <= deadline < now) or stop[0] != 0
+                if late or (goal >= 0 and 0.0 <= refine_deadline < now):
                     if goal >= 0:
                         return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
                     return _TIMEOUT, np.empty((0, n), np.int32), n_nodes

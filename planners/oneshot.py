@@ -31,7 +31,9 @@ refused when it would swap with a robot coming the other way.
 * **Improvement** (``improve``): large-neighbourhood search on the sum of
   costs (MAPF-LNS, Li et al. 2021), from whichever plan came first: take a
   delayed robot and the robots in the way of its learned route, or a random
-  group, replan them in a random order, keep the result if it is cheaper.
+  group, replan them in a random order, each within what it may cost for
+  the group to come out cheaper, keep the result if it is. A plan from
+  LaCAM is refined by LaCAM* first, up to the end of the improvement time.
 
 The sum of costs counts each robot's last arrival at its goal.
 """
@@ -55,7 +57,7 @@ from fleet.planners.errors import SchedulerError
 from fleet.planners.intervals import FOREVER, IntervalTable, occupant, path_free
 from fleet.planners.lacam import NoSolution, lacam
 from fleet.planners.route_spreading import scatter
-from fleet.planners.sipp import FOUND, GROW, SippBatchSpace, SippSpace, sipp, sipp_batch
+from fleet.planners.sipp import FOUND, GROW, NO_BOUND, SippBatchSpace, SippSpace, sipp, sipp_batch
 from fleet.planners.tables import RouteSource
 
 __all__ = ["Plan", "PlanPaths", "Scheduler", "UnsolvableError"]
@@ -192,6 +194,10 @@ class Scheduler:
     #: (``sipp_batch``); the plan depends on this, not on the cores.
     batch = 16
 
+    #: Groups large-neighbourhood search replans at most (None: up to the
+    #: deadline alone); a count makes the improved plan independent of the clock.
+    lns_rounds: int | None = None
+
     #: Weight of the soft-constraint search's heuristic: greedy, for it runs
     #: where the exact search ran out of budget.
     soft_inflate = 2.0
@@ -212,15 +218,16 @@ class Scheduler:
         self._batch_space = SippBatchSpace(max(1, numba.get_num_threads()), self.batch)
         self._clashes = 0  # paths of a batch that met an earlier one of the same batch
         self._stop = False  # a Ctrl-C came (``solve``): stop and hand back the best plan
+        self._stop_flag = np.zeros(1, np.int8)  # the same, for a LaCAM search under way
 
     # ------------------------------------------------------------ search
-    def _search(self, res: IntervalTable, i: int, scale: int = 1) -> np.ndarray | None:
+    def _search(self, res: IntervalTable, i: int, scale: int = 1, bound: int = NO_BOUND) -> np.ndarray | None:
         """SIPP for robot ``i`` against ``res``; None when there is no path
-        within ``scale`` times its budget of expansions."""
+        within ``scale`` times its budget of expansions, arriving by ``bound``."""
         while True:
             status, path = sipp(res.view, self._nb, self._deg, int(self._s[i]), int(self._g[i]), self._pool,
                                 int(self._rows[i]), self._weight, self._tie, scale * int(self._cap[i]),
-                                self._space.work)
+                                self._space.work, bound)
             if status != GROW:
                 return path if status == FOUND else None
             self._space.grow()
@@ -257,16 +264,17 @@ class Scheduler:
                 time limit; 0: return the first plan.
             progress: called with ``(what, sum of costs, lower bound,
                 seconds)`` each time the best plan so far changes: ``first``
-                (the first plan), ``exact`` (the exact round's, cheaper) and
-                ``lns`` (an improvement kept).
+                (the first plan; LaCAM's is reported from inside its search),
+                ``lacam*`` (LaCAM*'s refinement of it, cheaper), ``exact``
+                (the exact round's, cheaper) and ``lns`` (an improvement kept).
 
         Returns:
             a ``Plan``; ``solved`` False (with the ``reason``) when no plan
             was found in time or LaCAM proved that none exists. A Ctrl-C
             (SIGINT, in the main thread) stops the search and hands back the
             best plan found so far (``stats["interrupted"]``); a second one
-            stops at once (``KeyboardInterrupt``). A LaCAM search under way
-            runs on to its deadline first.
+            stops at once (``KeyboardInterrupt``), even in a LaCAM search
+            (which looks for a signal every few milliseconds).
 
         Raises:
             UnsolvableError: two robots with one start or one goal, a goal no
@@ -274,6 +282,7 @@ class Scheduler:
             SchedulerError: as many starts as goals are needed.
         """
         self._stop = False
+        self._stop_flag[0] = 0
         previous = None
         if threading.current_thread() is threading.main_thread():
             previous = signal.signal(signal.SIGINT, self._interrupt)
@@ -288,6 +297,7 @@ class Scheduler:
         if self._stop:
             raise KeyboardInterrupt
         self._stop = True
+        self._stop_flag[0] = 1
 
     def _solve(self, starts, goals, time_limit, improve, progress) -> Plan:
         t_start = time.perf_counter()
@@ -305,9 +315,16 @@ class Scheduler:
         if paths is None and self._stop:
             stats = {"attempts": attempts, "repairs": self._repairs, "method": method, "interrupted": True}
             return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, "interrupted before a plan")
+        first = None
         if paths is None:
             method = "lacam"
-            paths, reason = self._complete(deadline)
+
+            def found(soc: int) -> None:  # LaCAM's first plan, before LaCAM* refines it
+                nonlocal first
+                first = (soc, time.perf_counter() - t_start)
+                progress("first", soc, lb, first[1])
+
+            paths, reason = self._complete(deadline, until, found)
             if paths is None:
                 stats = {"attempts": attempts, "repairs": self._repairs, "method": method}
                 return self._plan([[s] for s in s_ids], g_ids, False, t_start, lb, stats, reason)
@@ -315,8 +332,11 @@ class Scheduler:
             for i, p in enumerate(paths):
                 res.reserve_path(i, p, park=True)
         soc = sum(len(p) - 1 for p in paths)
-        first = (soc, time.perf_counter() - t_start)
-        progress("first", soc, lb, first[1])
+        if first is None:
+            first = (soc, time.perf_counter() - t_start)
+            progress("first", soc, lb, first[1])
+        elif soc < first[0]:
+            progress("lacam*", soc, lb, time.perf_counter() - t_start)
         # With time to improve: one more round of exact searches in the same
         # order (the inflated first plan is fast, the exact one often
         # cheaper, not always), then LNS with exact searches on the cheaper.
@@ -446,7 +466,8 @@ class Scheduler:
         ids = np.asarray(batch, dtype=np.int64)
         while True:
             sipp_batch(res.view, self._nb, self._deg, s[ids], self._g[ids], self._pool, self._rows[ids],
-                       self._weight, self._tie, self._cap[ids], space.work, space.paths, space.lens, space.status)
+                       self._weight, self._tie, self._cap[ids], space.work, space.paths, space.lens, space.status,
+                       np.full(len(batch), NO_BOUND, dtype=np.int64))
             if not (space.status[: len(batch)] == GROW).any():
                 break
             space.grow()
@@ -552,69 +573,76 @@ class Scheduler:
 
     def _improve(self, paths, res, deadline, kept_one: Callable[[int], None] = lambda _: None) -> tuple[int, int]:
         """Large-neighbourhood search on the sum of costs (MAPF-LNS, Li et al.
-        2021): replan a group of robots in a random order against everybody
-        else, keep the result if it is cheaper. The group is a delayed robot
-        (drawn in proportion to its delay) with the robots in the way of its
-        learned route, at the times it would be there. ``kept_one(sum of
-        costs)`` is told of each improvement kept; a Ctrl-C stops the search
-        between groups, ``paths`` whole."""
-        n = len(paths)
-        s, g, best = self._s, self._g, self._best
+        2021): replan a group of robots (``_neighbourhood``) against everybody
+        else, keep the result if it is cheaper (``_replan``), for at most
+        ``lns_rounds`` groups. ``kept_one(sum of costs)`` is told of each
+        improvement kept; a Ctrl-C stops the search between groups, ``paths``
+        whole. Returns ``(groups tried, groups kept)``."""
         tried = kept = 0
-        if time.perf_counter() >= deadline:
-            return tried, kept
         cost = np.array([len(p) - 1 for p in paths], dtype=np.int64)
-        size = 8
-        while time.perf_counter() < deadline and not self._stop:
-            delay = cost - best
+        while time.perf_counter() < deadline and not self._stop and tried != self.lns_rounds:
+            delay = cost - self._best
             total = int(delay.sum())
             if total == 0:
                 break
-            i = int(self.rng.choice(n, p=delay / total))
-            group = [i]
-            nxt = self._successors(i)
-            c, t, view = int(s[i]), 0, res.view
-            while len(group) < size:
-                j = occupant(view, c, t)
-                if j >= 0 and j not in group:
-                    group.append(int(j))
-                if c == g[i]:
-                    break
-                c, t = int(nxt[c]), t + 1
-            if len(group) < size:  # fill up with robots near the start
-                for j in self.rng.choice(n, size=min(n, 2 * size), replace=False).tolist():
-                    if len(group) >= size:
-                        break
-                    if j not in group:
-                        group.append(j)
-            order = [group[k] for k in self.rng.permutation(len(group))]
-            before = int(cost[group].sum())
-            for j in group:
-                res.release_path(j, paths[j])
-            new = {}
-            spent = 0
-            for j in order:
-                p = self._search(res, j)
-                if p is None:
-                    break
-                res.reserve_path(j, p, park=True)
-                new[j] = p
-                spent += len(p) - 1
-                if spent >= before:
-                    break
             tried += 1
-            if len(new) == len(group) and spent < before:
-                for j, p in new.items():
-                    paths[j] = p
-                    cost[j] = len(p) - 1
+            if self._replan(self._neighbourhood(res, delay, total), paths, res, cost):
                 kept += 1
                 kept_one(int(cost.sum()))
-                continue
-            for j, p in new.items():
-                res.release_path(j, p)
-            for j in group:
-                res.reserve_path(j, paths[j], park=True)
         return tried, kept
+
+    def _neighbourhood(self, res, delay, total, size: int = 8) -> list[int]:
+        """A delayed robot (drawn in proportion to its delay) and the robots
+        in the way of its learned route, at the times it would be there,
+        filled up at random to ``size``, in a random order."""
+        s, g, n = self._s, self._g, delay.size
+        i = int(self.rng.choice(n, p=delay / total))
+        group = [i]
+        nxt = self._successors(i)
+        c, t, view = int(s[i]), 0, res.view
+        while len(group) < size:
+            j = int(occupant(view, c, t))
+            if j >= 0 and j not in group:
+                group.append(j)
+            if c == g[i]:
+                break
+            c, t = int(nxt[c]), t + 1
+        if len(group) < size:  # fill up with robots anywhere
+            for j in self.rng.choice(n, size=min(n, 2 * size), replace=False).tolist():
+                if len(group) >= size:
+                    break
+                if j not in group:
+                    group.append(j)
+        return [group[k] for k in self.rng.permutation(len(group))]
+
+    def _replan(self, group: list[int], paths, res, cost) -> bool:
+        """Replan ``group`` in its order against everybody else, each robot
+        arriving by what it may cost for the group to come out cheaper
+        (``sipp``'s bound, which ends a hopeless search early, as in lacam3's
+        refiner). True, and the new paths held, if all are found; else the
+        old paths go back."""
+        before, floor, spent = int(cost[group].sum()), int(self._best[group].sum()), 0
+        for j in group:
+            res.release_path(j, paths[j])
+        new = {}
+        for j in group:
+            floor -= int(self._best[j])  # the least the robots after j can cost
+            path = self._search(res, j, bound=before - 1 - spent - floor)
+            if path is None:
+                break
+            res.reserve_path(j, path, park=True)
+            new[j] = path
+            spent += len(path) - 1
+        if len(new) == len(group):
+            for j, p in new.items():
+                paths[j] = p
+                cost[j] = len(p) - 1
+            return True
+        for j, p in new.items():
+            res.release_path(j, p)
+        for j in group:
+            res.reserve_path(j, paths[j], park=True)
+        return False
 
     def _check_solvable(self, s_ids: list[int], g_ids: list[int]) -> None:
         for what, ids in (("start", s_ids), ("goal", g_ids)):
@@ -633,10 +661,13 @@ class Scheduler:
                     "they are in separate parts of the map"
                 )
 
-    def _complete(self, deadline: float) -> tuple[list[np.ndarray] | None, str]:
+    def _complete(self, deadline: float, until: float,
+                  found: Callable[[int], None]) -> tuple[list[np.ndarray] | None, str]:
         """Fallback when prioritised planning keeps failing: LaCAM, a complete
-        search over joint configurations (``fleet.planners.lacam``). Each path is
-        cut at its last arrival (it stays at its goal from then on)."""
+        search over joint configurations (``fleet.planners.lacam``), refined
+        as LaCAM* up to ``until`` (the end of improvement) once it has a plan,
+        of whose sum of costs ``found`` is told first. Each path is cut at its
+        last arrival (it stays at its goal from then on)."""
         seed = int(self.rng.integers(1 << 31))
         # Spread routes first (lacam3's space-utilisation optimisation), with
         # at most half the time left: at high density they cut the cost of
@@ -644,19 +675,28 @@ class Scheduler:
         now = time.perf_counter()
         guide = scatter(self.w.neighbors, self._s, self._g, self._pool, self._rows,
                         deadline=now + (deadline - now) / 2, seed=seed)
+        # With no time to improve, a little LaCAM* after the first solution (1 << 16 robot-steps:
+        # milliseconds, and the optimum on small cases such as tests/scenarios/cases); with time,
+        # LaCAM* to the end of it. The deadline still rules, and a Ctrl-C stops either.
+        refine = 1 << 16 if until <= time.perf_counter() else 1 << 62
         try:
-            # A little LaCAM* after the first solution (1 << 16 robot-steps: milliseconds, and the
-            # optimum on small cases such as tests/scenarios/cases); the deadline still rules.
             configs = lacam(self.w.neighbors, self._s, self._g, self._pool, self._rows, deadline=deadline, seed=seed,
-                            refine=1 << 16, guide=guide)
+                            refine=refine, guide=guide, refine_deadline=None if refine == 1 << 16 else until,
+                            stop=self._stop_flag, on_first=lambda c: found(self._sum_of_costs(c)))
         except NoSolution as exc:
             return None, str(exc)
         if configs is None:
-            return None, "no plan found within the time limit"
+            return None, "interrupted before a plan" if self._stop else "no plan found within the time limit"
         paths = []
         for i, p in enumerate(configs.T):
             paths.append(np.ascontiguousarray(p[: _arrival(p, int(self._g[i])) + 1], dtype=np.int32))
         return paths, ""
+
+    def _sum_of_costs(self, configs: np.ndarray) -> int:
+        """The sum of costs of LaCAM's configurations: each robot's last arrival at its goal."""
+        away = configs[:-1] != self._g[None, :].astype(configs.dtype)
+        last = away.shape[0] - np.argmax(away[::-1], axis=0)  # one past the last step away
+        return int(np.where(away.any(axis=0), last, 0).sum())
 
     def _plan(self, paths, g_ids, solved, t_start, lb, stats, reason="") -> Plan:
         cut = [np.asarray(p, dtype=np.int32)[: _arrival(p, goal) + 1] for p, goal in zip(paths, g_ids, strict=True)]

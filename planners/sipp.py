@@ -43,11 +43,12 @@ from fleet.planners import heap, intervals, kernel_cache
 from fleet.planners.intervals import FOREVER, first_safe, free_from, swap_free
 
 __all__ = [
-    "FOUND", "GROW", "NO_PATH", "TOO_LONG", "Scratch", "SippBatchSpace", "SippSpace",
+    "FOUND", "GROW", "NO_BOUND", "NO_PATH", "TOO_LONG", "Scratch", "SippBatchSpace", "SippSpace",
     "hash_shift", "hash_slot", "sipp", "sipp_batch",
 ]
 
 FOUND, NO_PATH, GROW = 0, 1, 2
+NO_BOUND = 1 << 62  # ``sipp``'s bound when any arrival will do
 TOO_LONG = 3  # ``sipp_batch``: a path longer than its buffer (left to a search of its own)
 
 
@@ -177,7 +178,7 @@ def _generate(view, p, v, t_from, hv, goal_free, inflate, tie, work, counts):
 
 
 @numba.njit(cache=True)
-def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions, work):
+def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions, work, bound=NO_BOUND):
     """The fastest path found from ``start`` (at time 0) to ``goal`` (held from
     arrival on) against the reservation table ``view``.
 
@@ -190,10 +191,16 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
         tie: one random number per cell for tie-breaking.
         max_expansions: states expanded before giving up.
         work: ``SippSpace.work``.
+        bound: the latest arrival accepted. States that cannot arrive by
+            then (their time plus cost-to-go, or the goal's last reservation)
+            are not expanded: large-neighbourhood search passes what a path
+            may cost for the neighbourhood to come out cheaper, and a search
+            that cannot meet it ends early (lacam3's refiner does the same).
 
     Returns:
         ``(status, path)``: ``FOUND`` and the cell ids from time 0 to the
-        arrival; ``NO_PATH`` (none, or none within ``max_expansions``);
+        arrival; ``NO_PATH`` (none, or none within ``max_expansions`` or
+        ``bound``);
         ``GROW`` (the scratch arrays are too small: grow and search again).
     """
     hkey, hval, hstamp, stamps, ncell, nhi, ng, npar, nclosed, ekey, eg, enode, frontier, tally = work
@@ -226,6 +233,11 @@ def sipp(view, nb, deg, start, goal, h_pool, h_row, inflate, tie, max_expansions
         if nclosed[node] or eg[e] != ng[node]:
             continue  # a stale entry
         u, t, hi_u = ncell[node], ng[node], nhi[node]
+        if max(t + np.int64(h_pool[h_row, u]), goal_free) > bound:
+            if inflate == 1.0:
+                return NO_PATH, empty  # the frontier's least f: nothing left arrives in time
+            nclosed[node] = 1
+            continue
         if u == goal and hi_u == FOREVER:
             path = np.empty(t + 1, dtype=np.int32)
             cur = node
@@ -279,9 +291,11 @@ class SippBatchSpace:
 
 
 @numba.njit(cache=True, parallel=True)
-def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps, work, paths, lens, status):
+def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps, work, paths, lens, status,
+               bounds):
     """``sipp`` for robots ``b = 0 .. len(starts) - 1`` at once against the
-    same ``view``, which none of them changes: thread ``k`` of ``work``'s
+    same ``view``, which none of them changes (robot ``b`` within ``caps[b]``
+    expansions and arriving by ``bounds[b]``): thread ``k`` of ``work``'s
     first axis searches for ``b = k, k + threads, ...``; robot ``b``'s path
     is ``paths[b, :lens[b]]``, ``status[b]`` its status (``TOO_LONG`` when
     the path is longer than ``paths`` holds). Each search reads only the
@@ -292,7 +306,8 @@ def sipp_batch(view, nb, deg, starts, goals, h_pool, h_rows, inflate, tie, caps,
         mine = (work[0][k], work[1][k], work[2][k], work[3][k], work[4][k], work[5][k], work[6][k], work[7][k],
                 work[8][k], work[9][k], work[10][k], work[11][k], work[12][k], work[13][k])
         for b in range(k, starts.shape[0], threads):
-            st, path = sipp(view, nb, deg, starts[b], goals[b], h_pool, h_rows[b], inflate, tie, caps[b], mine)
+            st, path = sipp(view, nb, deg, starts[b], goals[b], h_pool, h_rows[b], inflate, tie, caps[b], mine,
+                            bounds[b])
             if st == FOUND and path.shape[0] > paths.shape[1]:
                 st = TOO_LONG
             status[b] = st

@@ -303,6 +303,50 @@ def test_a_deadline_after_the_first_solution_keeps_it():
     check(SIDING, configs, starts, goals)
 
 
+def _crowd_instance():
+    """80 robots on an open 16 x 16 square: LaCAM* there refines for far longer than a test runs."""
+    text = "\n".join(["." * 16] * 16)
+    free = passable_cells(text)
+    pick = np.random.default_rng(2).permutation(len(free))
+    return text, [free[k] for k in pick[:80]], [free[k] for k in pick[80:160]]
+
+
+def test_refinement_stops_at_its_deadline_or_a_raised_flag_with_the_best_plan():
+    """With unbounded work, refinement ends at ``refine_deadline`` or when ``stop``
+    is raised, and hands back a plan no costlier than the first one, which
+    ``on_first`` was shown once."""
+    text, starts, goals = _crowd_instance()
+    firsts = []
+    configs = solve(text, starts, goals, refine=1 << 60, refine_deadline=time.perf_counter() + 0.5,
+                    on_first=firsts.append)
+    refined = check(text, configs, starts, goals)
+    assert len(firsts) == 1
+    first = check(text, firsts[0], starts, goals)
+    assert loss(refined, goals) <= loss(first, goals)
+    # a raised flag ends it at the next look at the clock
+    configs = solve(text, starts, goals, refine=1 << 60, stop=np.ones(1, np.int8))
+    check(text, configs, starts, goals)
+
+
+def test_a_raised_flag_before_the_first_solution_returns_none():
+    text = "." * 40 + "\n"  # as above: far more work than one look at the clock
+    starts, goals = [(0, 0), (0, 20), (0, 39)], [(0, 39), (0, 0), (0, 20)]
+    assert solve(text, starts, goals, stop=np.ones(1, np.int8)) is None
+
+
+def test_refinement_stops_before_its_nodes_outgrow_the_memory_cap(monkeypatch):
+    """A cap below one doubling of the node arrays: the first plan comes back
+    without refinement, unbounded work notwithstanding."""
+    import fleet.planners.lacam as module
+
+    text, starts, goals = _crowd_instance()
+    monkeypatch.setattr(module, "REFINE_BYTES", 1)
+    t0 = time.perf_counter()
+    configs = solve(text, starts, goals, refine=1 << 60)
+    check(text, configs, starts, goals)
+    assert time.perf_counter() - t0 < 30.0
+
+
 # ========================================================= bad input
 def test_bad_input_is_named():
     w = parse_map(SIDING)

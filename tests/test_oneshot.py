@@ -214,9 +214,12 @@ def test_improving_keeps_plans_valid_and_never_costlier(instance, seed):
     w = parse_map(text)
     table = train(w, goals, mode="sweep", until_optimal=True)
     first = Scheduler(w, table, seed=seed).solve(starts, goals, time_limit=10.0)
-    better = Scheduler(w, table, seed=seed).solve(starts, goals, time_limit=10.0, improve=0.05)
+    improver = Scheduler(w, table, seed=seed)
+    improver.lns_rounds = 20  # a count, not the clock
+    better = improver.solve(starts, goals, time_limit=600.0, improve=None)
     check_plan(w, text, better, starts, goals)
     assert better.sum_of_costs <= first.sum_of_costs
+    assert better.stats["lns_iterations"] <= 20
 
 
 # ========================================================== brute force
@@ -666,6 +669,31 @@ def test_ctrl_c_hands_back_the_best_plan_so_far(when):
         assert plan.stats["lns_iterations"] == 0
     else:
         assert plan.sum_of_costs < seen[0][1] and plan.seconds < 30
+
+
+def test_ctrl_c_stops_lacam_star_with_the_best_plan_so_far(monkeypatch):
+    """Where the plan comes from LaCAM and there is time to improve, LaCAM*
+    refines it to the end of that time; a Ctrl-C at its first plan (reported
+    from inside the search) stops the refinement at once with a valid plan,
+    no costlier than the first."""
+    import os
+    import signal
+
+    text, starts, goals = _crowd(n=80, side=16)
+    w = parse_map(text)
+    table = train(w, goals, mode="sweep", until_optimal=True)
+    monkeypatch.setattr(Scheduler, "_first_plan", lambda self, order, t0, limit: (None, None, 1))
+    seen = []
+
+    def progress(what, soc, lower_bound, seconds):
+        seen.append((what, soc))
+        if what == "first":
+            os.kill(os.getpid(), signal.SIGINT)
+
+    plan = Scheduler(w, table, seed=0).solve(starts, goals, time_limit=600.0, improve=None, progress=progress)
+    assert plan.stats["method"] == "lacam" and plan.stats["interrupted"]
+    assert seen[0][0] == "first" and plan.seconds < 60
+    assert check_plan(w, text, plan, starts, goals) <= seen[0][1] == plan.stats["first_sum_of_costs"]
 
 
 def test_a_second_ctrl_c_stops_at_once():

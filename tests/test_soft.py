@@ -22,7 +22,7 @@ from fleet.planners import soft
 from fleet.planners.intervals import IntervalTable, path_free
 from fleet.planners.oneshot import PlanPaths, Scheduler, _compact_neighbors
 from fleet.planners.routes import RouteTable
-from fleet.planners.sipp import FOUND, GROW, SippBatchSpace, SippSpace, sipp, sipp_batch
+from fleet.planners.sipp import FOUND, GROW, NO_BOUND, SippBatchSpace, SippSpace, sipp, sipp_batch
 from fleet.planners.validate import validate_paths
 from tests.oracle import grid_graph
 from tests.test_oneshot import check_plan, joint_optimum, reserved_worlds
@@ -153,7 +153,7 @@ def test_a_robot_hit_before_weighs_more():
         assert soft.victims(res.view, path).tolist() == [1 - heavy]
 
 
-def test_the_batched_search_finds_what_one_search_does_on_any_number_of_threads():
+def test_the_batched_search_finds_what_one_search_does_on_any_number_of_threads_and_bounds_hold():
     w = parse_map("\n".join(["." * 12] * 8))
     rng = np.random.default_rng(5)
     cells = rng.permutation(w.n_cells)
@@ -172,10 +172,19 @@ def test_the_batched_search_finds_what_one_search_does_on_any_number_of_threads(
         res.reserve_path(i, p, park=True)
     ids = np.arange(8, 24)
     caps = np.full(len(ids), 1 << 16, dtype=np.int64)
-    want = []
+    # every third robot must arrive a step before its fastest arrival, every third at it (bounds)
+    fastest = []
     for i in ids:
         st, p = sipp(res.view, nb, deg, int(starts[i]), int(goals[i]), pool, int(rows[i]), 1.0, tie, 1 << 16,
                      space.work)
+        assert st == FOUND
+        fastest.append(len(p) - 1)
+    bounds = np.array([(f - 1, f, NO_BOUND)[b % 3] for b, f in enumerate(fastest)], dtype=np.int64)
+    want = []
+    for b, i in enumerate(ids):
+        st, p = sipp(res.view, nb, deg, int(starts[i]), int(goals[i]), pool, int(rows[i]), 1.0, tie, 1 << 16,
+                     space.work, bounds[b])
+        assert (st == FOUND) == (b % 3 != 0) and (st != FOUND or len(p) - 1 == fastest[b])
         want.append((st, p.tolist()))
     before = numba.get_num_threads()
     try:
@@ -184,7 +193,7 @@ def test_the_batched_search_finds_what_one_search_does_on_any_number_of_threads(
             bs = SippBatchSpace(threads, len(ids), nodes=2)
             while True:
                 sipp_batch(res.view, nb, deg, starts[ids], goals[ids], pool, np.asarray(rows)[ids], 1.0, tie, caps,
-                           bs.work, bs.paths, bs.lens, bs.status)
+                           bs.work, bs.paths, bs.lens, bs.status, bounds)
                 if (bs.status != GROW).all():
                     break
                 bs.grow()
