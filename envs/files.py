@@ -3,18 +3,27 @@
 Maps, scenarios, LoRR problems, configurations, regression scenarios and
 baselines are all read through ``read_text`` (JSON objects through ``read_json_object``), so each says the same thing
 for the same mistake: no such file, a folder where a file was expected, a
-file that cannot be read, or a byte that is not UTF-8 (with its line). A
-byte-order mark at the start is dropped, as editors on Windows write one.
+FIFO or device (which would block or never end: ``/dev/zero``), a file
+larger than ``MAX_BYTES``, a file that cannot be read, a byte that is not
+UTF-8 (with its line), or JSON nested too deeply to decode. A byte-order
+mark at the start is dropped, as editors on Windows write one.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["file_errors", "read_json_object", "read_text"]
+__all__ = ["MAX_BYTES", "file_errors", "read_json_object", "read_text"]
+
+#: The largest input file read (1 GiB): the LoRR Test Rounds' largest problem files are a few MB.
+MAX_BYTES = 1 << 30
+
+_KINDS = {stat.S_IFIFO: "a FIFO", stat.S_IFCHR: "a character device", stat.S_IFBLK: "a block device",
+          stat.S_IFSOCK: "a socket"}
 
 
 @contextlib.contextmanager
@@ -51,12 +60,29 @@ def read_text(path: str | Path, what: str, kind: str, error: type[Exception]) ->
     """
     path = Path(path)
     with file_errors(path, what, error):
-        raw = path.read_bytes()
+        mode, size = _kind_and_size(path)
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(mode):
+            raise error(f"{path}: {_KINDS.get(stat.S_IFMT(mode), 'not a regular file')}, not a {what} file")
+        if size > MAX_BYTES:
+            raise error(f"{path}: {size / 2**30:.1f} GiB, larger than any {what} file read here "
+                        f"({MAX_BYTES / 2**30:.0f} GiB at most)")
+        try:
+            raw = path.read_bytes()
+        except MemoryError:
+            raise error(f"{path}: {size / 2**20:.0f} MiB, more than this machine's memory holds") from None
     try:
         return raw.decode("utf-8").removeprefix("\ufeff")  # a byte-order mark is not part of the text
     except UnicodeDecodeError as exc:
         line = raw[: exc.start].count(b"\n") + 1
         raise error(f"{path}: line {line}: not a {kind} text file (byte {exc.start} is not UTF-8)") from None
+
+
+def _kind_and_size(path: Path) -> tuple[int, int]:
+    """The file's type bits and size, from ``os.stat`` (following links)."""
+    st = path.stat()
+    return st.st_mode, st.st_size
 
 
 def read_json_object(path: str | Path, what: str, holding: str, error: type[Exception]) -> tuple[dict, str]:
@@ -79,6 +105,8 @@ def read_json_object(path: str | Path, what: str, holding: str, error: type[Exce
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise error(f"{path}: line {exc.lineno}, column {exc.colno}: bad JSON ({exc.msg})") from None
+    except RecursionError:
+        raise error(f"{path}: JSON nested too deeply to read (arrays or objects thousands deep)") from None
     if not isinstance(data, dict):
         raise error(f"{path}: expected a JSON object of {holding}, got a {type(data).__name__}")
     return data, text

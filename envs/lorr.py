@@ -150,7 +150,10 @@ def read_problem(path: str | Path) -> Problem:
         raise EnvError(f"{files['taskFile']}: line {m_line}: no tasks (the count is 0)")
     task_ids = _cell_ids(warehouse, tasks, task_lines, files["taskFile"], "task")
     errands = np.concatenate(([0], np.flatnonzero(np.diff(task_lines)) + 1, [len(task_lines)]))
-    return Problem(warehouse, starts, task_ids, strategy, team_size, reveal, path, errands=errands, **extra)
+    named = (("problem's map", files["mapFile"]), ("problem's agents", files["agentFile"]),
+             ("problem's tasks", files["taskFile"]))
+    return Problem(warehouse, starts, task_ids, strategy, team_size, reveal, path, errands=errands, files=named,
+                   **extra)
 
 
 def _named_files(data: dict, path: Path, text: str, at: Callable[[str], str]) -> dict[str, Path]:

@@ -60,6 +60,8 @@ class Problem:
         team_size: the number of robots.
         tasks_reveal: how many tasks each robot knows at a time (``numTasksReveal``).
         source: the problem's JSON file.
+        files: the other files it read, each as ``(what, path)``: no output
+            of the run may be one of them.
 
     >>> from fleet.envs.maps import parse_map
     >>> Problem(parse_map("..."), np.array([0]), np.array([2, 1]), "greedy", 1, 1, Path("p.json"))
@@ -79,6 +81,7 @@ strategy='greedy', tasks_reveal=1)
     agent_counter: int = 1
     agent_size: float = 1.0
     delay: DelayConfig | None = None
+    files: tuple[tuple[str, Path], ...] = ()  # ("problem's agents", path): the files it read
 
     def __post_init__(self) -> None:
         for name in ("starts", "tasks"):

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import signal
 import sys
+import threading
 from collections.abc import Sequence
 
 from fleet import __version__
@@ -134,7 +135,9 @@ def _plan_parser(sub) -> None:
     p = _subcommand(sub, "plan", "plan a MovingAI scenario: conflict-free paths for every robot",
                     ["fleet plan --map MAP.map --scen MAP-random-1.scen --agents 100 --time-limit 30"])
     _map_args(p)
-    p.add_argument("--scen", required=True, metavar="SCEN", help="a MovingAI .scen file")
+    p.set_defaults(map=None)
+    p.add_argument("--scen", required=True, metavar="SCEN",
+                   help="a MovingAI .scen file; without --map, the map it names, beside it (or a built-in map)")
     p.add_argument("--agents", type=int, metavar="N", help="the first N agents (default: all)")
     p.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="seconds for the search (default 30)")
     p.add_argument("--improve", type=float, default=0.0, metavar="S",
@@ -257,23 +260,38 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
     args = parser.parse_args(argv)
+    # SIGTERM (a scheduler's or a container's stop) ends a run as a Ctrl-C does: recording closed, outputs
+    # written, the steps done reported; exit 143 (128 + 15) as a shell counts it.
+    in_main = threading.current_thread() is threading.main_thread()
+    before_term = signal.signal(signal.SIGTERM, _terminate) if in_main else None
     try:
         return args.func(args)
     except FleetError as exc:
         print(f"fleet: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         # The files are closed by now: a second Ctrl-C changes nothing, in the
         # command's own process to its end (its exit waits for the recording's).
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if in_main else None
         try:
-            print("fleet: interrupted", file=sys.stderr)
+            print(f"fleet: {'terminated' if isinstance(stop, Terminated) else 'interrupted'}", file=sys.stderr)
         finally:
-            if not own_process:
+            if not own_process and previous is not None:
                 signal.signal(signal.SIGINT, previous)
-        return 130
+        return 143 if isinstance(stop, Terminated) else 130
     except BrokenPipeError:
         return 0
+    finally:
+        if before_term is not None and not own_process:
+            signal.signal(signal.SIGTERM, before_term)
+
+
+class Terminated(KeyboardInterrupt):
+    """A SIGTERM, raised where Python handles it: every path that closes files on a Ctrl-C closes them."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -49,18 +49,32 @@ def simulate_command(args: argparse.Namespace) -> int:
     try:
         say_if_compiling("simulate")
         result = simulate(setup=setup, progress=progress)
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: the files are closed; the steps done are reported
+        progress.close()
+        if getattr(stop, "result", None) is not None:
+            _report(args, setup, stop.result, files, interrupted=True)
+        raise
     finally:
         progress.close()
     if "heatmap_note" in result.metrics:
         print(result.metrics.pop("heatmap_note"), file=sys.stderr)
+    _report(args, setup, result, files)
+    return 0
+
+
+def _report(args: argparse.Namespace, setup, result, files: dict, interrupted: bool = False) -> None:
+    """The run's summary (or JSON) on stdout; ``interrupted``: of the steps done before a stop."""
     record = files.get("--record")
     if args.json:
         out = result.to_dict()
         out["record"] = str(record) if record else None
-        print(json.dumps(out))
-    else:
-        print("\n".join(_summary(setup, result, record)))
-    return 0
+        out["interrupted"] = interrupted
+        print(json.dumps(out), flush=True)
+        return
+    lines = _summary(setup, result, record)
+    if interrupted:
+        lines.insert(0, f"interrupted after {result.steps} of {setup.steps} steps: the figures are of the steps done")
+    print("\n".join(lines), flush=True)
 
 
 def _check_outputs(setup, outputs, config_file: str | None) -> dict:
@@ -106,6 +120,10 @@ def _summary(setup, result, record: Path | None) -> list[str]:
         out.append(f"  recording        {record}  (its Foxglove layout: fleet layout{fit} --tasks {kind})")
     if c.lorr_output:
         out.append(f"  LoRR output      {c.lorr_output}  (the Start-Kit's output format)")
+        if "lorr_output" in m:
+            t = m["lorr_output"]
+            out.append(f"  LoRR timeouts    {t['entry_timeouts']} planner calls over the {t['time_limit_s']:g} s limit "
+                       f"(numEntryTimeouts), longest call {t['longest_call_ms']:.0f} ms")
     return out
 
 

@@ -106,11 +106,13 @@ def route_command(args: argparse.Namespace) -> int:
 
 
 def plan_command(args: argparse.Namespace) -> int:
-    from fleet.oneshot import goal_routes, scenario_agents
+    from fleet.oneshot import goal_routes, scenario_agents, scenario_map
     from fleet.planners.scheduler import Scheduler, UnsolvableError
     from fleet.planners.validate import validate_paths
 
     check_settings({"seed": args.seed, "time_limit": args.time_limit, "improve": args.improve, "agents": args.agents})
+    if args.map is None:  # the map the scenario names, as MovingAI's tools find it
+        args.map = scenario_map(args.scen)
     warehouse = load_warehouse(args)
     agents = scenario_agents(warehouse, args.scen, args.agents)
     starts, goals = [a.start for a in agents], [a.goal for a in agents]

@@ -26,6 +26,7 @@ import numpy as np
 from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD
 from fleet.envs.errors import EnvError, FleetError
 from fleet.envs.world import World, infos_from_arrays
+from fleet.logs.recorder import HeldSignals
 from fleet.metrics import FleetMetrics
 from fleet.observers import (
     FaultCheckObserver,
@@ -247,7 +248,7 @@ def run(setup: Setup, policy: Policy | None = None, observers: Sequence[Any] = (
         stop = exc
         raise
     finally:
-        _close(r, stop)
+        _close(r, stop, t0)
     return _result(r, time.perf_counter() - t0)
 
 
@@ -276,8 +277,12 @@ def _steps(r: _Run, watchers: list, first: StepOutcome, infos: dict, progress: A
         policy.faults(world.fault_events, world.state)
         outcome = StepOutcome(step, names, before, _cells(world), old_infos, infos, rewards, planned,
                               r.scheduler, world.fault_events, closed, policy.closed)
-        for o in watchers:
-            o.step(outcome)
+        held = HeldSignals()  # every watcher sees the step, or none: a stop lands between steps
+        try:
+            for o in watchers:
+                o.step(outcome)
+        finally:
+            held.release()
         before = outcome.after
         if progress is not None:
             progress(step, steps)
@@ -285,12 +290,15 @@ def _steps(r: _Run, watchers: list, first: StepOutcome, infos: dict, progress: A
         o.end()
 
 
-def _close(r: _Run, stop: BaseException | None) -> None:
-    """The orders counted and the files closed, whatever stopped the loop."""
-    # After a Ctrl-C a second one must not cut the files' closing short: it is
-    # ignored until they are closed (and the caller's handler then restored).
+def _close(r: _Run, stop: BaseException | None, t0: float) -> None:
+    """The orders counted and the files closed, whatever stopped the loop;
+    after a Ctrl-C (or a SIGTERM the command line turned into one), the
+    figures of the steps done as ``stop.result``, a ``SimResult``."""
+    # After a Ctrl-C a second one (or a SIGTERM) must not cut the files' closing
+    # short: both are ignored until they are closed (and the caller's handlers
+    # then restored).
     hold = isinstance(stop, KeyboardInterrupt) and threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if hold else None
+    previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if hold else {}
     try:
         gc.unfreeze()
         if r.setup.tasks == "pickpack":
@@ -299,9 +307,11 @@ def _close(r: _Run, stop: BaseException | None) -> None:
             r.recorder.__exit__(type(stop) if stop is not None else None, stop, None)
         if r.lorr is not None:
             write_lorr(r.lorr, r.source, r.env)
-    finally:
         if hold:
-            signal.signal(signal.SIGINT, previous)
+            stop.result = _result(r, time.perf_counter() - t0)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _result(r: _Run, seconds: float) -> SimResult:
@@ -326,6 +336,8 @@ def _result(r: _Run, seconds: float) -> SimResult:
     if getattr(getattr(r.source, "problem", None), "edition", None) in (2024, 2026):  # a pool of multi-errand tasks
         summary["pool"] = {"tasks_finished": r.source.finished, "errands": len(r.source.events),
                            "ticks": r.env.ticks, "ticks_per_action": setup.agent_counter}
+    if r.lorr is not None:  # what the Start-Kit's file says of the planner's calls
+        summary["lorr_output"] = r.lorr.timing()
     if r.env.fault_model is not None:
         f, ticked = r.env.faults, setup.agent_counter > 1
         span = r.env.ticks if ticked else metrics.steps  # with ticks per action, faults count ticks

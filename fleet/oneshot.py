@@ -16,7 +16,7 @@ from typing import Any
 from fleet.envs.errors import FleetError
 from fleet.envs.maps import Cell, Warehouse
 
-__all__ = ["goal_routes", "scenario_agents"]
+__all__ = ["goal_routes", "scenario_agents", "scenario_map"]
 
 
 def scenario_agents(warehouse: Warehouse, scen: str | Path, agents: int | None = None) -> list:
@@ -29,7 +29,32 @@ def scenario_agents(warehouse: Warehouse, scen: str | Path, agents: int | None =
         if agents < 1 or agents > len(found):
             raise FleetError(f"--agents {agents}: {scen} has {len(found)} agents")
         found = found[:agents]
+    for what in ("start", "goal"):  # a mistake in the file, not a plan that cannot exist
+        first: dict = {}
+        for ag in found:
+            cell = getattr(ag, what)
+            if cell in first:
+                raise FleetError(f"{scen}: line {ag.line}: {what} {cell} is also the {what} of the agent on line "
+                                 f"{first[cell].line}: two robots cannot share one")
+            first[cell] = ag
     return found
+
+
+def scenario_map(scen: str | Path) -> str:
+    """The map ``scen`` names (its first agent's map field): the file of that
+    name beside the scenario, or else a built-in map of that name (``seed``
+    for ``seed.map``). ``FleetError`` when it is neither."""
+    from fleet.envs.maps import BUILTIN_MAPS
+    from fleet.envs.scenarios import read_scen
+
+    first = read_scen(scen)[0]
+    beside = Path(scen).parent / first.map_name
+    if beside.is_file():
+        return str(beside)
+    if Path(first.map_name).stem in BUILTIN_MAPS and Path(first.map_name).name == first.map_name:
+        return Path(first.map_name).stem
+    raise FleetError(f"{scen}: line {first.line}: the map it names, {first.map_name!r}, is not beside it "
+                     f"(no {beside}); give the map with --map")
 
 
 def goal_routes(warehouse: Warehouse, goals: Sequence[Cell], table: str | None = None,

@@ -20,6 +20,7 @@ order stream, stations serving one robot at a time.
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,11 +44,15 @@ def outputs(setup: Setup) -> dict[str, Path]:
     starts: none of them one of its inputs, each one writable."""
     c = setup.config
     inputs: dict[str, Any] = {"--map": setup.warehouse.source}
-    if setup.problem is not None:
-        inputs.update({"--problem": setup.problem.source, "problem's map": setup.warehouse.source})
+    if setup.problem is not None:  # the map is the problem's, and so are the files it names
+        inputs = {"--problem": setup.problem.source, "problem's map": setup.warehouse.source,
+                  **dict(setup.problem.files)}
     if c.heatmap is not None and Path(c.heatmap).suffix.lower().lstrip(".") not in HEATMAP_FORMATS:
         raise FleetError(f"--heatmap {c.heatmap}: the picture's format comes from its suffix; use one of "
                          f"{', '.join('.' + f for f in HEATMAP_FORMATS)}")
+    if c.heatmap is not None and importlib.util.find_spec("matplotlib") is None:
+        raise FleetError(f"--heatmap {c.heatmap}: drawing it needs matplotlib, which is not installed: "
+                         "pip install 'fleet-planner[render]' (from a source tree: pip install -e '.[render]')")
     out: dict[str, Path] = {}
     for opt, text in (("--record", c.record), ("--heatmap", c.heatmap), ("--lorr-output", c.lorr_output)):
         if text is not None and str(text) != "none":  # record = "none": no recording

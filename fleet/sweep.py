@@ -117,6 +117,7 @@ def _start_worker(spec: SweepSpec) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the parent's too: it stops the pool
     try:
         _prepare(spec)
     except Exception:  # noqa: BLE001 - _run_one prepares again and reports the error in its row
@@ -211,9 +212,9 @@ def run_sweep(
             futures = [pool.submit(_run_one, spec, n, s, q) for n, s, q in jobs]
             for f in as_completed(futures):
                 finished(f.result())
-        except BaseException:  # Ctrl-C: stop the workers now, not after their runs
+        except BaseException:  # Ctrl-C or SIGTERM: stop the workers now, not after their runs
             for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
+                proc.kill()  # they ignore SIGTERM, as the parent's to handle
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         pool.shutdown(wait=True)

@@ -52,7 +52,7 @@ from typing import Any
 
 from fleet.envs.maps import Cell, Warehouse
 from fleet.logs._types import CHUNK_SIZE, Event, Metrics, RecordingError, RobotState, Routes
-from fleet.logs.recorder import Recorder, hold_sigint, stop_reason
+from fleet.logs.recorder import HeldSignals, Recorder, stop_reason
 
 __all__ = ["BackgroundRecorder"]
 
@@ -77,6 +77,7 @@ def _serve(steps_in: Any, conn: Any, others: Any, failed_flag: Any, args: tuple,
         other.close()  # the loop's ends, inherited by a fork: the pipe must close when the loop dies
     gc.freeze()  # what a fork inherited stays out of the collector's way
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a group's SIGTERM is the loop's: it closes this file
     try:
         rec = Recorder(*args, **kwargs)
     except RecordingError as exc:
@@ -180,18 +181,19 @@ class BackgroundRecorder:
         proc = ctx.Process(target=_serve, args=(data_in, answers_out, (data_out, answers_in) if fork else (),
                                                 self._failed, args, kwargs, builder),
                            name="fleet-recorder", daemon=False)
-        # The child must not see a Ctrl-C meant for the loop (the terminal signals
-        # the whole group): SIGINT is ignored while it starts, and it inherits that.
+        # The child must not see a Ctrl-C or SIGTERM meant for the loop (the terminal
+        # or a supervisor signals the whole group): both are ignored while it starts,
+        # and it inherits that.
         main = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        previous = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGTERM)} if main else {}
         try:
             proc.start()
         except OSError:  # no second process here: record in this thread
             self._inline = Recorder(*args, **kwargs)
             return
         finally:
-            if main:
-                signal.signal(signal.SIGINT, previous)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
             data_in.close()
             answers_out.close()
         self._data, self._conn, self._proc = data_out, answers_in, proc
@@ -284,8 +286,12 @@ class BackgroundRecorder:
 
     def _flush(self) -> None:
         if self._batch:
-            batch, self._batch = self._batch, []
-            self._send(("steps", batch))
+            held = HeldSignals()  # a batch goes whole into the pipe, or not at all
+            try:
+                batch, self._batch = self._batch, []
+                self._send(("steps", batch))
+            finally:
+                held.release()
 
     def congestion(self, waits: Any) -> None:
         """Hand the congestion map over (``Recorder.congestion``)."""
@@ -315,7 +321,7 @@ class BackgroundRecorder:
             self._closed = True
             raise exc from None
         self._closed = True
-        held, previous = hold_sigint()  # a Ctrl-C now waits until the file is whole (then surfaces)
+        held = HeldSignals()  # a Ctrl-C or SIGTERM now waits until the file is whole (then surfaces)
         try:
             try:
                 self._data.send_bytes(pickle.dumps(("close", why)))
@@ -332,9 +338,7 @@ class BackgroundRecorder:
             atexit.unregister(self._data.close)
             self._proc.join(_JOIN_SECONDS)
         finally:
-            if held is not None:
-                signal.signal(signal.SIGINT, previous)
+            held.restore()
         if error is not None:
             raise RecordingError(error)
-        if held:
-            raise KeyboardInterrupt
+        held.deliver()

@@ -136,6 +136,14 @@ class LoRROutput:
                 out[i].append(f"[({t0},{r},{c},{int(_sk(h))},{k}):({runs})]")
         return ["".join(p) for p in out]
 
+    def timing(self) -> dict:
+        """What the file says of the planner's calls: ``entry_timeouts`` (its
+        ``numEntryTimeouts``, calls over ``time_limit_s``) and the longest
+        call in ms."""
+        times = [round(s, 6) for s in self.planner_times]  # as the file holds them
+        return {"entry_timeouts": sum(1 for t in times if t > self.time_limit), "time_limit_s": self.time_limit,
+                "longest_call_ms": round(1000.0 * max(times, default=0.0), 3)}
+
     def write(self, *, tasks_finished: int, events, tasks, delays, schedule) -> None:
         """Write the file: the run so far. ``tasks``: ``(id, tick revealed,
         [(row, col), ...])``; ``delays``: ``(robot, first tick, ticks)``

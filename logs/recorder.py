@@ -102,22 +102,41 @@ _RECORD_HEAD = 31  # bytes of a message record's header in the chunk, beside its
 # and one while a file is being finished would cut it short: SIGINT waits
 # (where Python's own handler would raise it, on the main thread) until the
 # writes are done, then surfaces.
-def hold_sigint() -> tuple[list[int] | None, Any]:
-    """Hold SIGINT; returns what ``release_sigint`` needs."""
-    if threading.current_thread() is not threading.main_thread() or (
-            signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
-        return None, None
-    pending: list[int] = []
-    return pending, signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+class HeldSignals:
+    """Ctrl-C and SIGTERM held while a file is written whole (in the main thread,
+    where Python handles them with a handler of its own: the default
+    ``KeyboardInterrupt`` or the command line's); ``release`` lets them
+    through again and hands the first one held to its handler."""
 
+    def __init__(self) -> None:
+        self.pending: list[int] = []
+        self._saved: dict[int, Any] = {}
+        self._restored = False
+        if threading.current_thread() is threading.main_thread():
+            for signum in (signal.SIGINT, signal.SIGTERM):
+                handler = signal.getsignal(signum)
+                if callable(handler):
+                    self._saved[signum] = signal.signal(signum, self._hold)
 
-def release_sigint(pending: list[int] | None, previous: Any) -> None:
-    """Let SIGINT through again, raising the ``KeyboardInterrupt`` held meanwhile."""
-    if pending is None:
-        return
-    signal.signal(signal.SIGINT, previous)
-    if pending:
-        raise KeyboardInterrupt
+    def _hold(self, signum: int, frame: Any) -> None:
+        self.pending.append(signum)
+
+    def restore(self) -> None:
+        """The handlers back in place (idempotent); what was held stays in ``pending``."""
+        if not self._restored:
+            self._restored = True
+            for signum, handler in self._saved.items():
+                signal.signal(signum, handler)
+
+    def deliver(self) -> None:
+        """The first signal held, to its handler (which raises ``KeyboardInterrupt`` for a Ctrl-C)."""
+        if self.pending:
+            signum = self.pending[0]
+            self._saved[signum](signum, None)
+
+    def release(self) -> None:
+        self.restore()
+        self.deliver()
 
 
 def stop_reason(exc_type: type[BaseException], exc: BaseException | None) -> tuple[bool, str]:
@@ -220,14 +239,14 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        pending, previous = hold_sigint()
+        held = HeldSignals()
         try:
             self._writer.finish()
             self._fp.close()
         except OSError as exc:
             raise RecordingError(f"{self.path}: cannot finish the recording ({exc.strerror or exc})") from None
         finally:
-            release_sigint(pending, previous)
+            held.release()
 
     def congestion(self, waits: Any) -> None:
         """Write the congestion map on ``/fleet/congestion`` (a ``foxglove.Grid``
@@ -243,14 +262,14 @@ class Recorder:
             raise RecordingError(f"{self.path}: the congestion map is {grid_in.shape}, the map {self._shape}")
         t = self._last_step * self.step_ns
         data = congestion_grid(grid_in, *divmod(t, NS))
-        pending, previous = hold_sigint()
+        held = HeldSignals()
         try:
             self._write(self._channels["/fleet/congestion"], t, data)
         except OSError as exc:
             self._abandon()
             raise RecordingError(f"{self.path}: cannot write the congestion map ({exc.strerror or exc})") from None
         finally:
-            release_sigint(pending, previous)
+            held.release()
 
     def _abandon(self) -> None:
         """Close the file without its summary, after a write failed (what the OS
@@ -328,7 +347,7 @@ class Recorder:
 
     def _write_step(self, step: int, t: int, messages: list[tuple[int, bytes]]) -> None:
         """Write one step's messages whole (a Ctrl-C waits), and close the chunk once it is full."""
-        pending, previous = hold_sigint()
+        held = HeldSignals()
         try:
             for channel, data in messages:
                 self._write(channel, t, data)
@@ -344,7 +363,7 @@ class Recorder:
             raise RecordingError(f"{self.path}: step {step}: cannot write the recording ({why}); "
                                  f"to read back what was written: {fix}") from None
         finally:
-            release_sigint(pending, previous)
+            held.release()
 
     def _write(self, channel: int, t: int, data: bytes) -> None:
         seq = self._sequence[channel] = self._sequence[channel] + 1

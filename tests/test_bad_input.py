@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from fleet.cli import main
+from fleet.envs.files import MAX_BYTES
 from fleet.logs import inspect, iter_steps
 
 SEED_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n.@@.\n....\n"
@@ -43,6 +44,15 @@ def files(tmp_path):
     put("one.map", "type octile\nheight 1\nwidth 1\nmap\n.\n")
     put("small.map", SEED_MAP)
     put("afile", "x")
+    put("dup.scen", "version 1\n0\tseed.map\t11\t11\t9\t3\t5\t0\t8\n0\tseed.map\t11\t11\t9\t3\t9\t3\t0\n")
+    put("nomap.scen", "version 1\n0\tnowhere.map\t4\t3\t0\t0\t3\t0\t3\n")
+    put("deep.json", "[" * 100_000 + "]" * 100_000)
+    os.mkfifo(tmp_path / "fifo.map")  # no writer: reading it would wait for ever
+    f["fifo.map"] = str(tmp_path / "fifo.map")
+    with open(tmp_path / "huge.json", "wb") as out:  # sparse: larger than the cap, a few bytes on disk
+        out.seek(MAX_BYTES)
+        out.write(b"}")
+    f["huge.json"] = str(tmp_path / "huge.json")
     good = tmp_path / "q.npz"
     assert main(["train", "--map", "seed", "--out", str(good), "--quiet"]) == 0
     data = good.read_bytes()
@@ -126,6 +136,15 @@ PROBES = [
     (["plan", "--map", "seed", "--scen", "{v99.scen}"], "v99.scen: line 1: MovingAI scenario version 99 is not one "
      "this reader knows"),
     (["route", "--map", "seed", "--from", ""], "--from: expected one R,C, got ''"),
+    # found by the reliability probe (issue 24): the same mistake, the same status everywhere; files that
+    # are not files, that never end, that are too big or too deep to decode
+    (["plan", "--map", "seed", "--scen", "{dup.scen}"], "dup.scen: line 3: start (3, 9) is also the start of the "
+     "agent on line 2"),
+    (["plan", "--map", "{fifo.map}", "--scen", "{v99.scen}"], "fifo.map: a FIFO, not a map file"),
+    (["plan", "--scen", "{nomap.scen}"], "nomap.scen: line 2: the map it names, 'nowhere.map', is not beside it"),
+    (["simulate", "--problem", "/dev/zero"], "/dev/zero: a character device, not a problem file"),
+    (["simulate", "--problem", "{deep.json}"], "deep.json: JSON nested too deeply to read"),
+    (["simulate", "--problem", "{huge.json}"], "huge.json: 1.0 GiB, larger than any problem file read here"),
 ]
 
 
@@ -145,6 +164,20 @@ def test_a_mistake_is_one_error_line_and_status_2(files, capsys, tmp_path, monke
     assert expected in lines[0], lines[0]
     after = {p: p.stat().st_size for p in tmp_path.iterdir() if p.is_file()}
     assert after == before  # no input overwritten, no empty file left behind
+
+
+def test_plan_finds_the_map_the_scenario_names_beside_it(tmp_path, capsys, monkeypatch):
+    """Without --map, ``fleet plan --scen`` reads the map the .scen names, from
+    the scenario's folder, not the current one; --map still wins."""
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "small.map").write_text(SEED_MAP)
+    (tmp_path / "maps" / "s.scen").write_text("version 1\n0\tsmall.map\t4\t3\t0\t0\t3\t2\t5\n"
+                                              "0\tsmall.map\t4\t3\t3\t2\t0\t0\t5\n")
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", "--scen", str(Path("maps") / "s.scen"), "--quiet"]) == 0
+    assert capsys.readouterr().out.startswith("solved 2 robots on small: ")
+    assert main(["plan", "--map", "seed", "--scen", "maps/s.scen", "--quiet"]) == 2  # the seed map is 11 x 11
+    assert "the scenario is for a 4 x 3 map" in capsys.readouterr().err
 
 
 def test_the_command_line_wins_over_the_config_even_at_the_default(files, capsys):
@@ -344,3 +377,69 @@ def test_a_disk_that_fills_at_the_end_of_a_sweep_keeps_its_results(tmp_path):
     rows = (out / "results.csv").read_text().splitlines()
     assert len(rows) == 1 + 8 and sum(p["runs"] for p in json.loads((out / "summary.json").read_text())["sizes"]) == 8
     assert not (out / "throughput.png").exists()
+
+
+def tiny_problem(folder: Path) -> Path:
+    """A 2023 LoRR problem of two robots on a 3 x 5 map, its files in ``folder``."""
+    (folder / "m.map").write_text("type octile\nheight 3\nwidth 5\nmap\n.....\n.@.@.\n.....\n")
+    (folder / "a.agents").write_text("2\n0\n4\n")
+    (folder / "t.tasks").write_text("4\n14\n10\n2\n12\n")
+    (folder / "p.json").write_text(json.dumps({"mapFile": "m.map", "agentFile": "a.agents", "teamSize": 2,
+                                               "taskFile": "t.tasks", "taskAssignmentStrategy": "roundrobin"}))
+    return folder / "p.json"
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize(("signum", "group"), [(signal.SIGTERM, False), (signal.SIGTERM, True), (signal.SIGINT, True)])
+def test_a_stopped_simulate_closes_its_files_and_reports_the_steps_done(tmp_path, signum, group):
+    """SIGTERM, to the process or its whole group, ends a run as Ctrl-C does:
+    the recording closed (read whole, no recovery), the LoRR output written
+    for the steps done, the summary of those steps printed and marked; exit
+    143 (130 for Ctrl-C)."""
+    problem = tiny_problem(tmp_path)
+    record, lorr = tmp_path / "run.mcap", tmp_path / "out.json"
+    proc = _fleet("simulate", "--problem", str(problem), "--steps", "1000000", "--record", str(record),
+                  "--lorr-output", str(lorr), "--quiet")
+    try:
+        _wait_for(lambda: record.exists() and record.stat().st_size > 60_000, proc)
+        (os.killpg if group else os.kill)(proc.pid, signum)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    name = "terminated" if signum == signal.SIGTERM else "interrupted"
+    assert proc.returncode == 128 + signum and err.strip().splitlines() == [f"fleet: {name}"], err
+    first = out.splitlines()[0]
+    assert first.startswith("interrupted after ") and first.endswith(" of 1000000 steps: the figures are of the "
+                                                                     "steps done"), out
+    steps = int(first.split()[2])
+    report = inspect(record)
+    assert report.ok, report.failed
+    assert [s.step for s in iter_steps(record)][-1] == steps  # steps 0 (the start) to the last done
+    data = json.loads(lorr.read_text())
+    assert data["makespan"] == steps and all(len(p.split(",")) == steps for p in data["actualPaths"])
+
+
+@pytest.mark.parametrize("option", ["--record", "--lorr-output"])
+@pytest.mark.parametrize("named", ["a.agents", "t.tasks", "m.map"])
+def test_no_output_may_overwrite_a_file_the_problem_names(tmp_path, capsys, option, named):
+    problem = tiny_problem(tmp_path)
+    before = (tmp_path / named).read_bytes()
+    assert main(["simulate", "--problem", str(problem), "--steps", "5", option, str(tmp_path / named)]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    what = {"a.agents": "agents", "t.tasks": "tasks", "m.map": "map"}[named]
+    assert f"{option} {tmp_path / named}: that is the problem's {what} file of this run" in line, line
+    assert (tmp_path / named).read_bytes() == before
+
+
+def test_a_heatmap_without_matplotlib_is_an_error_before_the_run(tmp_path, capsys, monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "matplotlib" else real(name, *a))
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--steps", "3", "--record", "run.mcap", "--heatmap", "h.png"]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line == ("fleet: error: --heatmap h.png: drawing it needs matplotlib, which is not installed: pip install "
+                    "'fleet-planner[render]' (from a source tree: pip install -e '.[render]')")
+    assert not (tmp_path / "h.png").exists() and not (tmp_path / "run.mcap").exists()

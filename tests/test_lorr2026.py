@@ -448,3 +448,25 @@ def test_the_2026_dispatcher_can_be_an_assigner_and_keeps_tasks_with_their_robot
     assert pool.assigner.costs.stats["from_table"] > 0
     out = json.loads((tmp_path / "out.json").read_text())
     check_output(out, TINY_MAP, {t[0]: TINY_TASKS[t[0] % 4] for t in out["tasks"]})
+
+
+def test_the_summary_prints_the_lorr_outputs_timeouts_and_longest_call(tmp_path):
+    """The printed summary says what the output file says of the planner's
+    calls (issue 24: 24 timeouts on fulfill-example_2500 went unsaid): the
+    count over the 1 s limit and the longest call, recounted here from the
+    file's plannerTimes; and a call over the limit is counted."""
+    from fleet.logs.lorr import LoRROutput
+    from tests.test_bad_input import tiny_problem
+
+    done = subprocess.run([sys.executable, "-m", "fleet", "simulate", "--problem", str(tiny_problem(tmp_path)),
+                           "--steps", "30", "--record", "none", "--lorr-output", str(tmp_path / "o.json")],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    times = json.loads((tmp_path / "o.json").read_text())["plannerTimes"]
+    (line,) = [x for x in done.stdout.splitlines() if "LoRR timeouts" in x]
+    assert line.split() == ["LoRR", "timeouts", str(sum(t > 1.0 for t in times)), "planner", "calls", "over", "the",
+                            "1", "s", "limit", "(numEntryTimeouts),", "longest", "call",
+                            f"{1000 * max(times):.0f}", "ms"]
+    out = LoRROutput(tmp_path / "x.json", [(0, 0)], [0], 1)
+    out.planner_times = [0.2, 1.0000004, 1.5, 0.9]  # the second is 1.0 as the file holds it: not over
+    assert out.timing() == {"entry_timeouts": 1, "time_limit_s": 1.0, "longest_call_ms": 1500.0}
