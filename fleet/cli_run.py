@@ -26,9 +26,13 @@ def regress_command(args: argparse.Namespace) -> int:
     say_if_compiling("regress")
     outcomes = run_dir(args.dir, update=args.update)
     print(format_table(outcomes))
-    failed = [o for o in outcomes if not o.passed]
-    print(f"{len(outcomes) - len(failed)} passed, {len(failed)} failed")
-    return 1 if failed else 0
+    failed = [o for o in outcomes if o.problems]
+    stale = [o for o in outcomes if o.stale and not o.problems]
+    tally = f"{len(outcomes) - len(failed) - len(stale)} passed, {len(failed)} failed"
+    print(tally + (f", {len(stale)} stale" if stale else ""))
+    if stale:
+        print(f"refresh the stale baselines once the change is accepted: fleet regress {args.dir} --update")
+    return 1 if failed or stale else 0
 
 
 def _run_config(args: argparse.Namespace, **extra) -> RunConfig:

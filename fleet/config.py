@@ -39,7 +39,7 @@ from typing import Any
 from fleet.envs.errors import FleetError
 from fleet.envs.faults import DELAY_MODELS, DURATION_MODELS
 from fleet.envs.files import read_text
-from fleet.envs.maps import Warehouse
+from fleet.envs.maps import BUILTIN_MAPS, Warehouse
 from fleet.settings import check_settings, option
 
 if sys.version_info >= (3, 11):
@@ -300,7 +300,25 @@ def load_config(path: str | Path, keys: Iterable[str] | None = None) -> dict:
         raise
     except FleetError as exc:
         raise ConfigError(str(exc)) from None
-    return data
+    return _beside(data, path.parent)
+
+
+#: The settings that are paths: relative ones in a TOML file are relative to the file's folder.
+PATH_KEYS = ("map", "problem", "record", "heatmap", "lorr_output")
+
+
+def _beside(data: dict, folder: Path) -> dict:
+    """``data`` with its relative paths made relative to ``folder`` (a built-in map's
+    name and ``record = "none"`` stay as they are)."""
+    out = dict(data)
+    for key in PATH_KEYS:
+        value = out.get(key)
+        if not isinstance(value, str) or not value or Path(value).is_absolute():
+            continue
+        if (key == "map" and value in BUILTIN_MAPS) or (key == "record" and value == "none"):
+            continue
+        out[key] = str(folder / value)
+    return out
 
 
 def add_arguments(parser: argparse.ArgumentParser, exclude: Iterable[str] = ()) -> None:

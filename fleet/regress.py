@@ -4,7 +4,10 @@ Each scenario is a small TOML file; its baseline, the figures of the last
 accepted run, sits beside it as ``NAME.baseline.json``. A run validates every
 plan or trajectory with the independent validator and compares its figures
 with the baseline; a collision, an unsolved instance or a regression beyond
-the scenario's tolerance fails the run. ``--update`` rewrites the baselines.
+the scenario's tolerance fails the run. So does an improvement beyond it: the
+baseline is then stale (it would let a later regression of that size pass
+unseen), and the report prints the command that refreshes it. ``--update``
+rewrites the baselines.
 
 A one-shot scenario::
 
@@ -94,10 +97,11 @@ class Outcome:
     figures: dict
     baseline: dict | None
     problems: list[str] = field(default_factory=list)
+    stale: list[str] = field(default_factory=list)  # figures better than the baseline beyond the tolerance
 
     @property
     def passed(self) -> bool:
-        return not self.problems
+        return not self.problems and not self.stale
 
 
 def _cells(value, path: Path, key: str) -> list[tuple[int, int]]:
@@ -195,24 +199,31 @@ def run_scenario(sc: Scenario) -> dict:
             "collisions": result.collisions, "deadlocks_broken": result.deadlocks_broken}
 
 
-def _compare(sc: Scenario, figures: dict, baseline: dict | None) -> list[str]:
-    problems = []
+def _compare(sc: Scenario, figures: dict, baseline: dict | None) -> tuple[list[str], list[str]]:
+    """``(problems, stale)``: what fails the run, and the figures that are
+    better than the baseline beyond the tolerance."""
+    problems, stale = [], []
     if not figures.get("solved", False):
         problems.append(f"not solved: {figures.get('reason') or 'no plan'}")
     if figures.get("collisions", 0):
         problems.append(f"{figures['collisions']} collisions")
     if baseline is None:
         problems.append("no baseline (run with --update to record one)")
-        return problems
+        return problems, stale
     for key in ("sum_of_costs", "makespan", "throughput"):
         if key not in figures or key not in baseline:
             continue
         now, then = float(figures[key]), float(baseline[key])
         tol = sc.tolerance.get(key, 0.0)
-        worse = now > then * (1 + tol) if key in _LOWER_IS_BETTER else now < then * (1 - tol)
+        high, low = now > then * (1 + tol), now < then * (1 - tol)
+        worse, better = (high, low) if key in _LOWER_IS_BETTER else (low, high)
         if worse:
             problems.append(f"{key} {now:g} against baseline {then:g} (tolerance {tol:.0%})")
-    return problems
+        elif better:
+            change = f", {(now - then) / then:+.0%}" if then else ""
+            stale.append(f"{key} {now:g} against baseline {then:g}{change}: better than the tolerance "
+                         f"({tol:.0%}) allows, so the baseline is stale")
+    return problems, stale
 
 
 _BASELINE_KEYS = ("sum_of_costs", "makespan", "throughput", "lower_bound")
@@ -249,7 +260,7 @@ def run_dir(directory: str | Path, update: bool = False) -> list[Outcome]:
                 raise ScenarioFileError(f"{sc.baseline_path}: cannot write the baseline "
                                         f"({exc.strerror or exc})") from None
             baseline = keep
-        outcomes.append(Outcome(sc, figures, baseline, _compare(sc, figures, baseline)))
+        outcomes.append(Outcome(sc, figures, baseline, *_compare(sc, figures, baseline)))
     return outcomes
 
 
@@ -257,7 +268,7 @@ def format_table(outcomes: list[Outcome]) -> str:
     """The readable report: one row per figure."""
     rows = [("scenario", "figure", "baseline", "now", "change", "status")]
     for o in outcomes:
-        status = "ok" if o.passed else "FAIL"
+        status = "FAIL" if o.problems else "STALE" if o.stale else "ok"
         shown = False
         for key in ("sum_of_costs", "makespan", "throughput"):
             if key not in o.figures:
@@ -270,7 +281,7 @@ def format_table(outcomes: list[Outcome]) -> str:
             shown = True
         if not shown:
             rows.append((o.scenario.name, "-", "-", "-", "", status))
-        for p in o.problems:
+        for p in o.problems + o.stale:
             rows.append(("", "", "", "", "", f"  {p}"))
     widths = [max(len(str(r[i])) for r in rows) for i in range(5)]
     return "\n".join(

@@ -120,3 +120,27 @@ def test_fleet_sweep_on_its_defaults_finishes_every_run(capsys, tmp_path):
                  "--quiet", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["failed"] == 0 and [p["robots"] for p in summary["sizes"]] == [2, 4]
+
+
+def test_relative_paths_in_a_config_file_are_relative_to_its_folder(tmp_path, capsys, monkeypatch):
+    """A config's map and outputs are found beside the file, whatever the current
+    folder; a built-in map's name stays a name; the command line's paths
+    stay relative to the current folder. fleet sweep reads the same file."""
+    folder = tmp_path / "configs"
+    (folder / "maps").mkdir(parents=True)
+    (folder / "maps" / "m.map").write_text("type octile\nheight 3\nwidth 5\nmap\n.....\n.@.@.\n.....\n")
+    (folder / "run.toml").write_text('map = "maps/m.map"\ntasks = "endpoints"\nrobots = 2\nsteps = 10\n'
+                                     'record = "out/run.mcap"\n')
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    assert main(["simulate", "--config", str(folder / "run.toml"), "--quiet"]) == 0
+    assert (folder / "out" / "run.mcap").is_file() and not (tmp_path / "elsewhere" / "out").exists()
+    assert f"recording        {folder / 'out' / 'run.mcap'}" in capsys.readouterr().out
+    assert main(["simulate", "--config", str(folder / "run.toml"), "--record", "here.mcap", "--quiet"]) == 0
+    assert (tmp_path / "elsewhere" / "here.mcap").is_file()
+    assert main(["sweep", "--config", str(folder / "run.toml"), "--robots", "1,2", "--seeds", "0", "--quiet",
+                 "--out", "sweep"]) == 0
+    assert json.loads((tmp_path / "elsewhere" / "sweep" / "summary.json").read_text())["sizes"]
+    (folder / "seed.toml").write_text('map = "seed"\nrobots = 2\nsteps = 5\nrecord = "none"\n')
+    assert main(["simulate", "--config", str(folder / "seed.toml"), "--quiet"]) == 0
+    assert "seed: 2 robots" in capsys.readouterr().out

@@ -45,16 +45,21 @@ def test_plan_json_on_the_benchmark_scenario(capsys, shared_map):
 
 
 def test_plan_reports_an_unsolvable_instance(capsys, tmp_path):
+    """Two robots that must swap on a line: no plan exists (exit 1, the plan
+    says why); two robots with one goal is a mistake in the file (exit 2)."""
     mapfile = tmp_path / "two.map"
     mapfile.write_text("type octile\nheight 1\nwidth 5\nmap\n.....\n")
     scen = tmp_path / "two.scen"
-    scen.write_text("version 1\n0\ttwo.map\t5\t1\t0\t0\t4\t0\t4\n0\ttwo.map\t5\t1\t1\t0\t4\t0\t3\n")
+    scen.write_text("version 1\n0\ttwo.map\t5\t1\t0\t0\t4\t0\t4\n0\ttwo.map\t5\t1\t4\t0\t0\t0\t4\n")
     code, out, _ = run(capsys, "plan", "--map", str(mapfile), "--scen", str(scen), "--json")
     data = json.loads(out)
-    assert code == 1 and data["solved"] is False
-    assert "robots 0 and 1 have the same goal (0, 4)" in data["reason"]
+    assert code == 1 and data["solved"] is False and data["reason"].startswith("no plan exists")
     code, out, _ = run(capsys, "plan", "--map", str(mapfile), "--scen", str(scen))
-    assert code == 1 and out.startswith("unsolvable: robots 0 and 1 have the same goal")
+    assert code == 1 and out.startswith("not solved: no plan exists")
+    scen.write_text("version 1\n0\ttwo.map\t5\t1\t0\t0\t4\t0\t4\n0\ttwo.map\t5\t1\t1\t0\t4\t0\t3\n")
+    code, out, err = run(capsys, "plan", "--map", str(mapfile), "--scen", str(scen), "--json")
+    assert code == 2 and out == "" and err.strip() == (f"fleet: error: {scen}: line 3: goal (0, 4) is also the goal of "
+                                                        "the agent on line 2: two robots cannot share one")
 
 
 def test_plan_bad_input(capsys, tmp_path, shared_map):
@@ -84,6 +89,27 @@ def test_regress_fails_on_a_regression_and_update_accepts_it(capsys, tmp_path):
     assert out.strip().splitlines()[-1] == "1 passed, 1 failed"
     code, out, _ = run(capsys, "regress", str(tmp_path), "--update")
     assert code == 0 and json.loads(baseline.read_text())["sum_of_costs"] == 4
+
+
+def test_regress_flags_a_baseline_beaten_beyond_its_tolerance_as_stale(capsys, tmp_path):
+    """A result better than the baseline by more than the tolerance fails as
+    STALE (a later regression of that size would pass unseen), with the
+    command that refreshes it; within the tolerance it passes."""
+    for name in ("rotation.toml", "rotation.baseline.json"):
+        shutil.copy(SCENARIOS / name, tmp_path / name)
+    baseline = tmp_path / "rotation.baseline.json"
+    data = json.loads(baseline.read_text())
+    data["sum_of_costs"] += 2  # pretend it used to cost more: 4 now against 6
+    baseline.write_text(json.dumps(data))
+    code, out, _ = run(capsys, "regress", str(tmp_path))
+    lines = out.strip().splitlines()
+    assert code == 1 and "sum_of_costs 4 against baseline 6, -33%: better than the tolerance (0%) allows" in out
+    assert "STALE" in out and lines[-2:] == ["0 passed, 0 failed, 1 stale", "refresh the stale baselines once the "
+                                              f"change is accepted: fleet regress {tmp_path} --update"]
+    scenario = tmp_path / "rotation.toml"
+    scenario.write_text(scenario.read_text().replace("sum_of_costs = 0.0", "sum_of_costs = 0.5"))
+    code, out, _ = run(capsys, "regress", str(tmp_path))
+    assert code == 0 and out.strip().splitlines()[-1] == "1 passed, 0 failed"
 
 
 def test_regress_without_baseline_fails(capsys, tmp_path):
