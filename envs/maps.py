@@ -95,7 +95,7 @@ for _ch, _kind in _LETTERS.items():
     _LOOKUP[ord(_ch)] = _kind
 
 #: Maps that ship with the project, by name.
-BUILTIN_MAPS = ("seed",)
+BUILTIN_MAPS = ("seed", "kiva-6x4")
 
 
 class Warehouse:

@@ -101,7 +101,8 @@ def show(image: np.ndarray, figure: tuple | None, fps: float) -> tuple:
         import matplotlib.pyplot as plt
     except ImportError:
         raise FleetError(
-            "render_mode='human' needs matplotlib: pip install matplotlib (or pip install 'fleet-planner[render]')"
+            "render_mode='human' needs matplotlib: pip install matplotlib (in the source tree: "
+            "pip install -e '.[render]')"
         ) from None
     if figure is None:
         fig, ax = plt.subplots()

@@ -126,8 +126,9 @@ def _summary(setup, result, record: Path | None) -> list[str]:
         out.append(f"  LoRR output      {c.lorr_output}  (the Start-Kit's output format)")
         if "lorr_output" in m:
             t = m["lorr_output"]
-            out.append(f"  LoRR timeouts    {t['entry_timeouts']} planner calls over the {t['time_limit_s']:g} s limit "
-                       f"(numEntryTimeouts), longest call {t['longest_call_ms']:.0f} ms")
+            k = t["entry_timeouts"]
+            out.append(f"  LoRR timeouts    {k} planner call{'' if k == 1 else 's'} over the {t['time_limit_s']:g} s "
+                       f"limit (numEntryTimeouts), longest call {t['longest_call_ms']:.0f} ms")
     return out
 
 

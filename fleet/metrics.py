@@ -190,7 +190,7 @@ def save_heatmap(warehouse: Warehouse, waits, path, title: str = "") -> str | No
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        return f"matplotlib is not installed: no {path} (pip install 'fleet-planner[render]')"
+        return f"matplotlib is not installed: no {path} (in the source tree: pip install -e '.[render]')"
     fig = heatmap_figure(warehouse, waits, title, plt)
     fig.savefig(path, dpi=110)
     plt.close(fig)

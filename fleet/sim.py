@@ -51,8 +51,8 @@ def outputs(setup: Setup) -> dict[str, Path]:
         raise FleetError(f"--heatmap {c.heatmap}: the picture's format comes from its suffix; use one of "
                          f"{', '.join('.' + f for f in HEATMAP_FORMATS)}")
     if c.heatmap is not None and importlib.util.find_spec("matplotlib") is None:
-        raise FleetError(f"--heatmap {c.heatmap}: drawing it needs matplotlib, which is not installed: "
-                         "pip install 'fleet-planner[render]' (from a source tree: pip install -e '.[render]')")
+        raise FleetError(f"--heatmap {c.heatmap}: drawing it needs matplotlib, which is not installed: in the "
+                         "source tree, pip install -e '.[render]' (or pip install matplotlib)")
     out: dict[str, Path] = {}
     for opt, text in (("--record", c.record), ("--heatmap", c.heatmap), ("--lorr-output", c.lorr_output)):
         if text is not None and str(text) != "none":  # record = "none": no recording

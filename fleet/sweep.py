@@ -224,7 +224,8 @@ def run_sweep(
         try:
             import ray
         except ImportError:
-            raise FleetError("--engine ray needs Ray: pip install 'fleet-planner[ray]' (or pip install ray)") from None
+            raise FleetError("--engine ray needs Ray: in the source tree, pip install -e '.[ray]' (or pip install "
+                             "ray)") from None
         started = not ray.is_initialized()
         if started:
             try:
@@ -403,7 +404,7 @@ def write_outputs(out: Path, rows: list[dict], summary: dict, meta: dict, plot: 
         import matplotlib.pyplot as plt
     except ImportError:
         (out / "throughput.png").unlink(missing_ok=True)  # an earlier sweep's plot is not this one's
-        return ["matplotlib is not installed: no throughput.png (pip install 'fleet-planner[render]')"]
+        return ["matplotlib is not installed: no throughput.png (in the source tree: pip install -e '.[render]')"]
     sizes = [p for p in summary["sizes"] if p["throughput_median"] is not None]
     if not sizes:
         (out / "throughput.png").unlink(missing_ok=True)

@@ -440,6 +440,6 @@ def test_a_heatmap_without_matplotlib_is_an_error_before_the_run(tmp_path, capsy
     monkeypatch.chdir(tmp_path)
     assert main(["simulate", "--steps", "3", "--record", "run.mcap", "--heatmap", "h.png"]) == 2
     (line,) = capsys.readouterr().err.strip().splitlines()
-    assert line == ("fleet: error: --heatmap h.png: drawing it needs matplotlib, which is not installed: pip install "
-                    "'fleet-planner[render]' (from a source tree: pip install -e '.[render]')")
+    assert line == ("fleet: error: --heatmap h.png: drawing it needs matplotlib, which is not installed: in the "
+                    "source tree, pip install -e '.[render]' (or pip install matplotlib)")
     assert not (tmp_path / "h.png").exists() and not (tmp_path / "run.mcap").exists()

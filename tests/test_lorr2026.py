@@ -464,7 +464,8 @@ def test_the_summary_prints_the_lorr_outputs_timeouts_and_longest_call(tmp_path)
     assert done.returncode == 0, done.stderr
     times = json.loads((tmp_path / "o.json").read_text())["plannerTimes"]
     (line,) = [x for x in done.stdout.splitlines() if "LoRR timeouts" in x]
-    assert line.split() == ["LoRR", "timeouts", str(sum(t > 1.0 for t in times)), "planner", "calls", "over", "the",
+    over = sum(t > 1.0 for t in times)
+    assert line.split() == ["LoRR", "timeouts", str(over), "planner", "call" if over == 1 else "calls", "over", "the",
                             "1", "s", "limit", "(numEntryTimeouts),", "longest", "call",
                             f"{1000 * max(times):.0f}", "ms"]
     out = LoRROutput(tmp_path / "x.json", [(0, 0)], [0], 1)

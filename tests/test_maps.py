@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+import zipfile
+from importlib import resources
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from fleet.envs.dynamics import move
 from fleet.envs.errors import EnvError, MapError, ScenarioError
+from fleet.envs.generate import kiva_text
 from fleet.envs.lorr import read_problem
-from fleet.envs.maps import Kind, load_map, parse_cells, parse_map, read_map
+from fleet.envs.maps import BUILTIN_MAPS, Kind, load_map, parse_cells, parse_map, read_map
 from fleet.envs.scenarios import read_scen
 from tests.oracle import grid_graph, passable_cells
 
@@ -140,7 +148,7 @@ def test_bad_map_file_names_the_file(tmp_path):
         read_map(path)
     with pytest.raises(MapError, match=r"nothere\.map: no such map file"):
         read_map(tmp_path / "nothere.map")
-    with pytest.raises(MapError, match=r"no map 'warehouse': not a built-in map \(seed\) and no such file"):
+    with pytest.raises(MapError, match=r"no map 'warehouse': not a built-in map \(seed, kiva-6x4\) and no such file"):
         load_map("warehouse")
 
 
@@ -213,3 +221,26 @@ def test_stations_from_the_command_line():
         w.with_stations([(1, 1)])
     with pytest.raises(MapError, match=r"seed: --stations station \(20, 3\) is off the map"):
         load_map("seed", stations=[(5, 0), (20, 3)])
+
+
+def test_the_built_in_kiva_map_is_the_generators_layout_and_every_docs_map_is_packaged(tmp_path):
+    """kiva-6x4 is what ``fleet map generate --blocks 6x4 --stations-on left:3``
+    writes (the packaged file cannot drift from the generator); every bare
+    ``--map NAME`` of the README and the docs is a built-in map, and the
+    wheel ``pip wheel .`` builds carries each built-in map's file."""
+    packaged = resources.files("fleet.envs").joinpath("data", "kiva-6x4.map").read_text()
+    assert packaged == kiva_text(blocks=(6, 4), stations={"left": 3})
+    assert load_map("kiva-6x4").name == "kiva-6x4" and len(load_map("kiva-6x4").stations) == 3
+    root = Path(__file__).resolve().parents[1]
+    texts = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+    named = {m for p in texts for m in re.findall(r"--map ([^\s/`'\"\\]+)(?=[\s`])", p.read_text())}
+    named |= {m for p in texts for m in re.findall(r'^map = "([^"/]+)"$', p.read_text(), flags=re.M)}
+    named -= {"MAP"}  # the placeholder of the command reference
+    assert named and all(name in BUILTIN_MAPS for name in named if not name.endswith(".map")), named
+    assert not [name for name in named if name.endswith(".map")], "a docs map that only exists on the writer's disk"
+    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", str(root),
+                           "-w", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    (wheel,) = tmp_path.glob("*.whl")
+    files = set(zipfile.ZipFile(wheel).namelist())
+    assert {f"fleet/envs/data/{name}.map" for name in BUILTIN_MAPS} <= files

@@ -46,7 +46,7 @@ def test_the_readme_names_the_extra_the_project_declares():
         import tomli as tomllib
 
     commands = ray_commands()
-    assert commands[0] == "pip install 'fleet-planner[ray]'"
+    assert commands[0] == "pip install -e '.[ray]'"  # from the source tree: fleet-planner is not on PyPI yet
     extras = tomllib.loads((README.parent / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     assert "ray" in extras
 
