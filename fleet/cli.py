@@ -34,8 +34,10 @@ from fleet.cli_tools import (
     map_generate_command,
     map_show_command,
     plan_command,
+    render_command,
     route_command,
     train_command,
+    view_command,
 )
 from fleet.config import add_arguments
 from fleet.envs.errors import FleetError
@@ -201,6 +203,30 @@ def _inspect_parser(sub) -> None:
     p.set_defaults(func=inspect_command)
 
 
+def _view_parser(sub) -> None:
+    p = _subcommand(sub, "view", "write a recording as one web page that plays it (no network, no install)",
+                    ["fleet view runs/seed.mcap -o run.html", "fleet view big.mcap -o big.html --max-mb 10"])
+    p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")
+    p.add_argument("-o", "--out", required=True, metavar="PAGE.html", help="the page to write")
+    p.add_argument("--max-mb", type=float, default=20.0, metavar="MB",
+                   help="the page's largest size; a longer run keeps every k-th step, and says so (default 20)")
+    p.set_defaults(func=view_command)
+
+
+def _render_parser(sub) -> None:
+    p = _subcommand(sub, "render", "draw a recording as a picture or an animation (needs matplotlib)",
+                    ["fleet render runs/seed.mcap -o run.gif", "fleet render runs/seed.mcap -o frame.png --at 200"])
+    p.add_argument("file", metavar="RUN.mcap", help="a recording made by fleet simulate --record")
+    p.add_argument("-o", "--out", required=True, metavar="run.gif|run.mp4|frame.png",
+                   help="the file to write: .gif or .mp4 (needs ffmpeg) for an animation, a picture suffix for one "
+                        "frame")
+    p.add_argument("--at", type=int, metavar="STEP", help="a picture's step (default the last)")
+    p.add_argument("--frames", type=int, default=200, metavar="N",
+                   help="an animation's frames, spread over the run (default 200)")
+    p.add_argument("--fps", type=float, default=10.0, help="an animation's frames per second (default 10)")
+    p.set_defaults(func=render_command)
+
+
 def _layout_parser(sub) -> None:
     p = _subcommand(sub, "layout", "write the Foxglove layout for fleet's recordings",
                     ["fleet layout", "fleet layout --map kiva.map --tasks endpoints --out kiva-layout.json"])
@@ -245,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     _simulate_parser(sub)
     _sweep_parser(sub)
     _inspect_parser(sub)
+    _view_parser(sub)
+    _render_parser(sub)
     _layout_parser(sub)
     _map_parser(sub)
     return parser

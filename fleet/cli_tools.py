@@ -21,7 +21,7 @@ from fleet.settings import check_settings
 from fleet.training import bfs_fraction, train_table
 
 __all__ = ["inspect_command", "layout_command", "map_generate_command", "map_show_command", "plan_command",
-           "route_command", "train_command"]
+           "render_command", "route_command", "train_command", "view_command"]
 
 
 def _train(args: argparse.Namespace, warehouse, goals, until_optimal: bool):
@@ -222,6 +222,39 @@ def inspect_command(args: argparse.Namespace) -> int:
     report = inspect(args.file, validate=validate_paths)
     print(json.dumps(report.to_dict()) if args.json else report)
     return 0 if report.ok else 1
+
+
+def view_command(args: argparse.Namespace) -> int:
+    """``fleet view``: the recording as one self-contained page (``fleet.view``)."""
+    from fleet.logs.trajectories import read_trajectories
+    from fleet.view import write_view
+
+    if not (args.max_mb > 0):
+        raise FleetError(f"--max-mb must be a number of megabytes > 0, got {args.max_mb}")
+    out = output_path(args.out, "-o", {"RUN.mcap": args.file})
+    info = write_safely(out, "-o", "the page", lambda path: write_view(read_trajectories(args.file), path,
+                                                                      max_bytes=int(args.max_mb * 1e6)))
+    kept = "every step" if info.stride == 1 else f"one step in {info.stride} (to stay under {args.max_mb:g} MB)"
+    print(f"wrote {out}: {info.robots} robots, {info.frames} frames ({kept}), {info.bytes / 1e6:.1f} MB; "
+          "open it in a browser")
+    return 0
+
+
+def render_command(args: argparse.Namespace) -> int:
+    """``fleet render``: a picture or an animation of the recording (``fleet.render``)."""
+    from fleet.logs.trajectories import read_trajectories
+    from fleet.render import render
+
+    if not (args.fps > 0):
+        raise FleetError(f"--fps must be a number > 0, got {args.fps}")
+    out = output_path(args.out, "-o", {"RUN.mcap": args.file})
+    run = read_trajectories(args.file)
+    info = write_safely(out, "-o", "the picture", lambda path: render(run, path, at=args.at, frames=args.frames,
+                                                                     fps=args.fps))
+    what = f"step {info.steps[0]}" if len(info.steps) == 1 else f"{len(info.steps)} frames, steps {info.steps[0]} " \
+        f"to {info.steps[-1]}"
+    print(f"wrote {out}: {what}")
+    return 0
 
 
 def map_show_command(args: argparse.Namespace) -> int:

@@ -57,9 +57,10 @@ def fleet_invocations(command: str) -> list[list[str]]:
 
 
 def ci_command() -> str:
-    """The one command ``.ci/run`` runs, besides its shell settings and its ``cd``."""
+    """The one command ``.ci/run`` runs, besides its shell settings, its ``cd`` and the
+    browser install (``.ci/chromium``, which never fails)."""
     lines = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
-    commands = [line for line in lines if line and not line.startswith(("#", "set ", "cd "))]
+    commands = [line for line in lines if line and not line.startswith(("#", "set ", "cd ", ".ci/chromium"))]
     assert len(commands) == 1, commands
     return commands[0]
 
