@@ -24,8 +24,14 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from fleet.envs.errors import FleetError
+from fleet.planners.routes import parse_memory
 
-__all__ = ["MAX_WORK_STEPS", "check_settings", "option"]
+__all__ = ["MAX_STEPS", "MAX_WORK_STEPS", "check_settings", "option"]
+
+#: The longest run a setting accepts, in steps (or ticks): about three years of
+#: one-second steps. A larger figure is a typing mistake that would run for ever
+#: and write nothing.
+MAX_STEPS = 100_000_000
 
 #: The longest pick or drop a run accepts, in steps. A robot at work holds its
 #: cell for that long; beyond about a day of one-second steps a figure is a
@@ -50,6 +56,18 @@ def _at_least(lo: int) -> Callable[[Any], bool]:
     return lambda v: _whole(v) and v >= lo
 
 
+def _run_length(v: Any) -> bool:
+    return _whole(v) and 1 <= v <= MAX_STEPS
+
+
+def _memory_size(v: Any) -> bool:
+    try:
+        parse_memory(v)
+    except FleetError:
+        return False
+    return True
+
+
 def _positive_seconds(v: Any) -> bool:
     return _number(v) and 0 < v < math.inf
 
@@ -61,8 +79,8 @@ def _seconds_from_zero(v: Any) -> bool:
 #: setting -> (test, what a good value is)
 RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "robots": (_at_least(1), "a whole number >= 1"),
-    "steps": (_at_least(1), "a whole number >= 1"),
-    "ticks": (_at_least(1), "a whole number >= 1"),
+    "steps": (_run_length, f"a whole number from 1 to {MAX_STEPS:,}"),
+    "ticks": (_run_length, f"a whole number from 1 to {MAX_STEPS:,}"),
     "agents": (_at_least(1), "a whole number >= 1"),
     "seed": (_at_least(0), "a whole number >= 0"),
     "backlog": (_at_least(0), "a whole number >= 0"),
@@ -80,6 +98,7 @@ RULES: dict[str, tuple[Callable[[Any], bool], str]] = {
     "window": (_at_least(1), "a whole number >= 1"),
     "learn_states": (_at_least(1), "a whole number of states >= 1"),
     "replan": (_at_least(1), "a whole number >= 1"),
+    "route_memory": (_memory_size, "a size such as 512M or 2G"),
 }
 
 

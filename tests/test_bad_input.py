@@ -36,6 +36,9 @@ def files(tmp_path):
         f[name] = str(path)
 
     put("neg.toml", "robots = 2\nsteps = 5\nseed = -1\n")
+    put("lots.toml", "robots = 2\nroute_memory = \"lots\"\n")
+    put("delay.toml", "steps = 5\n\ndelay_p = 2\n")
+    put("forever.toml", "steps = 100000000000000\n")
     put("binary.toml", bytes(range(128, 256)))
     put("six.toml", "robots = 6\nsteps = 20\nstarts = \"random\"\nrecord = \"none\"\n")
     put("empty.npz", b"")
@@ -77,6 +80,14 @@ PROBES = [
     (["simulate", "--seed", "-1"], "--seed must be a whole number >= 0, got -1"),
     (["plan", "--map", "seed", "--scen", "{v99.scen}", "--seed", "-1"], "--seed must be a whole number >= 0, got -1"),
     (["simulate", "--config", "{neg.toml}"], "neg.toml: line 3: seed must be a whole number >= 0, got -1"),
+    # settings checked against their rules, under the file's name and line, not the flag's
+    (["simulate", "--config", "{lots.toml}"], "lots.toml: line 2: route_memory must be a size such as 512M or 2G, "
+     "got 'lots'"),
+    (["simulate", "--config", "{delay.toml}"], "delay.toml: line 3: delay_p must be a chance between 0 and 1, got 2"),
+    (["simulate", "--config", "{forever.toml}"], "forever.toml: line 1: steps must be a whole number from 1 to "
+     "100,000,000, got 100000000000000"),
+    (["simulate", "--steps", "100000001"], "--steps must be a whole number from 1 to 100,000,000"),
+    (["sweep", "--map", "seed", "--route-memory", "lots", "--out", "{dir}/s"], "--route-memory must be a size such"),
     (["sweep", "--map", "seed", "--seeds", "-1", "--out", "{dir}/s"], "--seeds"),
     # damaged table files
     (["route", "--map", "seed", "--from", "3,9", "--table", "{empty.npz}"], "empty.npz: not a readable table file "
@@ -120,8 +131,10 @@ PROBES = [
     (["simulate", "--drop-time", "2e5", "--step-seconds", "1"], "--drop-time 200000 is 2e+05 steps"),
     (["map", "generate", "--blocks", "100000x100000"], "at most 4,000,000 are generated"),
     # settings the sweep and plan took without a word
-    (["sweep", "--map", "seed", "--steps", "0", "--out", "{dir}/s"], "--steps must be a whole number >= 1, got 0"),
-    (["sweep", "--map", "seed", "--steps", "-5", "--out", "{dir}/s"], "--steps must be a whole number >= 1, got -5"),
+    (["sweep", "--map", "seed", "--steps", "0", "--out", "{dir}/s"], "--steps must be a whole number from 1 to "
+     "100,000,000, got 0"),
+    (["sweep", "--map", "seed", "--steps", "-5", "--out", "{dir}/s"], "--steps must be a whole number from 1 to "
+     "100,000,000, got -5"),
     (["sweep", "--map", "seed", "--robots", "20,40,...,10", "--out", "{dir}/s"], "20,40,... counts up, so it cannot "
      "end at 10"),
     (["sweep", "--map", "seed", "--seeds", "9-0", "--out", "{dir}/s"], "the range 9-0 runs backwards"),

@@ -295,7 +295,7 @@ def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_ex
 @pytest.mark.parametrize(("argv", "message"), [
     (["--starts", "homes"], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
     (["--starts", "random", "--tasks", "pickpack", "--map", "MAP"], "pickpack tasks need packaging stations"),
-    (["--starts", "random", "--steps", "0"], "--steps must be a whole number >= 1, got 0"),
+    (["--starts", "random", "--steps", "0"], "--steps must be a whole number from 1 to 100,000,000, got 0"),
     (["--starts", "random", "--robots", "200"], "n_robots=200 is more than the"),
 ])
 def test_sweep_checks_its_settings_once_before_any_run(capsys, tmp_path, argv, message):

@@ -342,7 +342,7 @@ def test_cli_runs_a_2026_problem(tmp_path):
 @pytest.mark.parametrize(("extra", "match"), [
     (["--motion", "grid", "--lorr-output", "o.json"], "--lorr-output writes the Start-Kit's output, of turning"),
     (["--delay-p", "0.1"], "--delay-p: the delays come from the problem's delayConfig"),
-    (["--ticks", "0"], "--ticks must be a whole number >= 1, got 0"),
+    (["--ticks", "0"], "--ticks must be a whole number from 1 to 100,000,000, got 0"),
     (["--ticks", "9", "--steps", "3"], "--ticks and --steps both say how long to run"),
 ])
 def test_cli_lorr_mistakes(tmp_path, extra, match):
