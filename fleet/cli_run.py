@@ -15,6 +15,7 @@ from pathlib import Path
 from fleet.config import RunConfig, from_arguments
 from fleet.console import Progress, say_if_compiling
 from fleet.envs.errors import FleetError
+from fleet.envs.maps import BUILTIN_MAPS
 from fleet.outputs import output_path, same_file
 
 __all__ = ["regress_command", "simulate_command", "sweep_command"]
@@ -119,10 +120,15 @@ def _summary(setup, result, record: Path | None) -> list[str]:
     out.append(f"  collisions       {result.collisions}")
     out += _planner_lines(setup, result)
     if record:
-        fit = "" if w.name == "seed" else f" --map {w.source or c.map}"
+        fit = "" if w.name == "seed" else f" --map {c.map if c.map in BUILTIN_MAPS else w.source or c.map}"
         kind = "pickpack" if setup.tasks == "pickpack" else "endpoints"
         out.append(f"  recording        {record}  (its Foxglove layout: fleet layout{fit} --tasks {kind})")
-    if c.lorr_output:
+    if c.lorr_output and setup.problem is None:
+        from fleet.logs.planviz import map_beside
+
+        out.append(f"  LoRR output      {c.lorr_output}  (the 2023 Start-Kit's format; PlanViz: "
+                   f"python script/run.py --map {map_beside(c.lorr_output)} --plan {c.lorr_output})")
+    elif c.lorr_output:
         out.append(f"  LoRR output      {c.lorr_output}  (the Start-Kit's output format)")
         if "lorr_output" in m:
             t = m["lorr_output"]

@@ -175,8 +175,10 @@ class RunConfig:
         metavar="RUN.mcap")
     heatmap: str | None = _setting(None, "recording", "draw where robots waited over the layout", (str, PurePath),
                                    metavar="FILE.png")
-    lorr_output: str | None = _setting(None, "recording", "with a problem: also write the run in the Start-Kit's "
-                                       "output format", (str, PurePath), metavar="FILE.json")
+    lorr_output: str | None = _setting(None, "recording", "also write the run in the Start-Kit's output format, "
+                                       "which PlanViz opens (a run that is not a LoRR problem's: the 2023 format, "
+                                       "with its map beside it as FILE.planviz.map)", (str, PurePath),
+                                       metavar="FILE.json")
 
     def __post_init__(self) -> None:
         for key in ("breakdown", "close"):
@@ -241,13 +243,13 @@ def _check_together(values: Mapping[str, Any], name: Callable[[str], str]) -> No
             raise FleetError(f"{', '.join(name(k) for k in clash)}: the map, robots, starts and tasks come from "
                              f"{name('problem')} {values['problem']}; leave {them} out")
     else:
-        for key in ("ticks", "lorr_output"):
+        for key in ("ticks",):
             if key in given:
                 raise FleetError(f"{name(key)} is for League of Robot Runners problems: give one with "
                                  f"{name('problem')} FILE.json")
     if "ticks" in given and "steps" in given:
         raise FleetError(f"{name('ticks')} and {name('steps')} both say how long to run: give one")
-    if values.get("lorr_output") is not None and values.get("motion") == "grid":
+    if values.get("lorr_output") is not None and values.get("motion") == "grid" and values.get("problem"):
         raise FleetError(f"{name('lorr_output')} writes the Start-Kit's output, of turning robots: leave out "
                          f"{name('motion')} grid")
     tasks = values.get("tasks") or ("problem" if values.get("problem") else "pickpack")

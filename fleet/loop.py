@@ -79,6 +79,7 @@ class _Run:
     names: list[str]
     recorder: Any = None
     lorr: Any = None
+    errands: Any = None  # a run's tasks for its LoRR output, where it is not a LoRR problem's
     retable: Any = None  # the route relearner, if any
     first_seconds: float = 0.0  # learning the first goals' routes, before the loop: part of the first step
 
@@ -171,7 +172,7 @@ def _observers(r: _Run, record: Path | None, record_process: bool, validate: boo
                                      getattr(r.source, "errands_now", None)))
     if setup.config.lorr_output is not None:
         r.lorr = _lorr_output(r)
-        out.append(LoRRObserver(r.lorr, r.env, names))
+        out.append(LoRRObserver(r.lorr, r.env, names, r.errands))
     if retable is None and setup.config.learn_congestion and r.scheduler is not None:
         from fleet.planners.congestion import CongestionLearner
 
@@ -203,19 +204,35 @@ def _recorder(r: _Run, record: Path, record_process: bool):
 
 
 def _lorr_output(r: _Run):
-    """The Start-Kit's output file of the run (``fleet.logs.lorr``)."""
+    """The Start-Kit's output file of the run (``fleet.logs.lorr``): a LoRR
+    problem's in its edition's format; any other run's in the 2023 format,
+    which PlanViz reads for grid and turning robots alike, with its map in
+    PlanViz's letters beside it (``fleet.logs.planviz``)."""
     setup, c = r.setup, r.setup.config
-    if setup.motion != "turn":
-        raise EnvError("the LoRR output is of turning robots (its MAPF_T model): run with motion='turn' "
-                       "(--motion turn)")
-    if not hasattr(r.source, "reveal_log"):
-        raise EnvError("the LoRR output needs the tasks of a LoRR problem (--problem FILE.json)")
     from fleet.logs.lorr import LoRROutput
 
     anytime = c.step_budget is not None or c.step_iterations is not None
-    edition = f"{getattr(r.source.problem, 'edition', 2023)} LoRR"
-    return LoRROutput(c.lorr_output, list(r.env.rc), r.env.headings.tolist(), setup.agent_counter, 1.0, edition,
-                      budget={"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None)
+    budget = {"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None
+    if hasattr(r.source, "reveal_log"):  # a LoRR problem
+        if setup.motion != "turn":
+            raise EnvError("the LoRR output is of turning robots (its MAPF_T model): run with motion='turn' "
+                           "(--motion turn)")
+        edition = f"{getattr(r.source.problem, 'edition', 2023)} LoRR"
+        return LoRROutput(c.lorr_output, list(r.env.rc), r.env.headings.tolist(), setup.agent_counter, 1.0,
+                          edition, budget=budget)
+    from fleet.logs.planviz import ErrandLog, map_beside, planviz_map
+
+    model = "MAPF_T" if setup.motion == "turn" else "MAPF"
+    headings = r.env.headings.tolist() if setup.motion == "turn" else [0] * setup.robots
+    out = LoRROutput(c.lorr_output, list(r.env.rc), headings, setup.agent_counter, 1.0, "2023 LoRR", budget=budget,
+                     action_model=model, problem=False)
+    try:
+        map_beside(c.lorr_output).write_text(planviz_map(setup.warehouse), encoding="utf-8")
+    except OSError as exc:
+        raise FleetError(f"--lorr-output: cannot write the PlanViz map {map_beside(c.lorr_output)} "
+                         f"({exc.strerror or exc})") from None
+    r.errands = ErrandLog()
+    return out
 
 
 def _task_name(tasks) -> str:
@@ -306,7 +323,7 @@ def _close(r: _Run, stop: BaseException | None, t0: float) -> None:
         if r.recorder is not None:  # closes the file, with an ``interrupted`` event if the loop failed
             r.recorder.__exit__(type(stop) if stop is not None else None, stop, None)
         if r.lorr is not None:
-            write_lorr(r.lorr, r.source, r.env)
+            write_lorr(r.lorr, r.source, r.env, r.errands)
         if hold:
             stop.result = _result(r, time.perf_counter() - t0)
     finally:

@@ -18,6 +18,7 @@ import numpy as np
 
 from fleet.envs.dynamics import CLOCKWISE, COUNTER, FORWARD, HEADINGS, TURN_WAIT
 from fleet.envs.maps import Warehouse
+from fleet.logs.planviz import mapf_codes
 from fleet.metrics import FleetMetrics, is_waiting
 from fleet.planners.validate import PlanError, StepValidator
 
@@ -136,17 +137,31 @@ class FaultCheckObserver(Observer):
 class LoRRObserver(Observer):
     """The ticks of each step, for the LoRR output (``fleet.logs.lorr``): from the
     env's tick record, or, with one tick per action, from each robot's
-    action and how its cell and heading changed."""
-
-    def __init__(self, out, env, names: list[str]) -> None:
-        self.out, self.env, self.names = out, env, names
+    action and how its cell and heading changed; for a grid run, from how its
+    cell changed. ``errands`` (a ``fleet.logs.planviz.ErrandLog``) collects
+    the tasks of a run that is not a LoRR problem's."""
 
     def _headings(self, infos: dict) -> np.ndarray:
         return np.array([HEADINGS.index(infos[a]["heading"]) for a in self.names], dtype=np.int64)
 
+    def __init__(self, out, env, names: list[str], errands=None) -> None:
+        self.out, self.env, self.names, self.errands = out, env, names, errands
+
+    def start(self, first: StepOutcome) -> None:
+        if self.errands is not None:
+            self.errands.start([first.infos[a]["goal"] for a in self.names])
+
     def step(self, o: StepOutcome) -> None:
+        if self.errands is not None:
+            self.errands.step(o.step, o.after, [o.infos[a]["goal"] for a in self.names],
+                              [o.infos[a]["tasks_completed"] for a in self.names],
+                              [o.old_infos[a]["tasks_completed"] for a in self.names])
         env = self.env
         busy = np.array([o.old_infos[a]["goal"] is not None for a in self.names], dtype=bool)
+        if self.out.action_model == "MAPF":
+            codes = mapf_codes(np.array(o.before), np.array(o.after))
+            self.out.step(codes[None], codes[None], busy, o.planner_seconds)
+            return
         if env.agent_counter > 1:
             self.out.step(env.tick_actions, env.tick_commands, busy, o.planner_seconds)
             return
@@ -162,12 +177,19 @@ class LoRRObserver(Observer):
         self.out.step(actual[None], asked[None], busy, o.planner_seconds)
 
 
-def write_lorr(out, source, env) -> None:
-    """Write the LoRR output of the run so far (tasks, events, delays from the source and the env)."""
+def write_lorr(out, source, env, errands=None) -> None:
+    """Write the LoRR output of the run so far (tasks, events, delays from the
+    source and the env, or, for a run that is not a LoRR problem's, from
+    ``errands``)."""
+    f = env.faults
+    if errands is not None:
+        out.write(tasks_finished=errands.finished, events=errands.events,
+                  tasks=[(k, 0, [(r, c)]) for k, r, c in errands.tasks],
+                  delays=f.delay_log if f is not None else [], schedule=errands.schedule)
+        return
     p = source.problem
     cells = env.warehouse.cells
     tasks = [(k, t, [tuple(int(v) for v in cells[c]) for c in p.task_cells(line)]) for k, t, line in source.reveal_log]
-    f = env.faults
     out.write(tasks_finished=source.finished, events=source.events, tasks=tasks,
               delays=f.delay_log if f is not None else [], schedule=source.schedule_log)
 

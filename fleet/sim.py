@@ -57,6 +57,11 @@ def outputs(setup: Setup) -> dict[str, Path]:
     for opt, text in (("--record", c.record), ("--heatmap", c.heatmap), ("--lorr-output", c.lorr_output)):
         if text is not None and str(text) != "none":  # record = "none": no recording
             out[opt] = output_path(str(text), opt, {**inputs, **out})
+    if c.lorr_output is not None and setup.problem is None:  # and PlanViz's map beside it
+        from fleet.logs.planviz import map_beside
+
+        out["--lorr-output's map"] = output_path(str(map_beside(c.lorr_output)), "--lorr-output's map",
+                                                 {**inputs, **out})
     return out
 
 

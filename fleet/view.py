@@ -57,8 +57,10 @@ class ViewInfo:
     robots: int
 
 
-def page(run: Trajectories, stride: int = 1, title: str | None = None) -> str:
-    """The viewer page of ``run``, keeping every ``stride``-th recorded step (and the last)."""
+def page(run: Trajectories, stride: int = 1, title: str | None = None, max_bytes: int = MAX_BYTES) -> str:
+    """The viewer page of ``run``, keeping every ``stride``-th recorded step
+    (and the last); with ``stride`` > 1 the page says it kept them to stay
+    under ``max_bytes``."""
     w = run.warehouse
     n_steps = len(run.steps)
     keep = np.arange(0, n_steps, stride)
@@ -82,7 +84,7 @@ def page(run: Trajectories, stride: int = 1, title: str | None = None) -> str:
     note = ""
     if stride > 1:
         note = (f"one frame for every {stride} recorded steps, {frames} of {n_steps} (so that this page stays under "
-                f"{MAX_BYTES // 10**6} MB)")
+                f"{max_bytes / 10**6:g} MB)")
     meta = {
         "title": title or f"{w.name}: {n} robots, steps {int(run.steps[0])} to {int(run.steps[-1])}",
         "width": w.width, "height": w.height, "robots": n, "frames": frames, "keyEvery": KEY_EVERY,
@@ -124,10 +126,10 @@ def write_view(run: Trajectories, out: str | Path, max_bytes: int = MAX_BYTES, t
                              f"more than {max_bytes / 1e6:g} MB: give a larger --max-mb")
         # the frames' share of the page shrinks as one over the stride
         stride = max(2, int(np.ceil((len(text) - len(least)) / max(1, max_bytes - len(least)))))
-        text = page(run, stride, title)
+        text = page(run, stride, title, max_bytes)
         while len(text) > max_bytes:
             stride += max(1, stride // 8)
-            text = page(run, stride, title)
+            text = page(run, stride, title, max_bytes)
     Path(out).write_text(text, encoding="utf-8")
     frames = len(range(0, len(run.steps), stride)) + (0 if (len(run.steps) - 1) % stride == 0 else 1)
     return ViewInfo(len(text.encode("utf-8")), stride, frames, run.robots)

@@ -48,6 +48,7 @@ import numpy as np
 
 from fleet.envs.maps import OFFSETS
 from fleet.logs._types import RecordingError
+from fleet.logs.planviz import MAPF_LETTERS
 
 __all__ = ["LETTERS", "LoRROutput"]
 
@@ -73,12 +74,22 @@ class LoRROutput:
         ticks_per_action: ticks a forward drive or a turn takes (``agentCounter``).
         time_limit: seconds a planning call may take (``planCommTimeLimit``).
         version: the edition, written as the Start-Kit writes it.
+        budget: the anytime planner's budget, for ``fleetStepBudget``.
+        action_model: ``MAPF_T`` (turning robots) or ``MAPF`` (a grid run,
+            2023's format only: ``fleet.logs.planviz``).
+        problem: False for a run that is not a LoRR problem's (its
+            ``makespan`` is then the steps run, which PlanViz plays to).
     """
 
     def __init__(self, path: str | Path, starts, headings, ticks_per_action: int, time_limit: float = 1.0,
-                 version: str = "2026 LoRR", budget: dict | None = None) -> None:
+                 version: str = "2026 LoRR", budget: dict | None = None, action_model: str = "MAPF_T",
+                 problem: bool = True) -> None:
         self.path = Path(path)
+        self.problem = problem
         self.budget = budget
+        if action_model not in ("MAPF_T", "MAPF") or (action_model == "MAPF" and not version.startswith("2023")):
+            raise ValueError(f"action model {action_model!r} with the {version} format: MAPF is written in 2023's")
+        self.action_model = action_model
         if self.path.is_dir():
             raise RecordingError(f"{self.path}: is a folder (expected the LoRR output file to write)")
         if not self.path.parent.is_dir():
@@ -152,10 +163,14 @@ class LoRROutput:
         n = len(self.starts)
         actual = np.concatenate(self._actual) if self._actual else np.zeros((0, n), np.int8)
         asked = np.concatenate(self._asked) if self._asked else np.zeros((0, n), np.int8)
-        refused = np.argwhere((asked == 0) & (actual != 0))
+        if self.action_model == "MAPF":  # a grid run: its moves as PlanViz's letters, no headings
+            refused = np.zeros((0, 2), np.int64)
+            start = [[int(r), int(c), "N/A"] for r, c in self.starts.tolist()]
+        else:
+            refused = np.argwhere((asked == 0) & (actual != 0))
+            start = [[int(r), int(c), _SK_HEADING[int(_sk(h))]]
+                     for (r, c), h in zip(self.starts.tolist(), self.headings.tolist(), strict=True)]
         errs = [[int(i), -1, int(t) + 1, "Agent waits instead of F: the cell ahead is not free"] for t, i in refused]
-        start = [[int(r), int(c), _SK_HEADING[int(_sk(h))]]
-                 for (r, c), h in zip(self.starts.tolist(), self.headings.tolist(), strict=True)]
         times = [round(s, 6) for s in self.planner_times]
         if self.version.startswith("2023"):
             data = self._edition_2023(actual, asked, start, int(tasks_finished), errs, times, events, tasks, schedule)
@@ -230,16 +245,19 @@ class LoRROutput:
             per_robot[robot].append((int(tick), 0, [int(task), int(tick), "finished"]))
         cells = {int(k): rc[0] for k, _, rc in tasks}
         order = sorted((tick, task) for tick, _, task in schedule)
+        letters = MAPF_LETTERS if self.action_model == "MAPF" else LETTERS
         return {
-            "actionModel": "MAPF_T",
+            "actionModel": self.action_model,
             "AllValid": "Yes" if not errs else "No",
             "teamSize": n,
             "start": start,
             "numTaskFinished": finished,
             "sumOfCost": int(self.busy_ticks.sum()),
-            "makespan": int(self.busy_ticks.max()) if n else 0,
-            "actualPaths": [",".join(LETTERS[a] for a in col) for col in actual.T.tolist()],
-            "plannerPaths": [",".join(LETTERS[a] for a in col) for col in asked.T.tolist()],
+            # a LoRR problem's: the most steps one robot spent with a task, as the kit's; any other run's: its
+            # steps, which PlanViz plays to
+            "makespan": (int(self.busy_ticks.max()) if n else 0) if self.problem else len(actual),
+            "actualPaths": [",".join(letters[a] for a in col) for col in actual.T.tolist()],
+            "plannerPaths": [",".join(letters[a] for a in col) for col in asked.T.tolist()],
             "plannerTimes": times,
             "errors": [[e[0], e[1], e[2], "vertex conflict"] for e in errs],
             "events": [[e for _, _, e in sorted(evs, key=lambda x: (x[0], x[1]))] for evs in per_robot],
