@@ -182,7 +182,8 @@ def _sweep_parser(sub) -> None:
                    help="chance per robot and step that a robot is delayed (default 0); a list, e.g. 0,0.001,0.003, "
                         "is one sweep axis")
     p.add_argument("--breakdown-mtbf", dest="breakdown_mtbf_list", metavar="STEPS[,STEPS...]",
-                   help="mean steps between breakdowns of one robot (default: none); a list is one sweep axis")
+                   help="mean steps between breakdowns of one robot (default 0: none); a list, e.g. 0,500,2000, "
+                        "is one sweep axis")
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="a process pool here, or Ray tasks (default local)")
     p.add_argument("--address", help="the Ray cluster to use (default: start a local Ray for the sweep)")

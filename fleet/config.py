@@ -132,8 +132,8 @@ class RunConfig:
                                        metavar="MIN-MAX")
     delay_durations: str | None = _setting(None, "faults", "delay lengths uniform in MIN..MAX (the default) or "
                                            "Gaussian about the middle", (str,), choices=DURATION_MODELS)
-    breakdown_mtbf: float | None = _setting(None, "faults", "mean steps between breakdowns of one robot (default: "
-                                            "none)", _NUMBER, metavar="STEPS")
+    breakdown_mtbf: float | None = _setting(None, "faults", "mean steps between breakdowns of one robot (default "
+                                            "0: none)", _NUMBER, metavar="STEPS")
     repair_steps: int | str = _setting(20, "faults", "steps a broken robot stays stopped, or never repaired "
                                        "(default 20)", (int, str), metavar="N|never")
     breakdown: tuple[str, ...] = _setting((), "faults", "robot number ROBOT breaks down at step STEP (repeatable)",

@@ -292,6 +292,57 @@ def test_bare_fleet_prints_the_help_and_each_subcommand_has_a_description_and_ex
         assert f"examples:\n  fleet {name}" in out, name
 
 
+def test_every_example_in_the_help_is_accepted_by_its_own_parser(capsys):
+    """The examples of each subcommand's --help, and of simulate's and
+    sweep's settings (checked as a run checks them), parse."""
+    import shlex
+
+    from fleet.cli import build_parser
+    from fleet.config import from_arguments
+
+    seen = 0
+    names = ("train", "route", "plan", "regress", "simulate", "sweep", "inspect", "view", "render", "layout", "map")
+    for name in names:
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        examples = capsys.readouterr().out.split("examples:\n")[1]
+        for line in examples.splitlines():
+            args = shlex.split(line, comments=True)[1:]
+            args = args[: next((k for k, a in enumerate(args) if a in (">", "|", "&&")), len(args))]
+            assert args[0] == name, line
+            parsed = build_parser().parse_args(args)
+            if name == "simulate":
+                from_arguments(parsed)
+            seen += 1
+    assert seen > len(names), seen
+
+
+def test_the_default_each_settings_help_names_is_accepted_as_its_value():
+    """A help that says "(default V)" names a value its own option accepts."""
+    import re
+
+    from fleet.cli import build_parser
+    from fleet.config import from_arguments, option, settings
+
+    named = {}
+    for key, f in settings().items():
+        m = re.search(r"\(default:? ([\w.-]+)[;:,)]", f.metadata["help"])
+        if m and f.metadata["types"] != (bool,):
+            named[key] = m.group(1)
+    assert {"steps", "breakdown_mtbf", "route_memory", "delay_steps"} <= set(named), named
+    for key, value in named.items():
+        from_arguments(build_parser().parse_args(["simulate", option(key), value]))
+    from fleet.cli_run import _fault_axis
+
+    sweep = build_parser()._subparsers._group_actions[0].choices["sweep"]
+    for flag in ("--delay-p", "--breakdown-mtbf"):  # and sweep's fault lists: their default and example
+        action = next(a for a in sweep._actions if flag in a.option_strings)
+        values = re.findall(r"\(default:? ([\w.-]+)[;:,)]|e\.g\. ([\d.,]+\d)", action.help)
+        assert len(values) == 2, (flag, action.help)
+        for value in ("".join(v) for v in values):
+            _fault_axis(sweep.parse_args(["--map", "seed", flag, value]))
+
+
 @pytest.mark.parametrize(("argv", "message"), [
     (["--starts", "homes"], "starts='homes' but seed has no robot homes ('r' cells) (use --starts random)"),
     (["--starts", "random", "--tasks", "pickpack", "--map", "MAP"], "pickpack tasks need packaging stations"),
