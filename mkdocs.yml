@@ -77,6 +77,7 @@ nav:
       - Sweeps and fleet sizing: guide/sweeps.md
       - Scheduler regression tests: guide/regress.md
       - Recording and Foxglove playback: guide/recording.md
+      - Viewing a run without Foxglove: guide/view.md
       - One-shot MAPF planning: guide/plan.md
       - How fleet plans: guide/planning.md
       - The PettingZoo environment: guide/environment.md

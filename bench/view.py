@@ -126,6 +126,11 @@ def main(argv: list[str] | None = None) -> int:
                     t = time.perf_counter()
                     open_view(driver, page)
                     print(f"Chromium: page ready in {time.perf_counter() - t:.1f} s")
+                    if args.screenshot is not None:
+                        driver.execute_script(f"fleetView.seek({info.frames // 2})")
+                        args.screenshot.parent.mkdir(parents=True, exist_ok=True)
+                        driver.save_screenshot(str(args.screenshot))
+                        print(f"screenshot: {args.screenshot}")
                     raw = [driver.execute_script("return fleetView.benchmark(200)") for _ in range(3)]
                     play = driver.execute_async_script(
                         "fleetView.measurePlayback(5000, 60).then(arguments[arguments.length - 1])")
@@ -146,11 +151,6 @@ def main(argv: list[str] | None = None) -> int:
                           f"{'equal to the recording' if all(same) else 'DIFFERENT at ' + str(same)}")
                     if not all(same):
                         failed.append("positions")
-                    if args.screenshot is not None:
-                        driver.execute_script(f"fleetView.seek({info.frames // 2})")
-                        args.screenshot.parent.mkdir(parents=True, exist_ok=True)
-                        driver.save_screenshot(str(args.screenshot))
-                        print(f"screenshot: {args.screenshot}")
             except Skip as why:
                 print(f"skipped the browser: {why}")
         if not args.no_render:
