@@ -233,7 +233,9 @@ def test_the_built_in_kiva_map_is_the_generators_layout_and_every_docs_map_is_pa
     assert load_map("kiva-6x4").name == "kiva-6x4" and len(load_map("kiva-6x4").stations) == 3
     root = Path(__file__).resolve().parents[1]
     texts = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
-    named = {m for p in texts for m in re.findall(r"--map ([^\s/`'\"\\]+)(?=[\s`])", p.read_text())}
+    fleet_lines = ["\n".join(line for line in p.read_text().splitlines() if "script/run.py" not in line)
+                   for p in texts]  # PlanViz's --map is its own
+    named = {m for text in fleet_lines for m in re.findall(r"--map ([^\s/`'\"\\]+)(?=[\s`])", text)}
     named |= {m for p in texts for m in re.findall(r'^map = "([^"/]+)"$', p.read_text(), flags=re.M)}
     named -= {"MAP"}  # the placeholder of the command reference
     assert named and all(name in BUILTIN_MAPS for name in named if not name.endswith(".map")), named
