@@ -21,6 +21,7 @@ A user mistake (a bad map, a bad cell, a missing file) prints one line,
 from __future__ import annotations
 
 import argparse
+import math
 import signal
 import sys
 import threading
@@ -142,8 +143,9 @@ def _plan_parser(sub) -> None:
                    help="a MovingAI .scen file; without --map, the map it names, beside it (or a built-in map)")
     p.add_argument("--agents", type=int, metavar="N", help="the first N agents (default: all)")
     p.add_argument("--time-limit", type=float, default=30.0, metavar="S", help="seconds for the search (default 30)")
-    p.add_argument("--improve", type=float, default=0.0, metavar="S",
-                   help="improve the first plan until S seconds from the start (default 0: first plan)")
+    p.add_argument("--improve", type=float, nargs="?", const=math.inf, default=0.0, metavar="S",
+                   help="improve the first plan until S seconds from the start; --improve alone: until "
+                        "--time-limit (default 0: the first plan)")
     p.add_argument("--table", metavar="Q.npz", help="a table from fleet train with every goal (default: learn now)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     route_memory_arg(p)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -110,7 +111,10 @@ def plan_command(args: argparse.Namespace) -> int:
     from fleet.planners.scheduler import Scheduler, UnsolvableError
     from fleet.planners.validate import validate_paths
 
-    check_settings({"seed": args.seed, "time_limit": args.time_limit, "improve": args.improve, "agents": args.agents})
+    check_settings({"seed": args.seed, "time_limit": args.time_limit, "agents": args.agents})
+    if args.improve == math.inf:  # --improve alone: to the time limit, as an anytime planner runs
+        args.improve = args.time_limit
+    check_settings({"improve": args.improve})
     if args.map is None:  # the map the scenario names, as MovingAI's tools find it
         args.map = scenario_map(args.scen)
     warehouse = load_warehouse(args)

@@ -372,6 +372,27 @@ def test_plan_calls_the_bound_a_lower_bound_only_for_a_certified_table(capsys, t
     assert code == 0 and "the sum of the table's trips (not a lower bound: the table is not optimal)" in out
 
 
+def test_plan_improve_alone_runs_to_the_time_limit(capsys, tmp_path, monkeypatch):
+    """``--improve`` without seconds improves until ``--time-limit``; with
+    seconds, until then; without it, not at all."""
+    from fleet.planners.scheduler import Scheduler
+
+    (tmp_path / "m.map").write_text("type octile\nheight 3\nwidth 6\nmap\n......\n.@@@@.\n......\n")
+    (tmp_path / "m.scen").write_text("version 1\n0\tm.map\t6\t3\t0\t0\t5\t2\t7\n")
+    asked = []
+    solve = Scheduler.solve
+
+    def spy(self, starts, goals, time_limit=30.0, improve=0.0, progress=None):
+        asked.append((time_limit, improve))
+        return solve(self, starts, goals, time_limit, 0.0, progress)
+
+    monkeypatch.setattr(Scheduler, "solve", spy)
+    scen = ["plan", "--scen", str(tmp_path / "m.scen"), "--quiet"]
+    for extra in (["--improve", "--time-limit", "7"], ["--time-limit", "7", "--improve", "3"], ["--time-limit", "7"]):
+        assert run(capsys, *scen, *extra)[0] == 0
+    assert asked == [(7.0, 7.0), (7.0, 3.0), (7.0, 0.0)]
+
+
 def test_plan_json_is_written_a_path_at_a_time_in_json_dumps_own_form(capsys, tmp_path):
     """``fleet plan --json`` streams its paths; the text is exactly what one
     ``json.dumps`` of the whole result would give, and the paths are the
