@@ -25,7 +25,7 @@ Protocol, per instance:
   ``resource.RLIMIT_AS``, and resident memory, watched; the peak reported):
   ``RouteTable(w).learn(goal ids)``, then ``Scheduler(w, table).solve(starts,
   goals, time_limit=..., improve=...)``, with the time limit the instance's
-  less the learning, and improvement until 60 % of that (the first plan's
+  less the learning, and improvement until 90 % of that (the first plan's
   figures are reported beside the final ones); every plan is checked by ``fleet.planners.validate.validate_paths``
   and its sum of costs recomputed from the paths;
 - lacam3 (C++, ``$FLEET_LACAM3`` names its binary, built by
@@ -82,7 +82,7 @@ MAPS_DIR = ROOT.parent / "shared" / "maps"
 PEER_MAPS = peer("FLEET_PEER_MAPS") or Path("FLEET_PEER_MAPS-is-not-set")  # MovingAI maps beyond ../shared/maps
 LACAM3 = peer("FLEET_LACAM3")  # lacam3 binary (bench/peers/build_lacam3.sh), None where unset
 MEMORY = 4 << 30  # bytes: a run is killed above this resident memory; fleet's address space is capped there too
-IMPROVE_SHARE = 0.6  # LNS until this share of the time left after learning
+IMPROVE_SHARE = 0.9  # LNS until this share of the time left after learning (the rest: building, checking, writing)
 SLACK = 30.0  # seconds over the target before a run is killed
 
 

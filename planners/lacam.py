@@ -29,8 +29,9 @@ After the first solution the search goes on as LaCAM* for an amount of work
 raised (``stop``, which a Ctrl-C handler can set): the scheduler gives it a
 small, fixed amount when it must answer at once (on small instances enough
 to reach the optimum in LaCAM*'s cost) and the time it has to improve
-otherwise. Refinement also stops before its node arrays would outgrow
-``REFINE_BYTES``.
+otherwise. Refinement also stops before its node arrays, the old ones and
+the new while they grow, would outgrow ``REFINE_BYTES``; should memory run out
+all the same while it refines, the first solution is handed back.
 
 Everything runs in numba over flat arrays: configurations are rows of one
 int32 array, explored ones are found through an open-addressing hash table,
@@ -171,7 +172,14 @@ def lacam(
     if apart.size:
         i = int(apart[0])
         raise NoSolution(f"no plan exists: robot {i}'s goal {int(g[i])} is cut off from its start {int(s[i])}")
-    _ON_FIRST[0] = on_first
+    first: list[np.ndarray] = []
+
+    def keep_first(configs: np.ndarray) -> None:
+        first.append(np.array(configs))
+        if on_first is not None:
+            on_first(configs)
+
+    _ON_FIRST[0] = keep_first
     try:
         status, configs, explored = _search(
             nb, deg, s, g, pool, rows, -1.0 if deadline is None else float(deadline), int(seed) & (2**63 - 1),
@@ -179,6 +187,10 @@ def lacam(
             -1.0 if refine_deadline is None else float(refine_deadline),
             np.zeros(1, np.int8) if stop is None else stop, REFINE_BYTES,
         )
+    except MemoryError:
+        if not first:
+            raise
+        return first[0]  # refinement outgrew the memory there is: the first solution stands
     finally:
         _ON_FIRST[0] = None
     if status == _SOLVED:
@@ -378,7 +390,7 @@ def _search(nb, deg, starts, goals, pool, rows, deadline, seed, refine, guide, r
     while True:
         # ---- a new node from q (the start first), unless q is known
         if n_nodes == cap:
-            if goal >= 0 and 2 * cap * n * 16 > most_bytes:
+            if goal >= 0 and 3 * cap * n * 16 > most_bytes:  # the arrays as they grow: old and new
                 return _SOLVED, backtrack(goal, parent, conf, n), n_nodes
             cap *= 2
             conf = grown(conf, cap * n)

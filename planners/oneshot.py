@@ -685,6 +685,9 @@ class Scheduler:
                             stop=self._stop_flag, on_first=lambda c: found(self._sum_of_costs(c)))
         except NoSolution as exc:
             return None, str(exc)
+        except MemoryError:  # before its first plan: lacam hands back the first once it has one
+            return None, (f"LaCAM ran out of memory before its first plan of {len(self._s)} robots: "
+                          "give it a machine with more memory, or fewer robots")
         if configs is None:
             return None, "interrupted before a plan" if self._stop else "no plan found within the time limit"
         paths = []

@@ -347,6 +347,33 @@ def test_refinement_stops_before_its_nodes_outgrow_the_memory_cap(monkeypatch):
     assert time.perf_counter() - t0 < 30.0
 
 
+def test_memory_running_out_while_refining_hands_back_the_first_solution(monkeypatch):
+    """A MemoryError once the first solution exists (LaCAM*'s nodes outgrowing
+    what the process may allocate) hands that solution back; one before it
+    stands."""
+    import fleet.planners.lacam as module
+
+    real = module._search
+
+    def runs_out_after(*args):
+        real(*args)  # reports its first solution through on_first
+        raise MemoryError("Allocation failed (probably too large).")
+
+    monkeypatch.setattr(module, "_search", runs_out_after)
+    starts, goals = [(0, 0), (0, 8)], [(0, 8), (0, 0)]
+    firsts = []
+    configs = solve(SIDING, starts, goals, refine=1 << 16, on_first=firsts.append)
+    check(SIDING, configs, starts, goals)
+    assert len(firsts) == 1 and np.array_equal(configs, firsts[0])
+
+    def runs_out_at_once(*args):
+        raise MemoryError("Allocation failed (probably too large).")
+
+    monkeypatch.setattr(module, "_search", runs_out_at_once)
+    with pytest.raises(MemoryError):
+        solve(SIDING, starts, goals, refine=1 << 16)
+
+
 # ========================================================= bad input
 def test_bad_input_is_named():
     w = parse_map(SIDING)

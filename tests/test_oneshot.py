@@ -696,6 +696,23 @@ def test_ctrl_c_stops_lacam_star_with_the_best_plan_so_far(monkeypatch):
     assert check_plan(w, text, plan, starts, goals) <= seen[0][1] == plan.stats["first_sum_of_costs"]
 
 
+def test_lacam_out_of_memory_before_its_first_plan_is_an_unsolved_plan_that_says_so(monkeypatch):
+    import fleet.planners.oneshot as module
+
+    text, starts, goals = _crowd()
+    w = parse_map(text)
+    table = train(w, goals, mode="sweep", until_optimal=True)
+    monkeypatch.setattr(Scheduler, "_first_plan", lambda self, order, t0, limit: (None, None, 1))
+
+    def runs_out(*args, **kwargs):
+        raise MemoryError("Allocation failed (probably too large).")
+
+    monkeypatch.setattr(module, "lacam", runs_out)
+    plan = Scheduler(w, table, seed=0).solve(starts, goals, time_limit=60.0)
+    assert not plan.solved and plan.stats["method"] == "lacam"
+    assert plan.reason.startswith(f"LaCAM ran out of memory before its first plan of {len(starts)} robots")
+
+
 def test_a_second_ctrl_c_stops_at_once():
     import os
     import signal
