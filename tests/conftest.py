@@ -20,3 +20,31 @@ def shared_map():
         return path
 
     return get
+
+
+_WARMUP: list = []
+
+
+def pytest_sessionstart(session) -> None:
+    """On a cold kernel cache (a fresh clone), compile the kernels in a
+    second process (``tests/warmup.py``) on the core the tests leave idle."""
+    import os
+    import subprocess
+    import sys
+
+    if os.environ.get("FLEET_TEST_WARMUP", "1") == "0":
+        return
+    from fleet.planners import kernel_cache, windowed_plans
+
+    if not kernel_cache.cold([windowed_plans.plan_robots]):
+        return
+    root = Path(__file__).resolve().parents[1]
+    _WARMUP.append(subprocess.Popen([sys.executable, "-m", "tests.warmup"], cwd=root, stdin=subprocess.DEVNULL,
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True))
+
+
+def pytest_sessionfinish(session, exitstatus) -> None:
+    for proc in _WARMUP:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
