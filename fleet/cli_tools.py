@@ -247,11 +247,12 @@ def view_command(args: argparse.Namespace) -> int:
 def render_command(args: argparse.Namespace) -> int:
     """``fleet render``: a picture or an animation of the recording (``fleet.render``)."""
     from fleet.logs.trajectories import read_trajectories
-    from fleet.render import render
+    from fleet.render import check_output, render
 
     if not (args.fps > 0):
         raise FleetError(f"--fps must be a number > 0, got {args.fps}")
     out = output_path(args.out, "-o", {"RUN.mcap": args.file})
+    check_output(out, args.frames)  # before the recording is read
     run = read_trajectories(args.file)
     info = write_safely(out, "-o", "the picture", lambda path: render(run, path, at=args.at, frames=args.frames,
                                                                      fps=args.fps))

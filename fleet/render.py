@@ -22,7 +22,7 @@ from fleet.envs.maps import Kind
 from fleet.logs._types import KIND_COLOURS
 from fleet.logs.trajectories import STATE_COLOURS, STATES, Trajectories
 
-__all__ = ["PICTURES", "RenderInfo", "frame_rgb", "render"]
+__all__ = ["PICTURES", "RenderInfo", "check_output", "frame_rgb", "render"]
 
 #: Suffixes of one picture (matplotlib's formats); ``.gif`` and ``.mp4`` are animations.
 PICTURES = ("png", "pdf", "svg", "jpg", "jpeg", "webp", "tif", "tiff", "eps")
@@ -47,15 +47,13 @@ def frame_rgb(run: Trajectories, k: int) -> np.ndarray:
     return rgb
 
 
-def render(run: Trajectories, out: str | Path, at: int | None = None, frames: int = 200, fps: float = 10.0,
-           width_px: int = 1000) -> RenderInfo:
-    """Draw ``run`` into ``out``: a picture of the step ``at`` (default the last),
-    or a GIF or MP4 of ``frames`` frames spread over the run at ``fps``;
-    about ``width_px`` pixels wide.
+def check_output(out: str | Path, frames: int = 200) -> str:
+    """What ``render`` can be asked for, checked before a recording is read:
+    the suffix (returned), ``frames``, ffmpeg for an MP4 and matplotlib.
 
     Raises:
-        FleetError: an unknown suffix, ``at`` not a recorded step, ``frames``
-            below 1, matplotlib missing, or an MP4 without ffmpeg.
+        FleetError: an unknown suffix, ``frames`` below 1, an MP4 without
+            ffmpeg, or matplotlib missing.
     """
     out = Path(out)
     suffix = out.suffix.lower().lstrip(".")
@@ -71,12 +69,29 @@ def render(run: Trajectories, out: str | Path, at: int | None = None, frames: in
         import matplotlib
 
         matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        from matplotlib import animation
-        from matplotlib.patches import Patch
+        import matplotlib.pyplot  # noqa: F401
     except ImportError:
         raise FleetError(f"-o {out}: drawing needs matplotlib, which is not installed: in the source tree, "
                          "pip install -e '.[render]' (or pip install matplotlib)") from None
+    return suffix
+
+
+def render(run: Trajectories, out: str | Path, at: int | None = None, frames: int = 200, fps: float = 10.0,
+           width_px: int = 1000) -> RenderInfo:
+    """Draw ``run`` into ``out``: a picture of the step ``at`` (default the last),
+    or a GIF or MP4 of ``frames`` frames spread over the run at ``fps``;
+    about ``width_px`` pixels wide.
+
+    Raises:
+        FleetError: an unknown suffix, ``at`` not a recorded step, ``frames``
+            below 1, matplotlib missing, or an MP4 without ffmpeg.
+    """
+    out = Path(out)
+    suffix = check_output(out, frames)
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+    from matplotlib.patches import Patch
+
     w = run.warehouse
     steps = [int(s) for s in run.steps]
     if suffix in PICTURES:
@@ -119,8 +134,6 @@ def render(run: Trajectories, out: str | Path, at: int | None = None, frames: in
                 for k in chosen:
                     show(k)
                     writer.grab_frame()
-    except OSError as exc:
-        raise FleetError(f"-o {out}: cannot write it ({exc.strerror or exc})") from None
     finally:
         plt.close(fig)
     return RenderInfo(out, tuple(steps[k] for k in chosen))
