@@ -175,7 +175,7 @@ def lacam(
     first: list[np.ndarray] = []
 
     def keep_first(configs: np.ndarray) -> None:
-        first.append(np.array(configs))
+        first.append(configs)  # backtrack's own array: nothing writes to it after
         if on_first is not None:
             on_first(configs)
 

@@ -678,10 +678,11 @@ class Scheduler:
         # With no time to improve, a little LaCAM* after the first solution (1 << 16 robot-steps:
         # milliseconds, and the optimum on small cases such as tests/scenarios/cases); with time,
         # LaCAM* to the end of it. The deadline still rules, and a Ctrl-C stops either.
-        refine = 1 << 16 if until <= time.perf_counter() else 1 << 62
+        improving = until > time.perf_counter()
         try:
             configs = lacam(self.w.neighbors, self._s, self._g, self._pool, self._rows, deadline=deadline, seed=seed,
-                            refine=refine, guide=guide, refine_deadline=None if refine == 1 << 16 else until,
+                            refine=1 << 62 if improving else 1 << 16, guide=guide,
+                            refine_deadline=until if improving else None,
                             stop=self._stop_flag, on_first=lambda c: found(self._sum_of_costs(c)))
         except NoSolution as exc:
             return None, str(exc)
