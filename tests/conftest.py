@@ -34,9 +34,14 @@ def pytest_sessionstart(session) -> None:
 
     if os.environ.get("FLEET_TEST_WARMUP", "1") == "0":
         return
-    from fleet.planners import kernel_cache, windowed_plans
+    import importlib
 
-    if not kernel_cache.cold([windowed_plans.plan_robots]):
+    from fleet.console import COMPILING
+    from fleet.planners import kernel_cache
+
+    kernels = [getattr(importlib.import_module(f"fleet.planners.{module}"), name)
+               for module, name in dict.fromkeys(COMPILING.values())]
+    if not kernel_cache.cold(kernels):
         return
     root = Path(__file__).resolve().parents[1]
     _WARMUP.append(subprocess.Popen([sys.executable, "-m", "tests.warmup"], cwd=root, stdin=subprocess.DEVNULL,
