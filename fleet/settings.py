@@ -24,7 +24,6 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from fleet.envs.errors import FleetError
-from fleet.planners.routes import parse_memory
 
 __all__ = ["MAX_STEPS", "MAX_WORK_STEPS", "check_settings", "option"]
 
@@ -61,6 +60,8 @@ def _run_length(v: Any) -> bool:
 
 
 def _memory_size(v: Any) -> bool:
+    from fleet.planners.routes import parse_memory  # here: the routes' module loads numba, which --help need not
+
     try:
         parse_memory(v)
     except FleetError:
