@@ -213,24 +213,19 @@ def _lorr_output(r: _Run):
 
     anytime = c.step_budget is not None or c.step_iterations is not None
     budget = {"seconds": c.step_budget, "iterations": c.step_iterations} if anytime else None
-    if hasattr(r.source, "reveal_log"):  # a LoRR problem
-        if setup.motion != "turn":
-            raise EnvError("the LoRR output is of turning robots (its MAPF_T model): run with motion='turn' "
-                           "(--motion turn)")
+    if hasattr(r.source, "reveal_log"):  # a LoRR problem, of turning robots (RunConfig refuses grid ones)
         edition = f"{getattr(r.source.problem, 'edition', 2023)} LoRR"
         return LoRROutput(c.lorr_output, list(r.env.rc), r.env.headings.tolist(), setup.agent_counter, 1.0,
                           edition, budget=budget)
     from fleet.logs.planviz import ErrandLog, map_beside, planviz_map
+    from fleet.outputs import write_safely
 
     model = "MAPF_T" if setup.motion == "turn" else "MAPF"
     headings = r.env.headings.tolist() if setup.motion == "turn" else [0] * setup.robots
     out = LoRROutput(c.lorr_output, list(r.env.rc), headings, setup.agent_counter, 1.0, "2023 LoRR", budget=budget,
                      action_model=model, problem=False)
-    try:
-        map_beside(c.lorr_output).write_text(planviz_map(setup.warehouse), encoding="utf-8")
-    except OSError as exc:
-        raise FleetError(f"--lorr-output: cannot write the PlanViz map {map_beside(c.lorr_output)} "
-                         f"({exc.strerror or exc})") from None
+    write_safely(map_beside(c.lorr_output), "--lorr-output", "the PlanViz map beside it",
+                 lambda path: path.write_text(planviz_map(setup.warehouse), encoding="utf-8"))
     r.errands = ErrandLog()
     return out
 

@@ -86,8 +86,6 @@ def prepare(config: RunConfig | None = None, table: Any = None) -> Setup:
         robots = config.robots if config.robots is not None else DEFAULTS["robots"]
         tasks = config.tasks or DEFAULTS["tasks"]
     motion = config.motion or ("turn" if problem is not None else DEFAULTS["motion"])
-    if config.lorr_output is not None and motion != "turn" and problem is not None:
-        raise FleetError("--lorr-output writes the Start-Kit's output, of turning robots: leave out --motion grid")
     agent_counter = problem.agent_counter if problem is not None and motion == "turn" else 1
     steps = config.steps if config.steps is not None else DEFAULTS["steps"]
     if config.ticks is not None:
