@@ -43,6 +43,7 @@ from pathlib import Path
 
 from fleet.cli import main as fleet_main
 from fleet.logs import iter_steps
+from fleet.logs.planviz import map_beside
 from fleet.logs.trajectories import read_trajectories
 from fleet.view import write_view
 
@@ -78,7 +79,7 @@ def run_one(planviz: Path, python: str, map_name: str, robots: int, steps: int, 
     view_s = time.perf_counter() - t
     got = tmp / f"{motion}.planviz.json"
     cmd = ["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", python, "-c", DRIVER, str(planviz / "script"),
-           str(out.with_name(out.stem + ".planviz.map")), str(out), str(got)]
+           str(map_beside(out)), str(out), str(got)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=3600, cwd=planviz / "script")
     if proc.returncode != 0 or not got.exists():
         tail = (proc.stderr or proc.stdout).strip().splitlines()[-5:]
