@@ -44,7 +44,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from fleet.logs import iter_steps, read_warehouse  # noqa: E402
+from fleet.logs import iter_steps  # noqa: E402
 from fleet.logs.trajectories import STATES, read_trajectories  # noqa: E402
 from fleet.render import render  # noqa: E402
 from fleet.view import write_view  # noqa: E402
@@ -73,13 +73,12 @@ def make_recording(path: Path, robots: int, steps: int) -> None:
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
 
 
-def recorded_cells(path: Path, steps: set[int]) -> dict[int, dict[int, str]]:
-    """At each of ``steps``, each occupied cell id's drawn state, from the mcap reader."""
-    w = read_warehouse(path)
+def recorded_cells(path: Path, width: int, steps: set[int]) -> dict[int, dict[int, str]]:
+    """At each of ``steps``, each occupied cell id (``row * width + col``) and its drawn state, from the mcap reader."""
     out = {}
     for s in iter_steps(path):
         if s.step in steps:
-            out[s.step] = {r.row * w.width + r.col: DRAWN_AS[r.phase] for r in s.robots}
+            out[s.step] = {r.row * width + r.col: DRAWN_AS[r.phase] for r in s.robots}
             if len(out) == len(steps):
                 break
     return out
@@ -141,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
                         failed.append("fps")
                     frames = [1, info.frames // 2, info.frames - 1]
                     steps = [min(int(run.steps[0]) + f * info.stride, int(run.steps[-1])) for f in frames]
-                    want = recorded_cells(args.recording, set(steps))
+                    want = recorded_cells(args.recording, run.warehouse.width, set(steps))
                     same = []
                     for f, s in zip(frames, steps, strict=True):
                         driver.execute_script(f"fleetView.seek({f})")
